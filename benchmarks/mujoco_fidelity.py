@@ -31,7 +31,7 @@ from posectl.cases import REFERENCE_CASES, Case
 from posectl.config import Config, load_config
 from posectl.geometry import Pose, wrap_angle
 from posectl.loop import RunResult
-from posectl.results.trace import path_deviation
+from posectl.record.trace import path_deviation
 from posectl.run import run
 
 SWIVEL_START = '      <body name="caster_swivel"'

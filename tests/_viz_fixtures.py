@@ -19,9 +19,9 @@ from matplotlib.colors import to_rgb
 from numpy.typing import NDArray
 
 from posectl.config import load_config
-from posectl.results.files import load_run, write_run
-from posectl.results.summary import make_summary
-from posectl.results.trace import Trace
+from posectl.record.files import load_run, write_run
+from posectl.record.summary import make_summary
+from posectl.record.trace import Trace
 from posectl.run import run
 
 

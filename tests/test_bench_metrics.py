@@ -22,7 +22,7 @@ from posectl.control.controller import ControlStep
 from posectl.control.generator import WheelCommand
 from posectl.control.law import PoseError, TaskVelocity
 from posectl.geometry import Pose, wrap_angle
-from posectl.results.trace import Trace, path_deviation
+from posectl.record.trace import Trace, path_deviation
 from posectl.robot import P3DX, DiffDriveRobot
 
 # Round numbers: v = R (phi_r + phi_l) / 2, omega = R (phi_r - phi_l) / (2 L) = (phi_r - phi_l) / 4.

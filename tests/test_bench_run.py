@@ -22,7 +22,7 @@ from posectl.bench import (
 from posectl.bench.metrics import MACHINE_DEPENDENT, METRICS
 from posectl.cases import REFERENCE_CASES
 from posectl.cli import main
-from posectl.results.files import load_run
+from posectl.record.files import load_run
 
 KINEMATIC = Config().updated({"run": {"backend": "kinematic"}})
 """The defaults, on the kinematic backend (fast and exact)."""

@@ -19,7 +19,7 @@ from posectl.cases import REFERENCE_CASES, Case
 from posectl.config import BACKEND_NAMES, Config, load_config
 from posectl.errors import ConfigError
 from posectl.geometry import Pose, wrap_angle
-from posectl.results.trace import path_deviation
+from posectl.record.trace import path_deviation
 from posectl.run import run
 
 CASES = {case.name: case for case in REFERENCE_CASES}

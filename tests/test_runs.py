@@ -17,7 +17,7 @@ from posectl.cases import REFERENCE_CASES, Case, random_cases
 from posectl.config import Config
 from posectl.errors import BackendError
 from posectl.loop import RunResult, drive
-from posectl.results.trace import path_deviation
+from posectl.record.trace import path_deviation
 from posectl.run import make_controller, make_progress
 
 DEFAULTS = Config()

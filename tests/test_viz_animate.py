@@ -12,8 +12,9 @@ from _viz_fixtures import SavedRun, nearest_in_patch, saved_run
 from PIL import Image, ImageSequence
 
 from posectl.errors import ConfigError
-from posectl.results import animate
-from posectl.results.animate import (
+from posectl.record.trace import Trace
+from posectl.views import animate
+from posectl.views.animate import (
     HOLD_S,
     MAX_FRAMES,
     frame_state,
@@ -23,8 +24,7 @@ from posectl.results.animate import (
     scene_spec,
     write_animation,
 )
-from posectl.results.drawing import REGIME_COLORS
-from posectl.results.trace import Trace
+from posectl.views.drawing import REGIME_COLORS
 
 FRAME_SHAPE = (540, 960, 3)
 

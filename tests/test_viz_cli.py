@@ -14,8 +14,8 @@ from PIL import Image
 
 from posectl import cli_viz
 from posectl.cli import main
-from posectl.results import animate, live
 from posectl.robot import DiffDriveRobot
+from posectl.views import animate, live
 
 KINEMATIC = ["--backend", "kinematic"]
 
@@ -167,7 +167,7 @@ def test_the_realtime_pacing_comes_with_a_window(monkeypatch: pytest.MonkeyPatch
 
 def test_the_help_states_the_frame_bound_and_the_default_fps() -> None:
     from posectl.cli_viz import animate_command
-    from posectl.results.animate import DEFAULT_FPS, MAX_FRAMES
+    from posectl.views.animate import DEFAULT_FPS, MAX_FRAMES
 
     assert f"At most {MAX_FRAMES} frames" in (animate_command.help or "")
     fps = next(param for param in animate_command.params if param.name == "fps")

@@ -14,11 +14,11 @@ from matplotlib.figure import Figure
 from posectl.config import load_config
 from posectl.control.controller import ControlStep
 from posectl.geometry import Pose
-from posectl.results.drawing import REGIME_COLORS
-from posectl.results.live import LiveView, live_view_unavailable
-from posectl.results.scene import FIGSIZE_IN
 from posectl.robot import P3DX
 from posectl.run import run
+from posectl.views.drawing import REGIME_COLORS
+from posectl.views.live import LiveView, live_view_unavailable
+from posectl.views.scene import FIGSIZE_IN
 
 
 def test_no_display_means_no_window_on_linux(monkeypatch: pytest.MonkeyPatch) -> None:

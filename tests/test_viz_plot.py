@@ -13,8 +13,8 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from posectl.cli import main
-from posectl.results.files import PLOT
-from posectl.results.plot import PANELS, make_figure, outline_indices, plot_run
+from posectl.record.files import PLOT
+from posectl.views.plot import PANELS, make_figure, outline_indices, plot_run
 
 
 @pytest.fixture(scope="module")

@@ -215,8 +215,8 @@ def run_command(
     """
     from .backends import make_backend
     from .cli_viz import Watch
-    from .results.files import default_run_dir, write_run
-    from .results.summary import make_summary
+    from .record.files import default_run_dir, write_run
+    from .record.summary import make_summary
     from .run import config_warnings, run
 
     watch = Watch(animate, show, quiet)
@@ -377,8 +377,8 @@ def config_command(config_file: Path | None, **values: Any) -> int:
               help="Image to write. Default: RUN_DIR/plot.png.")  # fmt: skip
 def plot_command(run_dir: Path, output: Path | None) -> int:
     """Redraw the figure of a saved run folder (path, errors, wheel speeds, v and ω)."""
-    from .results.files import PLOT, load_run
-    from .results.plot import plot_run
+    from .record.files import PLOT, load_run
+    from .views.plot import plot_run
 
     saved = load_run(run_dir)
     target = output or run_dir / PLOT

@@ -2,7 +2,7 @@
 ``posectl run --animate`` and ``posectl run --show`` add to a run.
 
 Like the rest of the command line this only parses, checks and prints; the work is
-in :mod:`posectl.results.animate` and :mod:`posectl.results.live`.
+in :mod:`posectl.views.animate` and :mod:`posectl.views.live`.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ if TYPE_CHECKING:
     from .control.controller import ControlStep
     from .geometry import Pose
     from .loop import StepCallback
-    from .results.animate import AnimationResult
-    from .results.live import LiveView
-    from .results.trace import Trace
+    from .record.trace import Trace
+    from .views.animate import AnimationResult
+    from .views.live import LiveView
 
 __all__ = ["Watch", "animate_command", "write_animation_files"]
 
@@ -37,7 +37,7 @@ def write_animation_files(
     fps: int = 20, fmt: str = "both", quiet: bool = False,
 ) -> AnimationResult:  # fmt: skip
     """Write the animation of a run into ``folder`` and say what was written."""
-    from .results.animate import write_animation
+    from .views.animate import write_animation
 
     try:
         result = write_animation(trace, summary, folder, speed=speed, fps=fps, fmt=fmt)
@@ -75,7 +75,7 @@ def animate_command(run_dir: Path, speed: float, fps: int, fmt: str) -> int:
     At most 400 frames: a run longer than that at --speed and --fps plays faster
     (the readout shows the speed used).
     """
-    from .results.files import load_run
+    from .record.files import load_run
 
     saved = load_run(run_dir)
     write_animation_files(saved.trace, saved.summary, run_dir, speed=speed, fps=fps, fmt=fmt)
@@ -99,7 +99,7 @@ class Watch:
         self.quiet = quiet
         why: str | None = None
         if show:
-            from .results.live import live_view_unavailable
+            from .views.live import live_view_unavailable
 
             why = live_view_unavailable()
         self.live_wanted = show and why is None
@@ -118,7 +118,7 @@ class Watch:
         """Open the window, once the backend (and so the robot) is known."""
         if not self.live_wanted:
             return
-        from .results.live import open_live_view
+        from .views.live import open_live_view
 
         self.view = open_live_view(
             backend.robot,
@@ -149,8 +149,8 @@ class Watch:
                 console.err.print(f"posectl: warning: no animation: {exc}", markup=False)
         if self.view is not None:
             from .geometry import Pose
-            from .results.animate import result_line
-            from .results.live import wait_until_closed
+            from .views.animate import result_line
+            from .views.live import wait_until_closed
 
             final = summary.get("final") or {}
             pose = Pose.from_deg(final["x"], final["y"], final["yaw_deg"]) if final else None

@@ -20,7 +20,7 @@ from .control.controller import ControlStep, PoseController
 from .control.law import pose_error
 from .errors import BackendError
 from .geometry import Pose
-from .results.trace import Trace
+from .record.trace import Trace
 from .robot import DiffDriveRobot
 
 __all__ = ["END_REASONS", "RunResult", "drive"]

@@ -116,7 +116,7 @@ def _bench(
     Exit status: 0 every run reached its goal, 1 some did not, 2 bad input or
     simulator failure, 130 interrupted.
     """
-    from ..results.files import default_run_dir, prepare_out_dir
+    from ..record.files import default_run_dir, prepare_out_dir
     from ..run import config_warnings
     from . import aggregate_bench, parse_settings, resolve_suite, run_bench
     from .report import write_bench

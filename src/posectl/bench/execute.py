@@ -34,7 +34,7 @@ from ..cases import Case
 from ..config import Config
 from ..errors import PosectlError
 from ..geometry import Pose
-from ..results.trace import Trace
+from ..record.trace import Trace
 from ..run import run
 from .metrics import CaseMetrics, measure, measure_trace
 from .settings import BenchSetting
@@ -195,8 +195,8 @@ def run_case(task: CaseTask) -> CaseResult:
         backend.close()
     metrics = measure(result, _wheel_speed_limit(config), backend.compute_time_us)
     if task.trace_dir is not None:
-        from ..results.files import write_run
-        from ..results.summary import make_summary
+        from ..record.files import write_run
+        from ..record.summary import make_summary
 
         folder = task.trace_dir / safe_name(task.setting) / safe_name(task.case.name)
         write_run(folder, make_summary(result, config), result.trace, plot=False)

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from ..control.law import pose_error
 from ..geometry import Pose
 from ..loop import RunResult
-from ..results.trace import Trace
+from ..record.trace import Trace
 from ..robot import DiffDriveRobot
 from .bounds import rtr_time, wheel_bound_time
 

@@ -29,10 +29,10 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 from numpy.typing import NDArray
 
+from ..record.trace import Trace
 from ..robot import P3DX, DiffDriveRobot
 from .drawing import REGIME_COLORS, draw_robot, regime_spans, tolerance_square
 from .scene import fit_aspect, pose_label, world_extent
-from .trace import Trace
 
 __all__ = ["PANELS", "make_figure", "outline_indices", "plot_run", "robot_of"]
 

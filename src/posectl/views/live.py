@@ -1,6 +1,6 @@
 """The live view: a window that follows a run as it happens (``posectl run --show``).
 
-It is the animation's view (:mod:`posectl.results.scene`) on an interactive
+It is the animation's view (:mod:`posectl.views.scene`) on an interactive
 matplotlib figure, fed from the loop's ``on_step`` callback. Drawing is bounded to
 :data:`MAX_RATE_HZ` redraws per wall-clock second whatever the control rate, so
 that the window never slows the run down much: steps in between only extend the

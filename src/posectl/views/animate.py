@@ -1,6 +1,6 @@
 """``animation.gif`` (and ``animation.mp4``): the run replayed from its saved trace.
 
-The animation is the top-down view of :mod:`posectl.results.scene`, one frame each
+The animation is the top-down view of :mod:`posectl.views.scene`, one frame each
 ``speed / fps`` simulated seconds, at real-time pace by default (``speed`` 1). A long
 run is not allowed to grow without bound: at most :data:`MAX_FRAMES` frames are drawn,
 and a run that would need more plays faster instead (the readout says how much).
@@ -32,8 +32,8 @@ from numpy.typing import NDArray
 from PIL import GifImagePlugin, Image
 
 from ..errors import ConfigError
+from ..record.trace import Trace
 from .scene import FIGSIZE_IN, FrameState, RunScene, SceneSpec, pose_label, world_extent
-from .trace import Trace
 
 __all__ = [
     "ANIMATION_GIF",
@@ -480,7 +480,7 @@ def write_animation(
     Parameters
     ----------
     trace, summary : Trace, dict
-        The run (as :func:`posectl.results.files.load_run` reads it back).
+        The run (as :func:`posectl.record.files.load_run` reads it back).
     out_dir : Path
         An existing folder (the run folder).
     speed : float

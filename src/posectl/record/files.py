@@ -67,7 +67,7 @@ def write_run(
     summary_path.write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
     written.append(summary_path)
     if plot:
-        from .plot import plot_run
+        from ..views.plot import plot_run
 
         try:
             plot_run(trace, summary, out_dir / PLOT)

@@ -1,0 +1,97 @@
+"""The one controller contract: any pose controller, any number of robots.
+
+A controller sees the poses of N robots and their goals as arrays of shape (N, 3)
+(metres, metres, radians; world frame) and answers with one :class:`Command` for all
+of them. A single run is N = 1: the code that drives one robot is the code that drives
+a hundred thousand (Gymnasium's ``VectorEnv``, the Robotics Toolbox's ``(n, 3)``
+poses). Per-robot parameters (gains) may be arrays of shape (N,) wherever a float is
+accepted.
+
+The lecture's pose control system (:mod:`posectl.control.lecture`) is one
+implementation; other laws (polar, graceful, rotate-translate-rotate, ...) are others.
+The loop (:mod:`posectl.loop`) knows only this contract.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Command", "Controller", "FloatArray"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """What a controller commands N robots to do in one control step.
+
+    Attributes
+    ----------
+    wheels : ndarray, shape (N, 2)
+        Wheel speeds sent to the motors, [phi_r, phi_l] per robot, rad/s (after any
+        normalization or limiting the controller does).
+    v : ndarray, shape (N,)
+        Forward speed of the wheels sent, m/s (forward kinematics of ``wheels``).
+    omega : ndarray, shape (N,)
+        Yaw rate of the wheels sent, rad/s.
+    mode : ndarray of int, shape (N,)
+        The regime (phase) of each robot, an index into the controller's
+        :attr:`Controller.modes`.
+    done : ndarray of bool, shape (N,)
+        True where the controller judges the goal reached (its goal check); those
+        robots are commanded zero wheel speeds.
+    time_scale : ndarray, shape (N,)
+        Factor from simulated time to the law's own clock for the progress check
+        (the normalization's common factor, 1 where nothing was scaled).
+    columns : mapping of str to ndarray, shape (N,)
+        The controller's own per-step quantities for the trace, named by
+        :attr:`Controller.columns` (SI units and radians).
+    """
+
+    wheels: FloatArray
+    v: FloatArray
+    omega: FloatArray
+    mode: NDArray[np.int8]
+    done: NDArray[np.bool_]
+    time_scale: FloatArray
+    columns: Mapping[str, FloatArray] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of robots commanded."""
+        return int(self.wheels.shape[0])
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A pose controller for N robots at once.
+
+    Attributes
+    ----------
+    name : str
+        The controller's name as ``--law`` knows it (``lecture``, ``polar``, ...).
+    modes : tuple of str
+        The names of its regimes, indexed by :attr:`Command.mode`. Every controller
+        has ``"reached"`` (goal reached, wheels zero) and ``"stop"`` (the run ended
+        otherwise, wheels zero) among them.
+    columns : tuple of str
+        The names of its own trace columns, in the order they are written.
+    """
+
+    name: str
+    modes: tuple[str, ...]
+    columns: tuple[str, ...]
+
+    def reset(self, goals: FloatArray) -> None:
+        """Start new runs of N robots towards ``goals`` (N, 3): forget all state
+        (latched tolerances, a chosen direction of travel, a phase)."""
+        ...
+
+    def step(self, poses: FloatArray, goals: FloatArray) -> Command:
+        """One control step for robots at ``poses`` (N, 3) driving to ``goals`` (N, 3)."""
+        ...
