@@ -394,6 +394,9 @@ cli.add_command(animate_command)
 from .bench.command import bench_command  # noqa: E402 - it builds on the options above
 
 cli.add_command(bench_command())
+from .sweep.command import sweep_command  # noqa: E402 - as bench_command
+
+cli.add_command(sweep_command())
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -39,6 +39,7 @@ __all__ = [
     "named_variants",
     "parse_setting",
     "parse_settings",
+    "resolve_key",
 ]
 
 BASE_LABEL = "defaults"
@@ -93,6 +94,26 @@ def _keys() -> dict[str, list[str]]:
     return keys
 
 
+def resolve_key(name: str, where: str) -> tuple[str, str]:
+    """``(section, key)`` of the setting ``name`` (``section.key``, or a key that belongs
+    to one section only); a one-line ConfigError starting with ``where`` otherwise."""
+    if "." in name:
+        section, _, key = name.partition(".")
+        if (section, key) in {(s, k) for k, sections in _keys().items() for s in sections}:
+            return section, key
+        raise ConfigError(f"{where}: unknown setting {name!r}; see `posectl config`")
+    sections = _keys().get(name, [])
+    if not sections:
+        raise ConfigError(f"{where}: unknown setting {name!r}; see `posectl config`")
+    if len(sections) > 1:
+        raise ConfigError(
+            f"{where}: {name!r} is in several sections ("
+            + ", ".join(sections)
+            + f"); write section.{name}=VALUE"
+        )
+    return sections[0], name
+
+
 def _value(text: str) -> Any:
     """A ``KEY=VALUE`` value read as TOML; a bare word that is not TOML stays a string."""
     try:
@@ -108,21 +129,11 @@ def _part(part: str, spec: str) -> dict[str, dict[str, Any]]:
         return {}
     if "=" in part:
         name, _, text = part.partition("=")
-        name, text = name.strip(), text.strip()
-        if "." in name:
-            section, _, key = name.partition(".")
+        if "." in name:  # Config.updated names a bad section or key itself
+            section, _, key = name.strip().partition(".")
         else:
-            sections = _keys().get(name, [])
-            if not sections:
-                raise ConfigError(f"{where}: unknown setting {name!r}; see `posectl config`")
-            if len(sections) > 1:
-                raise ConfigError(
-                    f"{where}: {name!r} is in several sections ("
-                    + ", ".join(sections)
-                    + f"); write section.{name}=VALUE"
-                )
-            section, key = sections[0], name
-        return {section: {key: _value(text)}}
+            section, key = resolve_key(name.strip(), where)
+        return {section: {key: _value(text.strip())}}
     variants = named_variants()
     if part in variants:
         section, key = variants[part]

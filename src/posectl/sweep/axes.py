@@ -1,0 +1,238 @@
+"""The axes of a sweep: which settings vary, over which values.
+
+An axis is written ``KEY=FIRST:LAST[:COUNT][:log]``:
+
+* ``--grid k1=0.1:1.5:15``: COUNT values from FIRST to LAST, evenly spaced
+  (``--grid phi_norm=1:20:8:log``: evenly spaced in the logarithm, FIRST > 0);
+* ``--random k3=0.5:5``: one uniform draw per sample (``:log``: log-uniform),
+  ``--samples N`` samples seeded by ``--seed``; several random axes are drawn
+  together, one point per sample.
+
+KEY is any numeric setting, ``section.key`` or the bare key where it belongs to one
+section only (``k1``, ``kinematic.dt``), as ``posectl bench --setting`` names them.
+The points of a sweep are every combination of the grid axes' values, each crossed
+with every random sample (grid axes vary slowest, in the order given).
+
+Every problem (unknown key, a key that is not a number, FIRST > LAST, COUNT < 1, a
+value outside the setting's bounds) is a :class:`~posectl.errors.ConfigError` with one
+line, raised before anything runs.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..bench.settings import resolve_key
+from ..config import Config, setting_of
+from ..errors import ConfigError
+
+__all__ = ["Axis", "axis_points", "parse_axes", "parse_axis"]
+
+_NUMERIC = ("float", "int")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One setting a sweep varies.
+
+    Attributes
+    ----------
+    name : str
+        The key as written (``k1``, ``kinematic.dt``): the column in the results.
+    section, key : str
+        Where the setting lives in the configuration.
+    first, last : float
+        The range, in the setting's unit (inclusive).
+    count : int
+        Values on a grid axis; 0 for a random axis.
+    log : bool
+        Spaced (or drawn) evenly in the logarithm.
+    integer : bool
+        The setting takes whole numbers (values are rounded).
+    spec : str
+        What the user wrote, for messages.
+    """
+
+    name: str
+    section: str
+    key: str
+    first: float
+    last: float
+    count: int
+    log: bool
+    integer: bool
+    spec: str
+
+    @property
+    def random(self) -> bool:
+        """True for a ``--random`` axis."""
+        return self.count == 0
+
+    @property
+    def unit(self) -> str:
+        """The setting's unit ("" for none)."""
+        return setting_of(self.section, self.key).unit
+
+    def grid(self) -> NDArray[np.float64]:
+        """The values of a grid axis, in order."""
+        if self.log:
+            values = np.geomspace(self.first, self.last, self.count)
+        else:
+            values = np.linspace(self.first, self.last, self.count)
+        return self._finish(values)
+
+    def draw(self, uniform: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Values of a random axis from draws ``uniform`` in [0, 1)."""
+        if self.log:
+            low, high = math.log(self.first), math.log(self.last)
+            values = np.exp(low + (high - low) * uniform)
+        else:
+            values = self.first + (self.last - self.first) * uniform
+        return self._finish(values)
+
+    def _finish(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
+        values = np.clip(values, self.first, self.last)  # no rounding past the ends
+        return np.round(values) if self.integer else values
+
+
+def parse_axis(spec: str, option: str, *, random: bool) -> Axis:
+    """The axis ``spec`` (``KEY=FIRST:LAST[:COUNT][:log]``) of ``option`` (``--grid``).
+
+    Raises
+    ------
+    ConfigError
+        One line naming the spec and what is allowed.
+    """
+    where = f"{option} {spec!r}"
+    shape = "KEY=FIRST:LAST[:log]" if random else "KEY=FIRST:LAST:COUNT[:log]"
+    name, equals, text = spec.partition("=")
+    name = name.strip()
+    if not equals or not name:
+        raise ConfigError(f"{where}: expected {shape}, e.g. {_example(random)}")
+    section, key = resolve_key(name, where)
+    setting = setting_of(section, key)
+    if setting.kind not in _NUMERIC:
+        raise ConfigError(
+            f"{where}: {name} is not a number ({setting.allowed()}); axes vary numbers"
+        )
+    parts = [part.strip() for part in text.split(":")]
+    log = parts[-1].lower() == "log"
+    if log:
+        parts = parts[:-1]
+    if len(parts) != (2 if random else 3):
+        raise ConfigError(f"{where}: expected {shape}, e.g. {_example(random)}")
+    first, last = _number(parts[0], where, "FIRST"), _number(parts[1], where, "LAST")
+    count = 0 if random else _count(parts[2], where)
+    if first > last:
+        raise ConfigError(f"{where}: FIRST = {first:g} > LAST = {last:g}; expected FIRST <= LAST")
+    if log and first <= 0.0:
+        raise ConfigError(f"{where}: log spacing needs FIRST > 0, got {first:g}")
+    for value, what in ((first, "FIRST"), (last, "LAST")):
+        try:
+            setting.check(int(value) if setting.kind == "int" else value, name)
+        except ConfigError:
+            raise ConfigError(
+                f"{where}: {what} = {value:g} is outside {name}'s bounds; expected "
+                f"{setting.allowed()}"
+            ) from None
+    if setting.kind == "int" and not (first.is_integer() and last.is_integer()):
+        raise ConfigError(f"{where}: {name} takes whole numbers; FIRST and LAST must be integers")
+    return Axis(name, section, key, first, last, count, log, setting.kind == "int", spec)
+
+
+def _example(random: bool) -> str:
+    return "k3=0.5:5" if random else "k1=0.1:1.5:15"
+
+
+def _number(text: str, where: str, what: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ConfigError(f"{where}: {what} = {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ConfigError(f"{where}: {what} = {text!r} is not a finite number")
+    return value
+
+
+def _count(text: str, where: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise ConfigError(f"{where}: COUNT = {text!r}; expected an integer >= 1")
+    return value
+
+
+def parse_axes(
+    grid: Sequence[str], random: Sequence[str], *, samples: int | None = None
+) -> tuple[Axis, ...]:
+    """Every ``--grid`` and ``--random`` axis; one axis per setting.
+
+    Raises
+    ------
+    ConfigError
+        A bad axis, a setting given twice, ``--samples`` without a random axis or
+        a random axis without ``--samples``, or no axis at all.
+    """
+    axes = [parse_axis(spec, "--grid", random=False) for spec in grid]
+    axes += [parse_axis(spec, "--random", random=True) for spec in random]
+    seen: dict[tuple[str, str], str] = {}
+    for axis in axes:
+        place = (axis.section, axis.key)
+        if place in seen:
+            raise ConfigError(
+                f"axis {axis.spec!r}: [{axis.section}] {axis.key} is already swept by "
+                f"{seen[place]!r}; give each setting one axis"
+            )
+        seen[place] = axis.spec
+    if not axes:
+        raise ConfigError("no axis: give at least one --grid KEY=FIRST:LAST:COUNT or --random")
+    if random and samples is None:
+        raise ConfigError("--random needs --samples N (how many points to draw)")
+    if samples is not None and not random:
+        raise ConfigError("--samples needs a --random axis to draw")
+    return tuple(axes)
+
+
+def axis_points(axes: Sequence[Axis], samples: int = 0, seed: int = 0) -> NDArray[np.float64]:
+    """The points of a sweep, shape (P, len(axes)), one column per axis in order.
+
+    Grid axes are crossed (the first varies slowest); each grid point is crossed with
+    ``samples`` draws of the random axes (seeded by ``seed``, the same draws for
+    every grid point).
+    """
+    grids = [axis.grid() for axis in axes if not axis.random]
+    randoms = [axis for axis in axes if axis.random]
+    grid_points = np.array(list(itertools.product(*grids)), dtype=float).reshape(-1, len(grids))
+    if randoms:
+        uniform = np.random.default_rng(seed).random((samples, len(randoms)))
+        draws = np.column_stack([axis.draw(uniform[:, i]) for i, axis in enumerate(randoms)])
+    else:
+        draws = np.zeros((1, 0))
+    points = np.empty((len(grid_points) * len(draws), len(axes)))
+    grid_columns = [i for i, axis in enumerate(axes) if not axis.random]
+    random_columns = [i for i, axis in enumerate(axes) if axis.random]
+    points[:, grid_columns] = np.repeat(grid_points, len(draws), axis=0)
+    points[:, random_columns] = np.tile(draws, (len(grid_points), 1))
+    return points
+
+
+def point_overrides(axes: Sequence[Axis], values: Sequence[float]) -> dict[str, dict[str, Any]]:
+    """``{section: {key: value}}`` setting every axis to its value at one point."""
+    out: dict[str, dict[str, Any]] = {}
+    for axis, value in zip(axes, values, strict=True):
+        out.setdefault(axis.section, {})[axis.key] = int(value) if axis.integer else float(value)
+    return out
+
+
+def point_config(base: Config, axes: Sequence[Axis], values: Sequence[float]) -> Config:
+    """``base`` with every axis at its value at one point (checked)."""
+    return base.updated(point_overrides(axes, values), source="the sweep's point")

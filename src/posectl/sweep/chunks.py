@@ -1,0 +1,104 @@
+"""Running one chunk of a sweep, wherever it is sent: columns of per-run metrics.
+
+A chunk's result is a set of columns, one value per run: the bench's metrics
+(:class:`~posectl.bench.metrics.CaseMetrics`, without the ``detail`` sentence),
+as NumPy arrays, so that a million runs stay a few hundred megabytes at most and
+travel cheaply between processes and machines.
+
+The ``runs`` engine drives each run through :func:`posectl.bench.execute.run_case`,
+the very path of ``posectl run`` and ``posectl bench``, on any backend; the other
+engines are in :mod:`posectl.sweep.vector` and :mod:`posectl.sweep.mujoco_batch`.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..bench.execute import CaseTask, case_config, run_case
+from ..bench.metrics import CaseMetrics
+from ..config import Config
+from .axes import point_config
+from .plan import Chunk
+
+__all__ = ["METRIC_COLUMNS", "ChunkResult", "empty_columns", "run_chunk"]
+
+_SKIPPED = ("detail",)
+METRIC_COLUMNS: tuple[tuple[str, type], ...] = tuple(
+    (f.name, {"bool": bool, "int": np.int64, "str": str}.get(str(f.type), np.float64))
+    for f in fields(CaseMetrics)
+    if f.name not in _SKIPPED
+)
+"""(name, dtype) of the per-run metric columns, in :class:`CaseMetrics` order."""
+
+
+@dataclass(frozen=True)
+class ChunkResult:
+    """What one chunk did.
+
+    Attributes
+    ----------
+    index, start, stop : int
+        The chunk's position and runs (see :class:`~posectl.sweep.plan.Chunk`).
+    columns : dict of str to ndarray
+        One array per metric of :data:`METRIC_COLUMNS`, ``stop - start`` values each.
+    elapsed_s : float
+        Wall-clock time the chunk took where it ran, s.
+    robot_steps : int
+        Control steps summed over the chunk's runs.
+    worker : str
+        ``host:pid`` of the process that ran it.
+    """
+
+    index: int
+    start: int
+    stop: int
+    columns: dict[str, NDArray[np.generic]]
+    elapsed_s: float
+    robot_steps: int
+    worker: str
+
+
+def empty_columns(runs: int) -> dict[str, NDArray[np.generic]]:
+    """Metric columns for ``runs`` runs, to be filled."""
+    out: dict[str, NDArray[np.generic]] = {}
+    for name, kind in METRIC_COLUMNS:
+        out[name] = np.empty(runs, dtype=object) if kind is str else np.zeros(runs, dtype=kind)
+    return out
+
+
+def _runs_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
+    columns = empty_columns(chunk.runs)
+    configs: dict[int, Config] = {}
+    for offset, run in enumerate(range(chunk.start, chunk.stop)):
+        point = chunk.point_of(run)
+        if point not in configs:
+            configs[point] = point_config(
+                chunk.base, chunk.axes, chunk.values[point - chunk.first_point]
+            )
+        case = chunk.case_of(run)
+        task = CaseTask(run, f"point-{point}", case, case_config(configs[point], case))
+        metrics = run_case(task).metrics
+        for name, _ in METRIC_COLUMNS:
+            columns[name][offset] = getattr(metrics, name)
+    return columns
+
+
+def _engine(name: str) -> Callable[[Chunk], dict[str, NDArray[np.generic]]]:
+    return _runs_engine
+
+
+def run_chunk(chunk: Chunk) -> ChunkResult:
+    """Run every run of ``chunk`` with its engine and collect the metrics."""
+    began = time.perf_counter()
+    columns = _engine(chunk.engine)(chunk)
+    elapsed = time.perf_counter() - began
+    steps = int(np.sum(columns["steps"]))
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    return ChunkResult(chunk.index, chunk.start, chunk.stop, columns, elapsed, steps, worker)

@@ -1,0 +1,235 @@
+"""``posectl sweep``: the command line over :mod:`posectl.sweep`.
+
+It parses and checks the axes, the suite and the settings (every bad value is one
+line and exit status 2, before anything runs), shows a progress bar with runs/s and
+the time left while the library runs the sweep, then writes the results.
+
+Exit status: 0 every run reached its goal; 1 some did not (the results are written
+all the same); 2 bad input; 130 interrupted (what finished is written).
+"""
+
+from __future__ import annotations
+
+import inspect
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+
+from .. import console
+from ..console import ProgressLine
+from ..errors import ConfigError
+
+__all__ = ["sweep_command"]
+
+_LEFT_OUT = (("run", "start"), ("run", "goal"), ("run", "seed"))
+"""Configuration options the sweep leaves out: the cases set start and goal, and
+``--seed`` seeds the random axes (the runs' own ``[run] seed`` comes from --config,
+or is an axis: ``--grid seed=0:9:10``)."""
+
+
+def sweep_command() -> click.Command:
+    """The ``posectl sweep`` command (cli.py adds it: ``cli.add_command(sweep_command())``)."""
+    from ..cli import CONFIG_OPTIONS, options_of
+
+    common = options_of([o for o in CONFIG_OPTIONS if (o.section, o.key) not in _LEFT_OUT])
+
+    @click.command("sweep", help=inspect.cleandoc(_sweep.__doc__ or ""))
+    @common
+    @click.option("--grid", "grid", multiple=True, metavar="KEY=FIRST:LAST:COUNT[:log]",
+                  help="An axis of evenly spaced values (repeat for more axes, crossed): "
+                  "k1=0.1:1.5:15; add :log for logarithmic spacing.")  # fmt: skip
+    @click.option("--random", "random", multiple=True, metavar="KEY=FIRST:LAST[:log]",
+                  help="An axis of seeded uniform draws (:log for log-uniform); all random "
+                  "axes are drawn together, --samples points.")  # fmt: skip
+    @click.option(
+        "--samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Points drawn for the --random axes (each crossed with the grid).",
+    )
+    @click.option("--seed", "draw_seed", type=int, default=0, show_default=True, metavar="N",
+                  help="Seed of the --random draws.")  # fmt: skip
+    @click.option(
+        "--suite",
+        default=None,
+        metavar="NAME",
+        help="Cases every point runs: reference (the default) or random:N:SEED.",
+    )
+    @click.option(
+        "--cases",
+        "cases_file",
+        type=click.Path(path_type=Path),
+        default=None,
+        help="CSV file of cases, as posectl bench reads it.",
+    )
+    @click.option("--engine", type=click.Choice(["auto", "runs", "vector", "mujoco-batch"]),
+                  default="auto", show_default=True,
+                  help="auto: the vectorized engine on kinematic, MuJoCo in batches on mujoco; "
+                  "runs: one posectl run after the other.")  # fmt: skip
+    @click.option(
+        "--jobs",
+        "-j",
+        type=click.IntRange(min=1),
+        default=None,
+        help="Local worker processes. Default: one per CPU; 1 runs here.",
+    )
+    @click.option("--scheduler", default=None, metavar="ADDRESS",
+                  help="Send the chunks to the Dask scheduler at ADDRESS (tcp://host:8786) "
+                  "instead of local processes; needs posectl[dask].")  # fmt: skip
+    @click.option(
+        "--chunk-runs",
+        type=click.IntRange(min=1),
+        default=None,
+        metavar="N",
+        help="Runs per chunk (task). Default: by engine and size.",
+    )
+    @click.option(
+        "--out",
+        "out_dir",
+        type=click.Path(path_type=Path),
+        default=None,
+        help="Results folder. Default: a new folder under runs/sweep/.",
+    )
+    @click.option("--traces", "trace_points", multiple=True, type=click.IntRange(min=0),
+                  metavar="POINT",
+                  help="Also keep summary.json and trace.csv of every case at this point "
+                  "(its index in points.csv; repeat), under OUT/traces/.")  # fmt: skip
+    @click.option("--no-plots", is_flag=True, help="Skip the figures.")
+    @click.option("--quiet", "-q", is_flag=True, help="No progress and no summary; errors only.")
+    def command(**values: Any) -> int:
+        return _sweep(**values)
+
+    return command
+
+
+def _sweep(
+    config_file: Path | None,
+    grid: tuple[str, ...],
+    random: tuple[str, ...],
+    samples: int | None,
+    draw_seed: int,
+    suite: str | None,
+    cases_file: Path | None,
+    engine: str,
+    jobs: int | None,
+    scheduler: str | None,
+    chunk_runs: int | None,
+    out_dir: Path | None,
+    trace_points: tuple[int, ...],
+    no_plots: bool,
+    quiet: bool,
+    **values: Any,
+) -> int:
+    """Map how a controller's settings change its results: run every case of a suite
+    at every point of a grid (or of random draws) over one or more settings.
+
+    Writes runs.csv (and runs.parquet with pyarrow), points.csv (success rate, p10,
+    median and p90 of every metric per point), best.csv, heatmaps for two axes,
+    line plots for one, and report.html. See docs/sweep.md.
+
+    Exit status: 0 every run reached its goal, 1 some did not, 2 bad input, 130
+    interrupted (what finished is written).
+    """
+    from ..bench.command import command_line_overrides
+    from ..bench.suites import resolve_suite
+    from ..config import load_config
+    from ..record.files import default_run_dir, prepare_out_dir
+    from . import plan_sweep, write_outputs
+    from .execute import execute_sweep
+    from .sink import ResultSink, parquet_available
+
+    if samples is not None and samples < 1:
+        raise ConfigError(f"--samples {samples}: expected an integer >= 1")
+    if draw_seed < 0:
+        raise ConfigError(f"--seed {draw_seed}: expected an integer >= 0")
+    chosen = resolve_suite(suite, cases_file)
+    base = load_config(config_file).updated(command_line_overrides(values))
+    plan = plan_sweep(
+        base,
+        chosen,
+        grid=grid,
+        random=random,
+        samples=samples,
+        seed=draw_seed,
+        engine=engine,
+        chunk_runs=chunk_runs,
+        jobs=jobs,
+    )
+    for point in trace_points:
+        if point >= len(plan.points):
+            raise ConfigError(
+                f"--traces {point}: no such point; expected 0 to {len(plan.points) - 1}"
+            )
+    out = out_dir or default_run_dir(Path("runs") / "sweep")
+    prepare_out_dir(out)
+    sink = ResultSink(
+        out, plan.axes, plan.points, [c.name for c in chosen.cases], parquet=parquet_available()
+    )
+    began = time.perf_counter()
+    with _Progress(plan.runs, quiet) as progress:
+        ran = execute_sweep(
+            plan,
+            sink,
+            jobs=jobs,
+            scheduler=scheduler,
+            on_chunk=lambda result: progress.update(sink.done, began),
+        )
+    aggregates = sink.finish()
+    written = write_outputs(
+        out,
+        plan,
+        aggregates,
+        ran,
+        sink,
+        command_line=shlex.join(["posectl", *sys.argv[1:]]),
+        plots=not no_plots,
+        trace_points=trace_points if not ran.interrupted else (),
+        warn=_warn,
+    )
+    if not quiet:
+        console.out.print(
+            f"posectl sweep: {sink.done} of {plan.runs} runs ({len(plan.points)} points x "
+            f"{len(chosen.cases)} cases, {plan.engine} engine) in {ran.wall_time_s:.1f} s on "
+            f"{ran.where}: {sink.done / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
+            f"{sum(a.reached for a in aggregates)} reached; results in {out} "
+            f"({', '.join(p.name for p in written)})",
+            markup=False,
+        )
+    if ran.interrupted:
+        console.err.print(
+            f"posectl: interrupted: {sink.done} of {plan.runs} runs finished and are written "
+            f"to {out}",
+            markup=False,
+        )
+        return 130
+    return 0 if all(a.reached == a.runs for a in aggregates) else 1
+
+
+def _warn(message: str) -> None:
+    console.err.print(f"posectl: warning: {message}", markup=False)
+
+
+class _Progress(ProgressLine):
+    """A progress bar over the runs on stderr, with runs/s and the time left."""
+
+    def __init__(self, total: int, quiet: bool) -> None:
+        super().__init__(
+            quiet,
+            TextColumn("[bold]posectl sweep[/]"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("runs, {task.fields[rate]} runs/s, left"),
+            TimeRemainingColumn(),
+            total=total,
+            rate="-",
+        )
+
+    def update(self, done: int, began: float) -> None:
+        rate = done / max(time.perf_counter() - began, 1e-9)
+        self.show(completed=done, rate=f"{rate:,.0f}")

@@ -1,0 +1,155 @@
+"""Running a sweep's chunks: here, on local worker processes, or on a Dask cluster.
+
+Wherever a chunk runs, its result is the same (a chunk is self-contained and every
+engine is deterministic); the :class:`~posectl.sweep.sink.ResultSink` puts results
+back in run order. Chunks are handed out a few at a time (at most two per worker in
+flight), so that memory is bounded by the chunks in flight. Ctrl-C stops handing out
+chunks, ends the workers, and leaves the sink with every chunk that finished.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import signal
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+
+from ..bench.execute import default_jobs
+from .chunks import ChunkResult, run_chunk
+from .plan import Chunk, SweepPlan
+from .sink import ResultSink
+
+__all__ = ["SweepRun", "execute_sweep"]
+
+ChunkCallback = Callable[[ChunkResult], None]
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    """How a sweep ran.
+
+    Attributes
+    ----------
+    where : str
+        ``this process``, ``N local processes`` or ``Dask cluster ADDRESS (N threads)``.
+    workers : int
+        Processes (or cluster threads) used.
+    wall_time_s : float
+        Wall-clock time of the runs, s.
+    interrupted : bool
+        Ctrl-C ended it before every chunk finished.
+    """
+
+    where: str
+    workers: int
+    wall_time_s: float
+    interrupted: bool
+
+
+def _ignore_interrupt() -> None:
+    """Ctrl-C reaches the whole process group: workers leave it to this process,
+    which ends them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    """Fresh workers from a forkserver (no inherited threads or simulator handles),
+    which has loaded posectl's sweep once; spawn where there is none."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload([run_chunk.__module__])
+        return context
+    return multiprocessing.get_context("spawn")
+
+
+def execute_sweep(
+    plan: SweepPlan,
+    sink: ResultSink,
+    *,
+    jobs: int | None = None,
+    scheduler: str | None = None,
+    on_chunk: ChunkCallback | None = None,
+) -> SweepRun:
+    """Run every chunk of ``plan`` into ``sink``.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        The runs.
+    sink : ResultSink
+        Where results go (in any order).
+    jobs : int or None
+        Local worker processes; None for one per CPU, 1 for this process alone.
+        Not used with ``scheduler``.
+    scheduler : str or None
+        Address of a running Dask scheduler to send the chunks to.
+    on_chunk : callable or None
+        Called here after each chunk is in the sink (progress).
+    """
+    began = time.perf_counter()
+
+    def take(result: ChunkResult) -> None:
+        sink.add(result)
+        if on_chunk is not None:
+            on_chunk(result)
+
+    interrupted = False
+    if scheduler is not None:
+        from ..distributed import connect, run_on_cluster, workers_of
+
+        client = connect(scheduler)
+        workers = workers_of(client)
+        where = f"Dask cluster {scheduler} ({workers} threads)"
+        try:
+            run_on_cluster(
+                client, run_chunk, plan.chunks(), lambda _, r: take(r), window=2 * workers
+            )
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            client.close()
+    else:
+        workers = min(jobs or default_jobs(), plan.chunk_count)
+        try:
+            if workers <= 1:
+                workers, where = 1, "this process"
+                for chunk in plan.chunks():
+                    take(run_chunk(chunk))
+            else:
+                where = f"{workers} local processes"
+                _run_local(plan, workers, take)
+        except KeyboardInterrupt:
+            interrupted = True
+    return SweepRun(where, workers, time.perf_counter() - began, interrupted)
+
+
+def _run_local(plan: SweepPlan, workers: int, take: ChunkCallback) -> None:
+    executor = ProcessPoolExecutor(
+        max_workers=workers, mp_context=_pool_context(), initializer=_ignore_interrupt
+    )
+    chunks = plan.chunks()
+    running: set[Future[ChunkResult]] = set()
+
+    def submit() -> None:
+        chunk: Chunk | None = next(chunks, None)
+        if chunk is not None:
+            running.add(executor.submit(run_chunk, chunk))
+
+    try:
+        for _ in range(2 * workers):
+            submit()
+        while running:
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                running.discard(future)
+                take(future.result())
+                submit()
+    except BaseException:
+        # Ctrl-C (or a failed chunk): end the workers now rather than after their chunks.
+        for process in list(getattr(executor, "_processes", {}).values()):
+            process.terminate()
+        executor.shutdown(wait=False, cancel_futures=True)
+        raise
+    executor.shutdown(wait=True)

@@ -1,0 +1,135 @@
+"""What a sweep runs: points (one value per axis) crossed with cases, cut into chunks.
+
+Run ``r`` is case ``r % C`` at point ``r // C`` (C cases): points vary slowest, so
+the runs of one point are contiguous and its aggregates can be taken as soon as
+they are all in. A :class:`Chunk` is a contiguous range of runs with everything
+needed to run it anywhere (a worker process, a Dask worker on another machine):
+the base configuration, the axes, the values of the points it touches and the
+cases. Its result depends on nothing else, so it is the same wherever it ran.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..bench.suites import Suite
+from ..cases import Case
+from ..config import Config
+from .axes import Axis
+
+__all__ = ["ENGINES", "Chunk", "SweepPlan"]
+
+ENGINES = ("runs", "vector", "mujoco-batch")
+"""How a chunk is run: ``runs`` one ``posectl run`` after the other (any backend),
+``vector`` the vectorized kinematic engine, ``mujoco-batch`` many MuJoCo robots
+stepped together."""
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """A contiguous range of a sweep's runs, self-contained.
+
+    Attributes
+    ----------
+    index : int
+        The chunk's position in the sweep.
+    start, stop : int
+        Its runs, ``range(start, stop)``.
+    first_point : int
+        The point of run ``start``; ``values[i]`` is point ``first_point + i``.
+    values : ndarray, shape (k, len(axes))
+        The axis values of the points the chunk touches.
+    base : Config
+        The configuration every point starts from.
+    axes : tuple of Axis
+        What the columns of ``values`` set.
+    cases : tuple of Case
+        Every case of the suite (run ``r`` drives case ``r % len(cases)``).
+    engine : str
+        One of :data:`ENGINES`.
+    """
+
+    index: int
+    start: int
+    stop: int
+    first_point: int
+    values: NDArray[np.float64]
+    base: Config
+    axes: tuple[Axis, ...]
+    cases: tuple[Case, ...]
+    engine: str
+
+    @property
+    def runs(self) -> int:
+        """Number of runs in the chunk."""
+        return self.stop - self.start
+
+    def point_of(self, run: int) -> int:
+        """The point of run ``run`` (a sweep-wide index)."""
+        return run // len(self.cases)
+
+    def case_of(self, run: int) -> Case:
+        """The case of run ``run``."""
+        return self.cases[run % len(self.cases)]
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    """Every run of a sweep.
+
+    Attributes
+    ----------
+    axes : tuple of Axis
+        The settings varied.
+    points : ndarray, shape (P, len(axes))
+        The axis values of each point.
+    suite : Suite
+        The cases every point runs.
+    base : Config
+        Defaults, ``--config FILE`` and the command-line options.
+    engine : str
+        One of :data:`ENGINES`.
+    chunk_runs : int
+        Runs per chunk.
+    """
+
+    axes: tuple[Axis, ...]
+    points: NDArray[np.float64]
+    suite: Suite
+    base: Config
+    engine: str
+    chunk_runs: int
+
+    @property
+    def runs(self) -> int:
+        """Runs in all: points times cases."""
+        return len(self.points) * len(self.suite.cases)
+
+    @property
+    def chunk_count(self) -> int:
+        """Number of chunks."""
+        return math.ceil(self.runs / self.chunk_runs) if self.runs else 0
+
+    def chunks(self) -> Iterator[Chunk]:
+        """The chunks, in order."""
+        cases = len(self.suite.cases)
+        for index in range(self.chunk_count):
+            start = index * self.chunk_runs
+            stop = min(start + self.chunk_runs, self.runs)
+            first, last = start // cases, (stop - 1) // cases
+            yield Chunk(
+                index,
+                start,
+                stop,
+                first,
+                self.points[first : last + 1].copy(),
+                self.base,
+                self.axes,
+                self.suite.cases,
+                self.engine,
+            )
