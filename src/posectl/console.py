@@ -11,11 +11,12 @@ from rich.progress import Progress, ProgressColumn
 __all__ = ["ProgressLine", "err", "out"]
 
 # soft_wrap: a line is never cut or broken by rich (paths, commands to copy); the
-# terminal wraps it if it must. Tables still lay out to the width.
-out = Console(highlight=False, soft_wrap=True)
+# terminal wraps it if it must. Tables still lay out to the width. emoji=False: user
+# text such as --grid k1=0.1:x:3 is printed as typed, not with :x: as an emoji.
+out = Console(highlight=False, soft_wrap=True, emoji=False)
 """Results and summaries (stdout)."""
 
-err = Console(stderr=True, highlight=False, soft_wrap=True)
+err = Console(stderr=True, highlight=False, soft_wrap=True, emoji=False)
 """Errors, warnings, notes and progress (stderr), so stdout stays clean for pipes."""
 
 

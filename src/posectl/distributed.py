@@ -20,7 +20,7 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 
-def connect(address: str, timeout_s: float = 10.0) -> Any:
+def connect(address: str, timeout_s: float = 5.0) -> Any:
     """A ``dask.distributed.Client`` of the scheduler at ``address``
     (``tcp://host:8786``), or a one-line ConfigError."""
     try:
@@ -31,7 +31,7 @@ def connect(address: str, timeout_s: float = 10.0) -> Any:
             "pip install 'posectl[dask]'"
         ) from None
     try:
-        return Client(address, timeout=timeout_s, set_as_default=False)
+        return Client(address, timeout=timeout_s)
     except (OSError, TimeoutError, ValueError) as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ConfigError(

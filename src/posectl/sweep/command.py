@@ -166,6 +166,11 @@ def _sweep(
             raise ConfigError(
                 f"--traces {point}: no such point; expected 0 to {len(plan.points) - 1}"
             )
+    client = None
+    if scheduler is not None:  # a cluster that does not answer is found before any run
+        from ..distributed import connect
+
+        client = connect(scheduler)
     out = out_dir or default_run_dir(Path("runs") / "sweep")
     prepare_out_dir(out)
     sink = ResultSink(
@@ -178,6 +183,7 @@ def _sweep(
             sink,
             jobs=jobs,
             scheduler=scheduler,
+            client=client,
             on_chunk=lambda result: progress.update(sink.done, began),
         )
     aggregates = sink.finish()

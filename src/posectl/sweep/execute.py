@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from typing import Any
 
 from ..bench.execute import default_jobs
 from .chunks import ChunkResult, run_chunk
@@ -70,6 +71,7 @@ def execute_sweep(
     *,
     jobs: int | None = None,
     scheduler: str | None = None,
+    client: Any = None,
     on_chunk: ChunkCallback | None = None,
 ) -> SweepRun:
     """Run every chunk of ``plan`` into ``sink``.
@@ -85,6 +87,9 @@ def execute_sweep(
         Not used with ``scheduler``.
     scheduler : str or None
         Address of a running Dask scheduler to send the chunks to.
+    client : distributed.Client or None
+        A client of that scheduler already connected (:func:`posectl.distributed.connect`),
+        closed here when the sweep ends.
     on_chunk : callable or None
         Called here after each chunk is in the sink (progress).
     """
@@ -99,7 +104,7 @@ def execute_sweep(
     if scheduler is not None:
         from ..distributed import connect, run_on_cluster, workers_of
 
-        client = connect(scheduler)
+        client = client or connect(scheduler)
         workers = workers_of(client)
         where = f"Dask cluster {scheduler} ({workers} threads)"
         try:

@@ -174,6 +174,7 @@ class ResultSink:
             chunk = self._early.pop(self._next)
             self._write(chunk)
             self._next = chunk.stop
+        self._file.flush()  # what finished is on disk, whatever happens next
         self._aggregate(complete_before=self._next)
 
     def finish(self) -> list[PointAggregate]:

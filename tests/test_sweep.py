@@ -1,0 +1,190 @@
+"""posectl sweep: axes and their one-line errors, the files, runs equal single runs,
+results independent of where they ran (local processes, a real Dask LocalCluster),
+Ctrl-C keeps what finished."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from posectl import load_config
+from posectl.bench import resolve_suite
+from posectl.bench.execute import CaseTask, case_config, run_case
+from posectl.bench.metrics import MACHINE_DEPENDENT
+from posectl.cli import main
+from posectl.errors import ConfigError
+from posectl.sweep import axis_points, parse_axes, plan_sweep, run_sweep
+from posectl.sweep.axes import point_config
+
+POSECTL = [sys.executable, "-m", "posectl.cli"]
+KINEMATIC = load_config(overrides={"run": {"backend": "kinematic"}})
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def _stable(rows: list[dict[str, str]]) -> list[dict[str, str]]:
+    """The rows without the wall-clock columns."""
+    return [{k: v for k, v in row.items() if k not in MACHINE_DEPENDENT} for row in rows]
+
+
+def test_grid_and_random_axes_cross_in_order() -> None:
+    axes = parse_axes(["k1=0.1:0.3:3", "phi_norm=1:100:3:log"], ["k3=0.5:5"], samples=4)
+    points = axis_points(axes, 4, seed=1)
+    assert points.shape == (3 * 3 * 4, 3)
+    assert np.allclose(points[::12, 0], [0.1, 0.2, 0.3])  # the first grid axis varies slowest
+    assert np.allclose(points[:12:4, 1], [1.0, 10.0, 100.0])
+    draws = points[:4, 2]
+    assert np.all((draws >= 0.5) & (draws <= 5.0)) and len(set(draws)) == 4
+    assert np.array_equal(points[4:8, 2], draws)  # the same draws at every grid point
+    assert np.array_equal(axis_points(axes, 4, seed=1), points)  # seeded
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--grid", "kk=0:1:3"], "--grid 'kk=0:1:3': unknown setting 'kk'; see `posectl config`"),
+        (["--grid", "k1=1.5:0.1:3"], "--grid 'k1=1.5:0.1:3': FIRST = 1.5 > LAST = 0.1"),
+        (["--grid", "k1=0.1:1.5:0"], "--grid 'k1=0.1:1.5:0': COUNT = '0'; expected an integer >= 1"),
+        (["--grid", "k1=0:1.5:3"], "FIRST = 0 is outside k1's bounds; expected a finite number > 0"),
+        (["--grid", "yaw_tol=1:200:3"], "LAST = 200 is outside yaw_tol's bounds"),
+        (["--grid", "k1=0.1:x:3"], "--grid 'k1=0.1:x:3': LAST = 'x' is not a number"),
+        (["--grid", "k1=0.1:1.5"], "--grid 'k1=0.1:1.5': expected KEY=FIRST:LAST:COUNT[:log]"),
+        (["--grid", "formulation=1:2:2"], "formulation is not a number"),
+        (["--grid", "dt=0.01:0.1:2"], "'dt' is in several sections (kinematic, mujoco)"),
+        (["--grid", "k1=-1:1:3:log"], "log spacing needs FIRST > 0"),
+        (["--random", "k3=0.5:5"], "--random needs --samples N"),
+        (["--grid", "k1=0.1:1:2", "--grid", "control.k1=0.2:1:2"], "already swept"),
+        ([], "no axis"),
+        (["--grid", "k1=0.1:1:2", "--backend", "coppeliasim"], "a sweep runs on kinematic or mujoco"),
+        (["--grid", "k1=0.1:1:2", "--suite", "random:0:1"], "--suite 'random:0:1'"),
+        (["--grid", "k1=0.1:1:2", "--traces", "5"], "--traces 5: no such point; expected 0 to 1"),
+    ],
+)
+def test_bad_axes_get_one_line_and_exit_2_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], message: str
+) -> None:
+    out = tmp_path / "out"
+    status = main(["sweep", "--backend", "kinematic", *args, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.startswith("posectl: error: ") and message in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_a_sweep_writes_its_files_and_every_run_equals_a_single_run(tmp_path: Path) -> None:
+    suite = resolve_suite("random:3:4")
+    plan = plan_sweep(KINEMATIC, suite, grid=["k1=0.3:1.2:2", "k3=1:4:2"], engine="runs")
+    result = run_sweep(plan, tmp_path, jobs=1)
+    names = {p.name for p in result.files}
+    for name in ("runs.csv", "points.csv", "best.csv", "sweep.json", "report.html"):
+        assert name in names
+    assert {"heatmap-success.png", "heatmap-time.png"} <= names
+    rows = _rows(tmp_path / "runs.csv")
+    assert len(rows) == plan.runs == 12 and len(result.aggregates) == 4
+    for row in rows:
+        point, case = int(row["point"]), suite.cases[int(row["run"]) % 3]
+        config = point_config(KINEMATIC, plan.axes, plan.points[point])
+        assert float(row["k1"]) == config.control.k1 and row["case"] == case.name
+        single = run_case(CaseTask(0, "single", case, case_config(config, case))).metrics
+        assert row["reason"] == single.reason and int(row["steps"]) == single.steps
+        assert float(row["position_error_m"]) == single.position_error_m
+        assert float(row["path_length_m"]) == single.path_length_m
+    points = _rows(tmp_path / "points.csv")
+    unstable = {row["k1"]: row["predicted_unstable"] for row in points}
+    assert unstable == {"0.3": "false", "1.2": "true"}  # max(k1, k2) >= 1, the bearing law
+    info = json.loads((tmp_path / "sweep.json").read_text())
+    assert info["runs_done"] == 12 and info["versions"]["numpy"]
+
+
+def test_one_axis_draws_lines_and_parquet_has_the_csv_rows(tmp_path: Path) -> None:
+    pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    plan = plan_sweep(KINEMATIC, resolve_suite("random:2:0"), grid=["k3=0.5:4:3:log"])
+    result = run_sweep(plan, tmp_path, jobs=1)
+    assert "line-metrics.png" in {p.name for p in result.files}
+    table = pq.read_table(tmp_path / "runs.parquet")
+    rows = _rows(tmp_path / "runs.csv")
+    assert table.num_rows == len(rows) == 6
+    assert table.column("case").to_pylist() == [row["case"] for row in rows]
+
+
+def test_results_do_not_depend_on_where_they_ran(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    suite = resolve_suite("random:4:2")
+    plan = plan_sweep(KINEMATIC, suite, grid=["k1=0.3:1.1:3"], chunk_runs=2)
+    run_sweep(plan, tmp_path / "here", jobs=1)
+    run_sweep(plan, tmp_path / "local", jobs=2)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        status = main(["sweep", "-q", "--backend", "kinematic", "--grid", "k1=0.3:1.1:3",
+                       "--suite", "random:4:2", "--chunk-runs", "2", "--scheduler",
+                       cluster.scheduler_address, "--out", str(tmp_path / "dask")])  # fmt: skip
+    assert status in (0, 1)
+    here = _stable(_rows(tmp_path / "here" / "runs.csv"))
+    assert len(here) == 12
+    assert _stable(_rows(tmp_path / "local" / "runs.csv")) == here
+    assert _stable(_rows(tmp_path / "dask" / "runs.csv")) == here
+    info = json.loads((tmp_path / "dask" / "sweep.json").read_text())
+    assert info["where"].startswith("Dask cluster tcp://")
+    assert len(info["workers"]) == 2  # both workers ran chunks
+    for name in ("points.csv", "best.csv"):
+        assert (tmp_path / "dask" / name).read_text() == (tmp_path / "here" / name).read_text()
+
+
+def test_a_scheduler_that_does_not_answer_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("distributed")
+    status = main(["sweep", "--backend", "kinematic", "--grid", "k1=0.3:1:2", "--scheduler",
+                   "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert status == 2 and err.startswith("posectl: error: --scheduler 'tcp://127.0.0.1:9'")
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_ctrl_c_keeps_and_reports_what_finished(tmp_path: Path) -> None:
+    out = tmp_path / "D"
+    process = subprocess.Popen(
+        [*POSECTL, "sweep", "--backend", "mujoco", "--engine", "runs", "--grid",
+         "k1=0.2:0.9:40", "--suite", "reference", "--jobs", "2", "--chunk-runs", "2",
+         "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    runs = out / "runs.csv"
+    deadline = time.monotonic() + 120.0
+    while time.monotonic() < deadline:  # wait for finished runs on disk, not a fixed time
+        if runs.exists() and len(runs.read_text().splitlines()) > 3:
+            break
+        time.sleep(0.1)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr and "posectl: interrupted: " in stderr
+    rows = _rows(runs)
+    assert 3 <= len(rows) < 40 * 14
+    assert f"posectl: interrupted: {len(rows)} of 560 runs finished" in stderr
+    info = json.loads((out / "sweep.json").read_text())
+    assert info["interrupted"] is True and info["runs_done"] == len(rows)
+    assert (out / "report.html").exists() and (out / "points.csv").exists()
+
+
+def test_the_library_refuses_a_point_outside_the_bounds() -> None:
+    with pytest.raises(ConfigError, match="outside phi_norm's bounds"):
+        plan_sweep(KINEMATIC, resolve_suite(), grid=["phi_norm=0:5:3"])
+
+
