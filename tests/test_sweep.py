@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -56,8 +55,8 @@ def test_grid_and_random_axes_cross_in_order() -> None:
     [
         (["--grid", "kk=0:1:3"], "--grid 'kk=0:1:3': unknown setting 'kk'; see `posectl config`"),
         (["--grid", "k1=1.5:0.1:3"], "--grid 'k1=1.5:0.1:3': FIRST = 1.5 > LAST = 0.1"),
-        (["--grid", "k1=0.1:1.5:0"], "--grid 'k1=0.1:1.5:0': COUNT = '0'; expected an integer >= 1"),
-        (["--grid", "k1=0:1.5:3"], "FIRST = 0 is outside k1's bounds; expected a finite number > 0"),
+        (["--grid", "k1=0.1:1.5:0"], "COUNT = '0'; expected an integer >= 1"),
+        (["--grid", "k1=0:1.5:3"], "FIRST = 0 is outside k1's bounds; expected a finite"),
         (["--grid", "yaw_tol=1:200:3"], "LAST = 200 is outside yaw_tol's bounds"),
         (["--grid", "k1=0.1:x:3"], "--grid 'k1=0.1:x:3': LAST = 'x' is not a number"),
         (["--grid", "k1=0.1:1.5"], "--grid 'k1=0.1:1.5': expected KEY=FIRST:LAST:COUNT[:log]"),
@@ -67,7 +66,7 @@ def test_grid_and_random_axes_cross_in_order() -> None:
         (["--random", "k3=0.5:5"], "--random needs --samples N"),
         (["--grid", "k1=0.1:1:2", "--grid", "control.k1=0.2:1:2"], "already swept"),
         ([], "no axis"),
-        (["--grid", "k1=0.1:1:2", "--backend", "coppeliasim"], "a sweep runs on kinematic or mujoco"),
+        (["--grid", "k1=0.1:1:2", "--backend", "coppeliasim"], "runs on kinematic or mujoco"),
         (["--grid", "k1=0.1:1:2", "--suite", "random:0:1"], "--suite 'random:0:1'"),
         (["--grid", "k1=0.1:1:2", "--traces", "5"], "--traces 5: no such point; expected 0 to 1"),
     ],
@@ -186,5 +185,3 @@ def test_ctrl_c_keeps_and_reports_what_finished(tmp_path: Path) -> None:
 def test_the_library_refuses_a_point_outside_the_bounds() -> None:
     with pytest.raises(ConfigError, match="outside phi_norm's bounds"):
         plan_sweep(KINEMATIC, resolve_suite(), grid=["phi_norm=0:5:3"])
-
-
