@@ -133,7 +133,15 @@ def test_results_do_not_depend_on_where_they_ran(tmp_path: Path) -> None:
         status = main(["sweep", "-q", "--backend", "kinematic", "--grid", "k1=0.3:1.1:3",
                        "--suite", "random:4:2", "--chunk-runs", "2", "--scheduler",
                        cluster.scheduler_address, "--out", str(tmp_path / "dask")])  # fmt: skip
-    assert status in (0, 1)
+        assert status in (0, 1)
+        bench = ["bench", "-q", "--backend", "kinematic", "--suite", "random:4:2", "--setting",
+                 "k1=0.3", "--setting", "ik", "--no-plots"]  # fmt: skip
+        assert main([*bench, "--scheduler", cluster.scheduler_address,
+                     "--out", str(tmp_path / "bench-dask")]) in (0, 1)  # fmt: skip
+    assert main([*bench, "--jobs", "1", "--out", str(tmp_path / "bench-here")]) in (0, 1)
+    bench_here = _stable(_rows(tmp_path / "bench-here" / "cases.csv"))
+    assert len(bench_here) == 8
+    assert _stable(_rows(tmp_path / "bench-dask" / "cases.csv")) == bench_here
     here = _stable(_rows(tmp_path / "here" / "runs.csv"))
     assert len(here) == 12
     assert _stable(_rows(tmp_path / "local" / "runs.csv")) == here

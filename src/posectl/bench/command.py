@@ -81,6 +81,9 @@ def bench_command() -> click.Command:
     @click.option("--jobs", "-j", type=click.IntRange(min=1), default=None,
                   help="Worker processes. Default: one per CPU; 1 runs everything in this "
                   "process.")  # fmt: skip
+    @click.option("--scheduler", default=None, metavar="ADDRESS",
+                  help="Send the runs to the Dask scheduler at ADDRESS (tcp://host:8786) "
+                  "instead of local processes; needs posectl[dask].")  # fmt: skip
     @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
                   help="Results folder. Default: a new timestamped folder under "
                   "runs/bench/.")  # fmt: skip
@@ -101,6 +104,7 @@ def _bench(
     cases_file: Path | None,
     specs: tuple[str, ...],
     jobs: int | None,
+    scheduler: str | None,
     out_dir: Path | None,
     traces: bool,
     no_plots: bool,
@@ -134,15 +138,25 @@ def _bench(
     out = out_dir or default_run_dir(Path("runs") / "bench")
     if out.exists() and not out.is_dir():  # found now rather than after every run
         raise ConfigError(f"--out {str(out)!r}: exists and is not a folder")
+    client = None
+    if scheduler is not None:  # before any run: a cluster that does not answer is one line
+        from ..distributed import connect
+
+        client = connect(scheduler)
     total = len(settings) * len(chosen.cases)
-    with _Progress(total, quiet) as progress:
-        bench = run_bench(
-            chosen,
-            settings,
-            jobs=jobs,
-            trace_dir=out / "runs" if traces else None,
-            on_result=progress.update,
-        )
+    try:
+        with _Progress(total, quiet) as progress:
+            bench = run_bench(
+                chosen,
+                settings,
+                jobs=jobs,
+                trace_dir=out / "runs" if traces else None,
+                on_result=progress.update,
+                client=client,
+            )
+    finally:
+        if client is not None:
+            client.close()
     aggregates = aggregate_bench(bench)
     prepare_out_dir(out)
     figures: list[Path] = []

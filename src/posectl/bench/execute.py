@@ -25,6 +25,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -253,6 +254,7 @@ def run_bench(
     jobs: int | None = None,
     trace_dir: Path | None = None,
     on_result: ProgressCallback | None = None,
+    client: Any = None,
 ) -> BenchResult:
     """Run every case of ``suite`` under every setting.
 
@@ -268,6 +270,9 @@ def run_bench(
         Where to keep each run's ``summary.json`` and ``trace.csv``, or None.
     on_result : callable or None
         Progress callback, see :data:`ProgressCallback`.
+    client : distributed.Client or None
+        A client of a Dask cluster (:func:`posectl.distributed.connect`): the runs
+        of embedded simulators are sent there as tasks instead of to local processes.
 
     Raises
     ------
@@ -291,8 +296,13 @@ def run_bench(
         if cases and _external(tasks[s * len(cases)].config)
     )
     pooled = [task for task in tasks if task.setting not in external]
-    workers = min(jobs or default_jobs(), len(pooled))
-    if workers <= 1:
+    if client is not None:
+        from ..distributed import workers_of
+
+        workers = workers_of(client)
+    else:
+        workers = min(jobs or default_jobs(), len(pooled))
+    if workers <= 1 and client is None:
         pooled, workers = [], 1
     results: list[CaseResult | None] = [None] * len(tasks)
     done = 0
@@ -306,7 +316,11 @@ def run_bench(
         if result.metrics.reason == "interrupted":
             raise KeyboardInterrupt
 
-    if pooled:
+    if pooled and client is not None:
+        from ..distributed import run_on_cluster
+
+        run_on_cluster(client, run_case, pooled, lambda t, r: finished(r, t), window=2 * workers)
+    elif pooled:
         _run_pooled(pooled, workers, finished)
     pooled_indices = {task.index for task in pooled}
     for task in tasks:
