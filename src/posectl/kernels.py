@@ -9,9 +9,11 @@ function: it is written with NumPy's ufuncs (``np.arctan2``, ``np.hypot``, ``np.
 * called with floats from code compiled by numba, it runs inside one fused loop per
   robot (the vectorized engine of ``posectl sweep``), from the same source.
 
-:func:`jitable` marks such a function. It returns the function unchanged; where numba
-is installed it also registers it, so that numba-compiled code may call it (numba's
-``register_jitable``). Nothing here compiles anything: importing posectl stays cheap.
+:func:`jitable` marks such a function and returns it unchanged. Nothing here imports
+numba or compiles anything, so importing posectl stays cheap (numba's own import costs
+0.3-0.7 s): the sweep engine calls :func:`register_with_numba` before it compiles,
+which registers every marked kernel with numba (``register_jitable``) so that
+numba-compiled code may call it, and teaches numba :func:`select` on scalars.
 
 Rules for a kernel: no Python ``if`` on values (use :func:`select`), no ``math.*``
 (use the ``np.*`` ufunc), no allocation of arrays, state passed in and returned
@@ -25,7 +27,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["jitable", "select"]
+__all__ = ["KERNELS", "jitable", "register_with_numba", "select"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -36,6 +38,43 @@ def select(condition: Any, if_true: Any, if_false: Any) -> Any:
     return np.where(condition, if_true, if_false)
 
 
+KERNELS: list[Callable[..., Any]] = []
+"""Every function marked :func:`jitable`, in the order they were defined."""
+
+_registered: set[int] = set()
+
+
 def jitable(function: F) -> F:
     """Mark ``function`` as an elementwise kernel (see the module's rules)."""
+    KERNELS.append(function)
+    if _registered:  # numba is in use already: a kernel defined later joins at once
+        register_with_numba()
     return function
+
+
+def register_with_numba() -> None:
+    """Make every kernel (and :func:`select`) callable from numba-compiled code.
+
+    Idempotent; imports numba (``ImportError`` where it is not installed). Inside
+    compiled code, :func:`select` on scalars is a plain branch (``a if c else b``).
+    """
+    from numba import types
+    from numba.extending import overload, register_jitable
+
+    if not _registered:
+
+        @overload(select)
+        def _select_scalar(condition: Any, if_true: Any, if_false: Any) -> Any:
+            if isinstance(condition, types.Boolean | types.Number):
+
+                def branch(condition: Any, if_true: Any, if_false: Any) -> Any:
+                    return if_true if condition else if_false
+
+                return branch
+            return None
+
+        _registered.add(id(select))
+    for function in KERNELS:
+        if id(function) not in _registered:
+            register_jitable(function)
+            _registered.add(id(function))
