@@ -1,0 +1,132 @@
+"""The bench's per-run metrics taken row by row, without keeping the trace.
+
+:mod:`posectl.bench.metrics` computes a run's metrics from its whole trace; the
+vectorized engine keeps no trace (a million runs would not fit), so it feeds each
+row the trace would have had into :func:`metrics_row` and reads the metrics out
+with :func:`metrics_result` at the end. Both are elementwise kernels
+(:mod:`posectl.kernels`): on floats inside the engine's compiled loop, or on arrays
+of shape (N,) for N runs at once. They follow the definitions of
+:mod:`posectl.bench.metrics` step for step (docs/bench.md): path length and total
+rotation from the ground-truth poses, the largest normalized wheel speed, direction
+reversals of the sent forward speed (ignoring |v| <= 1 mm/s), translate/rotate
+switches, control effort (each row's command held until the next row) and the RMS
+jerk of v and omega (the robot at rest one period before the first row). Sums are
+taken in row order, so they agree with NumPy's pairwise sums to rounding (1e-12
+relative).
+
+The state is a tuple of :data:`STATE_SIZE` values per run, starting at
+:func:`metrics_start`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..bench.metrics import REVERSAL_SPEED_M_S
+from ..kernels import jitable, select
+
+__all__ = [
+    "MODE_OTHER",
+    "MODE_ROTATE",
+    "MODE_TRANSLATE",
+    "STATE_SIZE",
+    "metrics_result",
+    "metrics_row",
+    "metrics_start",
+]
+
+MODE_OTHER, MODE_TRANSLATE, MODE_ROTATE = 0.0, 1.0, 2.0
+"""How a row's regime is passed: translate, rotate, or anything else (reached, stop)."""
+
+STATE_SIZE = 21
+
+
+@jitable
+def metrics_start(zero: Any) -> tuple[Any, ...]:
+    """The state before the first row; ``zero`` is 0.0 or an array of zeros (N,)."""
+    return (
+        zero,  # 0 rows seen
+        zero, zero, zero,  # 1-3 previous true x, y (m), yaw (rad)
+        zero, zero,  # 4 path length (m), 5 total rotation (rad)
+        zero,  # 6 largest |wheel speed| sent (rad/s)
+        zero, zero,  # 7 sign of the last forward speed beyond the threshold, 8 reversals
+        zero, zero,  # 9 last regime (translate/rotate), 10 switches
+        zero, zero,  # 11 previous row's phi_r_n^2 + phi_l_n^2, 12 control effort
+        zero, zero, zero,  # 13 previous t, 14 previous v, 15 previous omega
+        zero, zero,  # 16 and 17: sums of squared second differences of v and omega
+        zero, zero, zero,  # 18 t, 19 v, 20 omega of the row before the previous one
+    )  # fmt: skip
+
+
+@jitable
+def _second(before: Any, now: Any, after: Any, h1: Any, h2: Any) -> Any:
+    """The three-point second difference of :func:`posectl.bench.metrics.rms_jerk`."""
+    return 2.0 * ((after - now) / h2 - (now - before) / h1) / (h1 + h2)
+
+
+@jitable
+def metrics_row(
+    state: tuple[Any, ...],
+    t: Any, x: Any, y: Any, yaw: Any, phi_r_n: Any, phi_l_n: Any, mode: Any,
+    wheel_radius: Any, half_track: Any,
+) -> tuple[Any, ...]:  # fmt: skip
+    """The state after one more trace row: time ``t`` (s), ground-truth pose (m, m,
+    rad), the normalized wheel speeds sent (rad/s), the regime (:data:`MODE_TRANSLATE`,
+    :data:`MODE_ROTATE` or :data:`MODE_OTHER`), for a robot of ``wheel_radius`` and
+    ``half_track`` (m)."""
+    rows = state[0]
+    later = rows > 0.0
+    step_yaw = yaw - state[3]
+    wrapped = np.mod(step_yaw + np.pi, 2.0 * np.pi) - np.pi
+    path = state[4] + select(later, np.hypot(x - state[1], y - state[2]), 0.0)
+    rotation = state[5] + select(later, np.abs(wrapped), 0.0)
+    largest = np.maximum(state[6], np.maximum(np.abs(phi_r_n), np.abs(phi_l_n)))
+    v = wheel_radius * (phi_r_n + phi_l_n) / 2.0
+    omega = wheel_radius * (phi_r_n - phi_l_n) / (2.0 * half_track)
+    moving = np.abs(v) > REVERSAL_SPEED_M_S
+    sign = select(moving, np.sign(v), state[7])
+    reversals = state[8] + select(moving & (state[7] != 0.0) & (sign != state[7]), 1.0, 0.0)
+    regime = (mode == MODE_TRANSLATE) | (mode == MODE_ROTATE)
+    switched = regime & (state[9] != 0.0) & (mode != state[9])
+    switches = state[10] + select(switched, 1.0, 0.0)
+    last_regime = select(regime, mode, state[9])
+    squares = phi_r_n * phi_r_n + phi_l_n * phi_l_n
+    effort = state[12] + select(later, state[11] * (t - state[13]), 0.0)
+    # The second difference centred on the previous row, once this row is known; the
+    # row before the first is the robot at rest one period earlier.
+    # select evaluates both branches: the periods are 1 before there are two rows.
+    h2 = select(later, t - state[13], 1.0)
+    first_inner = rows <= 1.0
+    h1 = select(first_inner, h2, state[13] - state[18])
+    v_before = select(first_inner, 0.0, state[19])
+    omega_before = select(first_inner, 0.0, state[20])
+    jerk_v = state[16] + select(later, _second(v_before, state[14], v, h1, h2) ** 2, 0.0)
+    jerk_omega = state[17] + select(
+        later, _second(omega_before, state[15], omega, h1, h2) ** 2, 0.0
+    )
+    return (
+        rows + 1.0, x, y, yaw, path, rotation, largest, sign, reversals, last_regime,
+        switches, squares, effort, t, v, omega, jerk_v, jerk_omega, state[13], state[14],
+        state[15],
+    )  # fmt: skip
+
+
+@jitable
+def metrics_result(state: tuple[Any, ...]) -> tuple[Any, ...]:
+    """(path length m, total rotation rad, largest wheel speed rad/s, direction
+    reversals, regime switches, control effort rad^2/s, RMS jerk of v m/s^3, RMS jerk of
+    omega rad/s^3) of the rows seen."""
+    inner = np.maximum(state[0] - 1.0, 1.0)
+    some = state[0] >= 2.0
+    return (
+        state[4],
+        state[5],
+        state[6],
+        state[8],
+        state[10],
+        state[12],
+        select(some, np.sqrt(state[16] / inner), 0.0),
+        select(some, np.sqrt(state[17] / inner), 0.0),
+    )
