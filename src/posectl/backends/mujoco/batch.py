@@ -99,7 +99,7 @@ class MujocoBatch:
     @property
     def time(self) -> NDArray[np.float64]:
         """Each robot's simulated time since its reset, s (N,)."""
-        seconds: NDArray[np.float64] = self.steps * self.dt
+        seconds: NDArray[np.float64] = self.steps.astype(np.float64) * self.dt
         return seconds
 
     def command(self, wheels: NDArray[np.float64]) -> None:
