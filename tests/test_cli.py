@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 import tomllib
 from pathlib import Path
 
@@ -206,7 +205,10 @@ def test_interrupt_stops_and_writes_results(tmp_path: Path, sig: signal.Signals)
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "COLUMNS": "120"},
     )  # fmt: skip
-    time.sleep(5.0)  # imports (about 1 s here), then seconds of the 19 s realtime run
+    assert process.stderr is not None
+    for _ in range(2):  # progress lines: the first at step 1, the next seconds into the run
+        line = process.stderr.readline()
+        assert line.startswith("posectl: kinematic t "), line
     process.send_signal(sig)
     _, stderr = process.communicate(timeout=30)
     assert process.returncode == 130, stderr

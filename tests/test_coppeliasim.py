@@ -291,16 +291,22 @@ def test_a_paused_simulation_holds_the_run_until_it_resumes() -> None:
         assert len(set(result.trace["t"])) == len(result.trace)  # time never stood still
 
 
-def _interrupt_during(server: Standin, step: int, signals: int) -> None:
-    """Send SIGINT to this process ``signals`` times while the server handles a sim.step."""
+def _interrupt_during(
+    server: Standin, step: int, signals: int, remote: Remote | None = None
+) -> None:
+    """Send SIGINT to this process ``signals`` times while the server handles a sim.step;
+    before the second, wait until the client's handler has taken the first (``remote``)."""
     main = threading.main_thread().ident
     assert main is not None
 
     def hook(func: str) -> None:
         if func == "sim.step" and server.world.total_steps == step:
-            for _ in range(signals):
+            for index in range(signals):
                 signal.pthread_kill(main, signal.SIGINT)
-                time.sleep(0.05)  # the client is blocked waiting for this reply
+                if index + 1 < signals and remote is not None:
+                    deadline = time.monotonic() + 30.0  # the client is blocked in this call
+                    while not remote._interrupted and time.monotonic() < deadline:
+                        time.sleep(0.001)
 
     server.on_request = hook
 
@@ -321,8 +327,8 @@ def test_ctrl_c_waits_for_the_call_in_progress_then_stops_the_wheels() -> None:
 @pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals")
 def test_a_second_ctrl_c_breaks_the_call_and_a_new_connection_cleans_up() -> None:
     with Standin(goal=Pose.from_deg(2, 1, 90)) as server:
-        _interrupt_during(server, step=10, signals=2)
         backend = from_config(_config(server))
+        _interrupt_during(server, step=10, signals=2, remote=backend.remote)
         result = run(_config(server), backend=backend)
         assert result.reason == "interrupted" and not backend.remote.usable
         backend.close()

@@ -279,6 +279,7 @@ class _Progress(ProgressLine):
 
     def __init__(self, config: Config, quiet: bool) -> None:
         self.limit = config.run.time_limit
+        self.backend = config.run.backend
         super().__init__(
             quiet,
             TextColumn("[bold]posectl[/] {task.fields[backend]}"),
@@ -290,6 +291,12 @@ class _Progress(ProgressLine):
             backend=config.run.backend,
             state="",
         )
+
+    def describe(self) -> str:
+        task = self.progress.tasks[0] if self.progress is not None else None
+        t = task.completed if task else 0.0
+        state = task.fields.get("state", "") if task else ""
+        return f"posectl: {self.backend} t {t:.2f}/{self.limit:g} s {state}".rstrip()
 
     def update(self, t: float, pose: Pose, step: ControlStep) -> None:
         """The loop's on_step callback."""

@@ -3,6 +3,7 @@ display that ``--quiet`` silences. Shared by every command so they print alike."
 
 from __future__ import annotations
 
+import time
 from typing import Any, Self
 
 from rich.console import Console
@@ -22,6 +23,10 @@ err = Console(stderr=True, highlight=False, soft_wrap=True)
 class ProgressLine:
     """A transient rich progress display on stderr, or nothing at all when ``quiet``.
 
+    Where stderr is not a terminal (a log file, a pipe, CI) a live display cannot be
+    drawn: one plain line (:meth:`describe`) is printed at the first update and then
+    every :attr:`interval_s` seconds, so a long job still shows that it runs.
+
     Parameters
     ----------
     quiet : bool
@@ -39,6 +44,18 @@ class ProgressLine:
     ) -> None:
         self.progress = None if quiet else Progress(*columns, console=err, transient=True)
         self._task = self.progress.add_task("", total=total, **fields) if self.progress else None
+        self._plain = not quiet and not err.is_terminal
+        self._printed_at: float | None = None
+
+    interval_s = 5.0
+    """Seconds between two plain progress lines on a non-terminal stderr."""
+
+    def describe(self) -> str:
+        """The plain progress line (for a non-terminal stderr); commands override it."""
+        if self.progress is None or self._task is None:
+            return ""
+        task = self.progress.tasks[0]
+        return f"posectl: {task.completed:g}/{task.total:g}"
 
     @property
     def active(self) -> bool:
@@ -49,6 +66,11 @@ class ProgressLine:
         """Update the task (``completed=...``, fields); nothing when quiet."""
         if self.progress is not None and self._task is not None:
             self.progress.update(self._task, **changes)
+            if self._plain:
+                now = time.monotonic()
+                if self._printed_at is None or now - self._printed_at >= self.interval_s:
+                    self._printed_at = now
+                    err.print(self.describe(), markup=False, highlight=False)
 
     def __enter__(self) -> Self:
         if self.progress is not None:

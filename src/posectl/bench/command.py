@@ -207,6 +207,11 @@ class _Progress(ProgressLine):
             failed=0,
         )
 
+    def describe(self) -> str:
+        task = self.progress.tasks[0] if self.progress is not None else None
+        done, total = (int(task.completed), int(task.total or 0)) if task else (0, 0)
+        return f"posectl bench: {done}/{total} runs, {self.failed} not reached"
+
     def update(self, result: CaseResult, done: int, total: int) -> None:
         self.failed += 0 if result.metrics.reached else 1
         self.show(completed=done, failed=self.failed)
