@@ -235,7 +235,18 @@ class _Progress(ProgressLine):
             total=total,
             rate="-",
         )
+        self.total = total
+        self.done = 0
+        self.rate = 0.0
 
     def update(self, done: int, began: float) -> None:
-        rate = done / max(time.perf_counter() - began, 1e-9)
-        self.show(completed=done, rate=f"{rate:,.0f}")
+        self.done = done
+        self.rate = done / max(time.perf_counter() - began, 1e-9)
+        self.show(completed=done, rate=f"{self.rate:,.0f}")
+
+    def describe(self) -> str:
+        left = (self.total - self.done) / self.rate if self.rate > 0 else float("nan")
+        return (
+            f"posectl sweep: {self.done}/{self.total} runs, {self.rate:,.0f} runs/s, "
+            f"about {left:.0f} s left"
+        )
