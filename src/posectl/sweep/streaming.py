@@ -97,9 +97,9 @@ def metrics_row(
     # The second difference centred on the previous row, once this row is known; the
     # row before the first is the robot at rest one period earlier.
     # select evaluates both branches: the periods are 1 before there are two rows.
-    h2 = select(later, t - state[13], 1.0)
+    h2 = select(later & (t > state[13]), t - state[13], 1.0)
     first_inner = rows <= 1.0
-    h1 = select(first_inner, h2, state[13] - state[18])
+    h1 = select(first_inner | (state[13] <= state[18]), h2, state[13] - state[18])
     v_before = select(first_inner, 0.0, state[19])
     omega_before = select(first_inner, 0.0, state[20])
     jerk_v = state[16] + select(later, _second(v_before, state[14], v, h1, h2) ** 2, 0.0)
