@@ -65,6 +65,8 @@ def test_grid_and_random_axes_cross_in_order() -> None:
         (["--grid", "k1=-1:1:3:log"], "log spacing needs FIRST > 0"),
         (["--random", "k3=0.5:5"], "--random needs --samples N"),
         (["--grid", "k1=0.1:1:2", "--grid", "control.k1=0.2:1:2"], "already swept"),
+        (["--grid", "k1=0.1:1:2", "--grid", "k2,k1=0.2:1:2"], "[control] k1 is already swept"),
+        (["--grid", "k1,formulation=0.1:1:2"], "formulation is not a number"),
         ([], "no axis"),
         (["--grid", "k1=0.1:1:2", "--backend", "coppeliasim"], "runs on kinematic or mujoco"),
         (["--grid", "k1=0.1:1:2", "--suite", "random:0:1"], "--suite 'random:0:1'"),
@@ -81,6 +83,12 @@ def test_bad_axes_get_one_line_and_exit_2_before_anything_runs(
     assert err.startswith("posectl: error: ") and message in err, err
     assert len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_one_axis_may_set_several_settings() -> None:
+    plan = plan_sweep(KINEMATIC, resolve_suite(), grid=["k1,k2=0.2:1.2:3"])
+    configs = [point_config(KINEMATIC, plan.axes, v) for v in plan.points]
+    assert [(c.control.k1, c.control.k2) for c in configs] == [(0.2, 0.2), (0.7, 0.7), (1.2, 1.2)]
 
 
 def test_a_sweep_writes_its_files_and_every_run_equals_a_single_run(tmp_path: Path) -> None:

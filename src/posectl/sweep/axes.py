@@ -9,7 +9,9 @@ An axis is written ``KEY=FIRST:LAST[:COUNT][:log]``:
   together, one point per sample.
 
 KEY is any numeric setting, ``section.key`` or the bare key where it belongs to one
-section only (``k1``, ``kinematic.dt``), as ``posectl bench --setting`` names them.
+section only (``k1``, ``kinematic.dt``), as ``posectl bench --setting`` names them;
+several keys joined by commas share one axis (``--grid k1,k2=0.1:1.5:20`` sets both
+to each value: the K of the stability analysis).
 The points of a sweep are every combination of the grid axes' values, each crossed
 with every random sample (grid axes vary slowest, in the order given).
 
@@ -45,9 +47,10 @@ class Axis:
     Attributes
     ----------
     name : str
-        The key as written (``k1``, ``kinematic.dt``): the column in the results.
+        The key as written (``k1``, ``kinematic.dt``, ``k1,k2``): the column in the
+        results.
     section, key : str
-        Where the setting lives in the configuration.
+        Where the (first) setting lives in the configuration.
     first, last : float
         The range, in the setting's unit (inclusive).
     count : int
@@ -58,6 +61,8 @@ class Axis:
         The setting takes whole numbers (values are rounded).
     spec : str
         What the user wrote, for messages.
+    also : tuple of (str, str)
+        Further settings the axis sets to the same value (``k1,k2``).
     """
 
     name: str
@@ -69,6 +74,12 @@ class Axis:
     log: bool
     integer: bool
     spec: str
+    also: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def places(self) -> tuple[tuple[str, str], ...]:
+        """Every ``(section, key)`` the axis sets."""
+        return ((self.section, self.key), *self.also)
 
     @property
     def random(self) -> bool:
@@ -116,12 +127,16 @@ def parse_axis(spec: str, option: str, *, random: bool) -> Axis:
     name = name.strip()
     if not equals or not name:
         raise ConfigError(f"{where}: expected {shape}, e.g. {_example(random)}")
-    section, key = resolve_key(name, where)
+    names = [part.strip() for part in name.split(",")]
+    places = [resolve_key(part, where) for part in names]
+    for part, (section, key) in zip(names, places, strict=True):
+        setting = setting_of(section, key)
+        if setting.kind not in _NUMERIC:
+            raise ConfigError(
+                f"{where}: {part} is not a number ({setting.allowed()}); axes vary numbers"
+            )
+    section, key = places[0]
     setting = setting_of(section, key)
-    if setting.kind not in _NUMERIC:
-        raise ConfigError(
-            f"{where}: {name} is not a number ({setting.allowed()}); axes vary numbers"
-        )
     parts = [part.strip() for part in text.split(":")]
     log = parts[-1].lower() == "log"
     if log:
@@ -134,17 +149,22 @@ def parse_axis(spec: str, option: str, *, random: bool) -> Axis:
         raise ConfigError(f"{where}: FIRST = {first:g} > LAST = {last:g}; expected FIRST <= LAST")
     if log and first <= 0.0:
         raise ConfigError(f"{where}: log spacing needs FIRST > 0, got {first:g}")
-    for value, what in ((first, "FIRST"), (last, "LAST")):
-        try:
-            setting.check(int(value) if setting.kind == "int" else value, name)
-        except ConfigError:
+    for part, place in zip(names, places, strict=True):
+        each = setting_of(*place)
+        for value, what in ((first, "FIRST"), (last, "LAST")):
+            try:
+                each.check(int(value) if each.kind == "int" else value, part)
+            except ConfigError:
+                raise ConfigError(
+                    f"{where}: {what} = {value:g} is outside {part}'s bounds; expected "
+                    f"{each.allowed()}"
+                ) from None
+        if each.kind == "int" and not (first.is_integer() and last.is_integer()):
             raise ConfigError(
-                f"{where}: {what} = {value:g} is outside {name}'s bounds; expected "
-                f"{setting.allowed()}"
-            ) from None
-    if setting.kind == "int" and not (first.is_integer() and last.is_integer()):
-        raise ConfigError(f"{where}: {name} takes whole numbers; FIRST and LAST must be integers")
-    return Axis(name, section, key, first, last, count, log, setting.kind == "int", spec)
+                f"{where}: {part} takes whole numbers; FIRST and LAST must be integers"
+            )
+    integer = any(setting_of(*place).kind == "int" for place in places)
+    return Axis(name, section, key, first, last, count, log, integer, spec, tuple(places[1:]))
 
 
 def _example(random: bool) -> str:
@@ -186,13 +206,13 @@ def parse_axes(
     axes += [parse_axis(spec, "--random", random=True) for spec in random]
     seen: dict[tuple[str, str], str] = {}
     for axis in axes:
-        place = (axis.section, axis.key)
-        if place in seen:
-            raise ConfigError(
-                f"axis {axis.spec!r}: [{axis.section}] {axis.key} is already swept by "
-                f"{seen[place]!r}; give each setting one axis"
-            )
-        seen[place] = axis.spec
+        for place in axis.places:
+            if place in seen:
+                raise ConfigError(
+                    f"axis {axis.spec!r}: [{place[0]}] {place[1]} is already swept by "
+                    f"{seen[place]!r}; give each setting one axis"
+                )
+            seen[place] = axis.spec
     if not axes:
         raise ConfigError("no axis: give at least one --grid KEY=FIRST:LAST:COUNT or --random")
     if random and samples is None:
@@ -229,7 +249,8 @@ def point_overrides(axes: Sequence[Axis], values: Sequence[float]) -> dict[str, 
     """``{section: {key: value}}`` setting every axis to its value at one point."""
     out: dict[str, dict[str, Any]] = {}
     for axis, value in zip(axes, values, strict=True):
-        out.setdefault(axis.section, {})[axis.key] = int(value) if axis.integer else float(value)
+        for section, key in axis.places:
+            out.setdefault(section, {})[key] = int(value) if axis.integer else float(value)
     return out
 
 
