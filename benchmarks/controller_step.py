@@ -1,13 +1,14 @@
-"""Controller step time for each formulation of the velocity generator.
+"""Controller step time for each formulation of the velocity generator, N robots at once.
 
-Times :meth:`posectl.control.controller.PoseController.step` (pose error, regime,
+Times :meth:`posectl.control.lecture.LectureController.step` (pose error, regime,
 law, generator, normalization) on a fixed seeded set of poses and goals, half of
 them inside the tolerance (rotate regime), for ``pinv`` (formulation 1, the 3x2
-pseudo-inverse) and ``ik`` (formulation 2, (v, omega) then inverse kinematics).
+pseudo-inverse in closed form) and ``ik`` (formulation 2, (v, omega) then inverse
+kinematics), one robot per call (N = 1) and all of them in one call.
 
-    .venv/bin/python benchmarks/controller_step.py [--steps 20000] [--repeats 7]
+    .venv/bin/python benchmarks/controller_step.py [--robots 10000] [--repeats 7]
 
-Prints the best of ``--repeats`` timings in microseconds per step and the ratio.
+Prints the best of ``--repeats`` timings in microseconds per robot-step.
 """
 
 from __future__ import annotations
@@ -18,58 +19,63 @@ import platform
 import time
 
 import numpy as np
+from numpy.typing import NDArray
 
 from posectl import load_config
-from posectl.control.controller import FORMULATIONS, PoseController
-from posectl.geometry import Pose
-from posectl.run import make_controller
+from posectl.control.lecture import FORMULATIONS, LectureController
+from posectl.jobs import make_controller
 
 
-def poses(count: int, seed: int = 0) -> list[tuple[Pose, Pose]]:
-    """``count`` (pose, goal) pairs; every other one within 1 cm of its goal."""
+def poses(count: int, seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``count`` (pose, goal) pairs as (N, 3) arrays; every other one within 1 cm of its
+    goal."""
     rng = np.random.default_rng(seed)
-    pairs = []
-    for index in range(count):
-        gx, gy = rng.uniform(-5.0, 5.0, 2).tolist()
-        gyaw = rng.uniform(-math.pi, math.pi)
-        offset = 0.01 if index % 2 else 4.0
-        dx, dy = rng.uniform(-offset, offset, 2).tolist()
-        pose = Pose(gx + dx, gy + dy, float(rng.uniform(-math.pi, math.pi)))
-        pairs.append((pose, Pose(gx, gy, float(gyaw))))
-    return pairs
+    goals = np.column_stack(
+        [rng.uniform(-5.0, 5.0, count), rng.uniform(-5.0, 5.0, count),
+         rng.uniform(-math.pi, math.pi, count)]
+    )  # fmt: skip
+    offset = np.where(np.arange(count) % 2 == 1, 0.01, 4.0)[:, None]
+    at = goals.copy()
+    at[:, :2] += rng.uniform(-1.0, 1.0, (count, 2)) * offset
+    at[:, 2] = rng.uniform(-math.pi, math.pi, count)
+    return at, goals
 
 
-def time_per_step_us(
-    controller: PoseController, pairs: list[tuple[Pose, Pose]], repeats: int
+def time_per_robot_step_us(
+    controller: LectureController,
+    at: NDArray[np.float64],
+    goals: NDArray[np.float64],
+    batch: int,
+    repeats: int,
 ) -> float:
-    """Best over ``repeats`` of the mean wall time of one step, microseconds."""
+    """Best over ``repeats`` of the mean time of one robot's step, microseconds, stepping
+    ``batch`` robots per call."""
     best = math.inf
+    chunks = [(at[i : i + batch], goals[i : i + batch]) for i in range(0, len(at), batch)]
     for _ in range(repeats):
-        controller.reset()
         start = time.perf_counter()
-        for pose, goal in pairs:
+        for pose, goal in chunks:
+            controller.reset(goal)
             controller.step(pose, goal)
-        best = min(best, (time.perf_counter() - start) / len(pairs))
+        best = min(best, (time.perf_counter() - start) / len(at))
     return best * 1e6
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--robots", type=int, default=10000)
     parser.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args()
-    pairs = poses(args.steps)
-    results = {}
+    at, goals = poses(args.robots)
+    print(f"# controller step time (Python {platform.python_version()}, {platform.machine()}, "
+          f"NumPy {np.__version__}; best of {args.repeats}, {args.robots} robots)")  # fmt: skip
     for formulation in FORMULATIONS:
         config = load_config(overrides={"control": {"formulation": formulation}})
         controller = make_controller(config, config.robot.description())
-        results[formulation] = time_per_step_us(controller, pairs, args.repeats)
-    print(f"# controller step time (Python {platform.python_version()}, {platform.machine()}, "
-          f"NumPy {np.__version__}; best of {args.repeats} x {args.steps} steps)")  # fmt: skip
-    for formulation, micros in results.items():
-        print(f"{formulation:5s} {micros:7.2f} µs/step")
-    if {"pinv", "ik"} <= results.keys():
-        print(f"pinv / ik = {results['pinv'] / results['ik']:.1f}")
+        single = time_per_robot_step_us(controller, at[:2000], goals[:2000], 1, args.repeats)
+        batch = time_per_robot_step_us(controller, at, goals, len(at), args.repeats)
+        print(f"{formulation:5s} N=1 {single:8.2f} µs/robot-step   "
+              f"N={len(at)} {batch:8.4f} µs/robot-step ({single / batch:.0f}x)")  # fmt: skip
 
 
 if __name__ == "__main__":

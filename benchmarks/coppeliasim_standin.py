@@ -62,12 +62,13 @@ def _config(port: int, goal_object: str = "/Goal") -> Config:
 
 def backend_alone(port: int, steps: int) -> tuple[float, float]:
     """(control steps per second, round trips per step) of command + step + localize."""
-    with from_config(_config(port)) as backend:
-        backend.reset(None)
+    backend = from_config(_config(port))
+    with backend:
+        backend.reset_pose(None)
         began = time.perf_counter()
         for i in range(steps):
-            backend.localize()
-            backend.command(2.0 + 1e-3 * (i % 7), 2.0)
+            backend.localize_pose()
+            backend.command_wheels(2.0 + 1e-3 * (i % 7), 2.0)
             backend.step()
         elapsed = time.perf_counter() - began
         per_step = backend.info()["round_trips_per_step"]

@@ -30,9 +30,9 @@ from posectl.backends.mujoco import MujocoBackend, model_xml
 from posectl.cases import REFERENCE_CASES, Case
 from posectl.config import Config, load_config
 from posectl.geometry import Pose, wrap_angle
+from posectl.jobs import run
 from posectl.loop import RunResult
 from posectl.record.trace import path_deviation
-from posectl.run import run
 
 SWIVEL_START = '      <body name="caster_swivel"'
 SWIVEL_END = "    </body>\n  </worldbody>"
@@ -111,13 +111,13 @@ class Bench:
         """Largest axle-centre displacement (m) in one open-loop revolution at
         +-``wheel_speed`` rad/s, from rest."""
         backend = MujocoBackend(xml=self.xml)
-        start = backend.reset(Pose(0.0, 0.0, 0.0))
-        backend.command(wheel_speed, -wheel_speed)
+        start = backend.reset_pose(Pose(0.0, 0.0, 0.0))
+        backend.command_wheels(wheel_speed, -wheel_speed)
         yaw_rate = backend.robot.forward(wheel_speed, -wheel_speed)[1]
         worst = 0.0
         for _ in range(round(2.0 * math.pi / yaw_rate / backend.dt) + 10):
             backend.step()
-            worst = max(worst, backend.ground_truth().distance_to(start))
+            worst = max(worst, backend.ground_truth_pose().distance_to(start))
         return worst
 
 

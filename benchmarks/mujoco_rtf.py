@@ -28,7 +28,7 @@ from collections.abc import Callable
 from posectl.backends.mujoco import from_config
 from posectl.config import Config, load_config
 from posectl.geometry import Pose
-from posectl.run import run
+from posectl.jobs import run
 
 GOAL = [24.0, -12.0, -90.0]
 """27 m away to the right: the robot turns towards it, speeds up and drives, slowing as
@@ -72,12 +72,12 @@ def plant_only(sim_time: float) -> Callable[[], float]:
     steps = round(sim_time / backend.dt)
 
     def job() -> float:
-        backend.reset(Pose(0.0, 0.0, 0.0))
-        backend.command(8.0, 6.0)
+        backend.reset_pose(Pose(0.0, 0.0, 0.0))
+        backend.command_wheels(8.0, 6.0)
         for _ in range(steps):
             backend.step()
-            backend.localize()
-            backend.extras()
+            backend.localize_pose()
+            backend.extra_values()
         return backend.time
 
     return job

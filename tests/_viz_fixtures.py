@@ -19,17 +19,17 @@ from matplotlib.colors import to_rgb
 from numpy.typing import NDArray
 
 from posectl.config import load_config
-from posectl.record.files import load_run, write_run
-from posectl.record.summary import make_summary
+from posectl.jobs import run_to_folder
+from posectl.record.files import load_run
+from posectl.record.summary import RunSummary
 from posectl.record.trace import Trace
-from posectl.run import run
 
 
 @dataclass
 class SavedRun:
     folder: Path
     trace: Trace
-    summary: dict[str, Any]
+    summary: RunSummary
 
 
 def saved_run(folder: Path, goal: tuple[float, float, float], **settings: Any) -> SavedRun:
@@ -38,8 +38,7 @@ def saved_run(folder: Path, goal: tuple[float, float, float], **settings: Any) -
     ``settings`` are more ``[run]`` settings (``time_limit``...)."""
     overrides = {"run": {"backend": "kinematic", "goal": list(goal), **settings}}
     config = load_config(overrides=overrides)
-    result = run(config)
-    write_run(folder, make_summary(result, config), result.trace)
+    run_to_folder(config, folder)
     files = load_run(folder)
     return SavedRun(folder, files.trace, files.summary)
 

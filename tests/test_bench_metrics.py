@@ -18,11 +18,8 @@ from posectl.bench.metrics import (
     rms_jerk,
     total_rotation,
 )
-from posectl.control.controller import ControlStep
-from posectl.control.generator import WheelCommand
-from posectl.control.law import PoseError, TaskVelocity
 from posectl.geometry import Pose, wrap_angle
-from posectl.record.trace import Trace, path_deviation
+from posectl.record.trace import LECTURE_MODES, Trace, path_deviation
 from posectl.robot import P3DX, DiffDriveRobot
 
 # Round numbers: v = R (phi_r + phi_l) / 2, omega = R (phi_r - phi_l) / (2 L) = (phi_r - phi_l) / 4.
@@ -34,17 +31,20 @@ def make_trace(rows: list[tuple[float, float, float, float, float, str]]) -> Tra
     """A trace from rows (x m, y m, yaw rad, phi_r_n, phi_l_n rad/s, mode), DT apart."""
     trace = Trace()
     for index, (x, y, yaw, phi_r, phi_l, mode) in enumerate(rows):
-        v, omega = ROBOT.forward(phi_r, phi_l)
-        step = ControlStep(
-            PoseError(0.0, 0.0, 0.0, 0.0),
-            TaskVelocity(0.0, 0.0, 0.0),
-            WheelCommand(phi_r, phi_l, v, omega),
-            phi_r,
-            phi_l,
-            mode,
-        )
-        trace.record(index * DT, Pose(x, y, yaw), step, {})
+        trace.append(row(index * DT, Pose(x, y, yaw), phi_r, phi_l, mode))
     return trace
+
+
+def row(
+    t: float, pose: Pose, phi_r: float, phi_l: float, mode: str, **extras: float
+) -> dict[str, float]:
+    """A trace row at ``pose`` sending (phi_r, phi_l) rad/s in ``mode``."""
+    v, omega = ROBOT.forward(phi_r, phi_l)
+    return {
+        "t": t, "x": pose.x, "y": pose.y, "yaw": pose.yaw, "e_x": 0.0, "e_y": 0.0,
+        "e_yaw": 0.0, "v": v, "omega": omega, "phi_r_n": phi_r, "phi_l_n": phi_l,
+        "mode": LECTURE_MODES.index(mode), **extras,
+    }  # fmt: skip
 
 
 def straight_line() -> Trace:
@@ -120,12 +120,13 @@ def test_reversals_and_regime_switches() -> None:
 
 def test_true_pose_columns_win_over_the_localized_ones() -> None:
     trace = Trace(("x_true", "y_true", "yaw_true"))
-    step = ControlStep(PoseError(0, 0, 0, 0), TaskVelocity(0, 0, 0),
-                       WheelCommand(0, 0, 0, 0), 0.0, 0.0, "translate")  # fmt: skip
     # The localization jitters by 1 m; the truth moves 3 m then 4 m.
-    trace.record(0.0, Pose(1.0, 0.0, 0.0), step, {"x_true": 0.0, "y_true": 0.0, "yaw_true": 0.0})
-    trace.record(0.1, Pose(0.0, 0.0, 0.0), step, {"x_true": 3.0, "y_true": 0.0, "yaw_true": 0.5})
-    trace.record(0.2, Pose(1.0, 0.0, 0.0), step, {"x_true": 3.0, "y_true": 4.0, "yaw_true": 0.0})
+    trace.append(row(0.0, Pose(1.0, 0.0, 0.0), 0.0, 0.0, "translate",
+                     x_true=0.0, y_true=0.0, yaw_true=0.0))  # fmt: skip
+    trace.append(row(0.1, Pose(0.0, 0.0, 0.0), 0.0, 0.0, "translate",
+                     x_true=3.0, y_true=0.0, yaw_true=0.5))  # fmt: skip
+    trace.append(row(0.2, Pose(1.0, 0.0, 0.0), 0.0, 0.0, "translate",
+                     x_true=3.0, y_true=4.0, yaw_true=0.0))  # fmt: skip
     assert trace.path_length() == pytest.approx(7.0)
     assert total_rotation(trace) == pytest.approx(1.0)
 

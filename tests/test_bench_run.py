@@ -174,7 +174,7 @@ def test_the_command_writes_what_it_claims(tmp_path: Path) -> None:
 
     # --traces keeps every run's folder, readable by posectl plot.
     run = load_run(out / "runs" / "gentle" / "behind")
-    assert run.summary["reached"] and len(run.trace) == int(rows[4]["steps"]) + 1
+    assert run.summary.reached and len(run.trace) == int(rows[4]["steps"]) + 1
 
 
 def test_runs_that_do_not_reach_are_reported_and_exit_1(

@@ -4,6 +4,7 @@ each against hand-worked numbers and as properties over random inputs."""
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 import pytest
@@ -14,23 +15,102 @@ from posectl.control import (
     GoalChecker,
     InverseKinematicsGenerator,
     LatchedTolerance,
+    LectureController,
     PoseControlLaw,
-    PoseController,
     ProgressChecker,
     PseudoInverseGenerator,
     SquareTolerance,
-    TaskVelocity,
-    normalize,
-    pose_error,
     stability_warnings,
     wheel_jacobian,
 )
+from posectl.control import normalize as normalize3
+from posectl.control import pose_error as pose_error_kernel
+from posectl.control.contract import Command
+from posectl.control.generator import jacobian_pinv
 from posectl.geometry import Pose
 from posectl.robot import P3DX, DiffDriveRobot
 
 R, L = P3DX.wheel_radius, P3DX.half_track
 finite = st.floats(min_value=-100, max_value=100, allow_nan=False, allow_infinity=False)
 angles = st.floats(min_value=-10, max_value=10, allow_nan=False)
+
+
+# -- the kernels seen one robot at a time, as the hand-worked numbers are -------------
+
+
+class Error(NamedTuple):
+    e_x: float
+    e_y: float
+    e_yaw: float
+    theta: float
+
+    @property
+    def distance(self) -> float:
+        return math.hypot(self.e_x, self.e_y)
+
+
+class Task(NamedTuple):
+    xc_dot: float
+    yc_dot: float
+    yawc_dot: float
+
+
+class Wheels(NamedTuple):
+    phi_r: float
+    phi_l: float
+    v: float
+    omega: float
+
+
+def pose_error(pose: Pose, goal: Pose) -> Error:
+    values = pose_error_kernel(pose.x, pose.y, pose.yaw, goal.x, goal.y, goal.yaw)
+    return Error(*(float(v) for v in values))
+
+
+def TaskVelocity(xc: float, yc: float, yawc: float) -> Task:
+    return Task(xc, yc, yawc)
+
+
+def command(law: PoseControlLaw, error: Error, yaw: float, inside: bool) -> Task:
+    return Task(*(float(v) for v in law(*error, yaw, inside)))
+
+
+def generate(
+    generator: PseudoInverseGenerator | InverseKinematicsGenerator, task: Task, angle: float
+) -> Wheels:
+    return Wheels(*(float(v) for v in generator(*task, angle)))
+
+
+def normalize(phi_r: float, phi_l: float, phi_norm: float) -> tuple[float, float]:
+    phi_rn, phi_ln, _ = normalize3(phi_r, phi_l, phi_norm)
+    return float(phi_rn), float(phi_ln)
+
+
+def PoseController(robot: DiffDriveRobot, **settings: Any) -> LectureController:
+    return LectureController.from_settings(robot, **settings)
+
+
+def step_one(controller: LectureController, pose: Pose, goal: Pose) -> Command:
+    controller.reset(goal.as_row())
+    return controller.step(pose.as_row(), goal.as_row())
+
+
+class Checker:
+    """The progress checker for one robot, answering with its sentence or None."""
+
+    def __init__(self, checker: ProgressChecker) -> None:
+        self.checker = checker
+        self.state = checker.reset(np.array([0.0]))
+
+    def reset(self, start_distance: float) -> None:
+        self.state = self.checker.reset(np.array([start_distance]))
+
+    def update(self, dt: float, error: Error, inside: bool) -> str | None:
+        distance = np.array([error.distance])
+        verdict = self.checker.update(self.state, dt, distance, np.array([inside]))
+        if verdict[0] == 0:
+            return None
+        return self.checker.why(self.state, int(verdict[0]), error.distance, 0)
 
 
 # -- errors and the law ---------------------------------------------------------------
@@ -62,7 +142,7 @@ def test_heading_error_wraps_across_the_seam() -> None:
 def test_law_outside_the_tolerance() -> None:
     law = PoseControlLaw(k1=0.5, k2=0.8, k3=1.5)
     error = pose_error(Pose(0.0, 0.0, 0.0), Pose.from_deg(2.0, 1.0, 90.0))
-    task = law(error, yaw=0.0, inside=False)
+    task = command(law, error, yaw=0.0, inside=False)
     assert task.xc_dot == pytest.approx(1.0)  # K1 e_x
     assert task.yc_dot == pytest.approx(0.8)  # K2 e_y
     assert task.yawc_dot == pytest.approx(math.atan2(1.0, 2.0))  # theta - yaw, no gain
@@ -72,14 +152,14 @@ def test_law_bearing_error_is_wrapped() -> None:
     law = PoseControlLaw(0.5, 0.5, 1.0)
     # Robot faces +170 deg, goal straight behind-left at bearing -170 deg: turn +20 deg.
     error = pose_error(Pose.from_deg(0, 0, 170), Pose(-1.0, -math.tan(math.radians(10)), 0.0))
-    task = law(error, yaw=math.radians(170), inside=False)
+    task = command(law, error, yaw=math.radians(170), inside=False)
     assert math.degrees(task.yawc_dot) == pytest.approx(20.0)
 
 
 def test_law_inside_the_tolerance() -> None:
     law = PoseControlLaw(k1=0.5, k2=0.5, k3=1.5)
     error = pose_error(Pose(0.0, 0.0, 0.0), Pose.from_deg(0.01, 0.0, 90.0))
-    task = law(error, yaw=0.0, inside=True)
+    task = command(law, error, yaw=0.0, inside=True)
     assert (task.xc_dot, task.yc_dot) == (0.0, 0.0)
     assert task.yawc_dot == pytest.approx(1.5 * math.pi / 2)  # K3 e_yaw
 
@@ -87,27 +167,41 @@ def test_law_inside_the_tolerance() -> None:
 # -- tolerance policies ---------------------------------------------------------------
 
 
-def _err(e_x: float, e_y: float) -> object:
+class Region:
+    """A tolerance policy for one robot, with its state kept here (False at a reset)."""
+
+    def __init__(self, policy: SquareTolerance | LatchedTolerance) -> None:
+        self.policy, self.state = policy, np.array([False])
+
+    def inside(self, error: Error) -> bool:
+        self.state = self.policy.inside(np.array([error.e_x]), np.array([error.e_y]), self.state)
+        return bool(self.state[0])
+
+    def reset(self) -> None:
+        self.state = np.array([False])
+
+
+def _err(e_x: float, e_y: float) -> Error:
     return pose_error(Pose(0.0, 0.0, 0.0), Pose(e_x, e_y, 0.0))
 
 
 def test_square_tolerance_is_the_handouts_square() -> None:
-    square = SquareTolerance(0.02)
-    assert square.inside(_err(0.02, -0.02))  # type: ignore[arg-type]
-    assert not square.inside(_err(0.0201, 0.0))  # type: ignore[arg-type]
-    assert not square.inside(_err(0.0, -0.03))  # type: ignore[arg-type]
+    square = Region(SquareTolerance(0.02))
+    assert square.inside(_err(0.02, -0.02))
+    assert not square.inside(_err(0.0201, 0.0))
+    assert not square.inside(_err(0.0, -0.03))
 
 
 def test_latched_tolerance_holds_until_the_band_is_left() -> None:
-    latched = LatchedTolerance(0.02, hysteresis=0.01)
-    assert not latched.inside(_err(0.025, 0.0))  # type: ignore[arg-type]  # not yet entered
-    assert latched.inside(_err(0.019, 0.0))  # type: ignore[arg-type]  # entered
-    assert latched.inside(_err(0.029, 0.0))  # type: ignore[arg-type]  # drifted out, within band
-    assert not latched.inside(_err(0.031, 0.0))  # type: ignore[arg-type]  # left the band
-    assert not latched.inside(_err(0.025, 0.0))  # type: ignore[arg-type]  # must re-enter the square
-    latched.inside(_err(0.0, 0.0))  # type: ignore[arg-type]
+    latched = Region(LatchedTolerance(0.02, hysteresis=0.01))
+    assert not latched.inside(_err(0.025, 0.0))  # not yet entered
+    assert latched.inside(_err(0.019, 0.0))  # entered
+    assert latched.inside(_err(0.029, 0.0))  # drifted out, within band
+    assert not latched.inside(_err(0.031, 0.0))  # left the band
+    assert not latched.inside(_err(0.025, 0.0))  # must re-enter the square
+    latched.inside(_err(0.0, 0.0))
     latched.reset()
-    assert not latched.inside(_err(0.025, 0.0))  # type: ignore[arg-type]
+    assert not latched.inside(_err(0.025, 0.0))
 
 
 # -- velocity generators --------------------------------------------------------------
@@ -115,7 +209,7 @@ def test_latched_tolerance_holds_until_the_band_is_left() -> None:
 
 def test_formulation_1_hand_worked_straight() -> None:
     # theta = 0, commanded 1 m/s along x: both wheels 1/R = 10.2564 rad/s.
-    wheels = PseudoInverseGenerator(P3DX)(TaskVelocity(1.0, 0.0, 0.0), 0.0)
+    wheels = generate(PseudoInverseGenerator(P3DX), TaskVelocity(1.0, 0.0, 0.0), 0.0)
     assert (wheels.phi_r, wheels.phi_l) == pytest.approx((1 / R, 1 / R))
     assert (wheels.v, wheels.omega) == pytest.approx((1.0, 0.0))
 
@@ -123,13 +217,13 @@ def test_formulation_1_hand_worked_straight() -> None:
 def test_formulation_1_hand_worked_turning() -> None:
     # theta = 90 deg, yc_dot = 0.5 m/s and yawc_dot = 1 rad/s:
     # phi_r = (0.5 + 0.1655)/0.0975 = 6.8256, phi_l = (0.5 - 0.1655)/0.0975 = 3.4308.
-    wheels = PseudoInverseGenerator(P3DX)(TaskVelocity(0.0, 0.5, 1.0), math.pi / 2)
+    wheels = generate(PseudoInverseGenerator(P3DX), TaskVelocity(0.0, 0.5, 1.0), math.pi / 2)
     assert (wheels.phi_r, wheels.phi_l) == pytest.approx((6.825641025641026, 3.430769230769231))
 
 
 def test_pseudo_inverse_keeps_only_the_component_along_the_angle() -> None:
     # A command across the robot cannot be followed; the least-squares answer drops it.
-    wheels = PseudoInverseGenerator(P3DX)(TaskVelocity(1.0, 1.0, 0.0), 0.0)
+    wheels = generate(PseudoInverseGenerator(P3DX), TaskVelocity(1.0, 1.0, 0.0), 0.0)
     assert (wheels.phi_r, wheels.phi_l) == pytest.approx((1 / R, 1 / R))
 
 
@@ -140,20 +234,20 @@ def test_first_step_of_the_default_run_hand_worked() -> None:
     controller = PoseController(
         P3DX, k1=0.5, k2=0.5, k3=1.5, e_tol=0.02, yaw_tol=math.radians(1), phi_norm=10.0
     )
-    step = controller.step(Pose(0.0, 0.0, 0.0), Pose.from_deg(2.0, 1.0, 90.0))
-    assert step.mode == "translate"
-    assert step.wheels.v == pytest.approx(1.118033988749895)
-    assert (step.wheels.phi_r, step.wheels.phi_l) == pytest.approx(
+    step = step_one(controller, Pose(0.0, 0.0, 0.0), Pose.from_deg(2.0, 1.0, 90.0))
+    assert controller.modes[step.mode[0]] == "translate"
+    assert step.columns["v_gen"][0] == pytest.approx(1.118033988749895)
+    assert (step.columns["phi_r"][0], step.columns["phi_l"][0]) == pytest.approx(
         (12.254027364507984, 10.6800031739514)
     )
-    assert (step.phi_r_n, step.phi_l_n) == pytest.approx((10.0, 8.71550458984977))
+    assert tuple(step.wheels[0]) == pytest.approx((10.0, 8.71550458984977))
 
 
 @given(finite, finite, finite, angles)
 def test_the_two_formulations_agree(xc: float, yc: float, yawc: float, angle: float) -> None:
     task = TaskVelocity(xc, yc, yawc)
-    one = PseudoInverseGenerator(P3DX)(task, angle)
-    two = InverseKinematicsGenerator(P3DX)(task, angle)
+    one = generate(PseudoInverseGenerator(P3DX), task, angle)
+    two = generate(InverseKinematicsGenerator(P3DX), task, angle)
     assert one.phi_r == pytest.approx(two.phi_r, abs=1e-9)
     assert one.phi_l == pytest.approx(two.phi_l, abs=1e-9)
     assert one.v == pytest.approx(two.v, abs=1e-9)
@@ -203,13 +297,13 @@ def test_goal_checker_needs_position_and_heading() -> None:
     checker = GoalChecker(yaw_tol=math.radians(1.0))
     near = pose_error(Pose(0.0, 0.0, 0.0), Pose.from_deg(0.0, 0.0, 0.9))
     far_heading = pose_error(Pose(0.0, 0.0, 0.0), Pose.from_deg(0.0, 0.0, 5.0))
-    assert checker.reached(near, inside=True)
-    assert not checker.reached(near, inside=False)  # heading alone is not the goal
-    assert not checker.reached(far_heading, inside=True)  # position alone is not either
+    assert checker.reached(near.e_yaw, inside=True)
+    assert not checker.reached(near.e_yaw, inside=False)  # heading alone is not the goal
+    assert not checker.reached(far_heading.e_yaw, inside=True)  # position alone is not either
 
 
 def test_progress_checker_sees_runaway_and_stall() -> None:
-    checker = ProgressChecker(diverge_factor=3.0, stall_time=2.0)
+    checker = Checker(ProgressChecker(diverge_factor=3.0, stall_time=2.0))
     checker.reset(start_distance=1.0)
     goal = Pose(0.0, 0.0, 0.0)
     assert checker.update(0.05, pose_error(Pose(0.9, 0.0, 0.0), goal), inside=False) is None
@@ -226,14 +320,14 @@ def test_normalization_factor_of_a_step() -> None:
     controller = PoseController(
         P3DX, k1=0.5, k2=0.5, k3=1.5, e_tol=0.02, yaw_tol=math.radians(1), phi_norm=10.0
     )
-    step = controller.step(Pose(0.0, 0.0, 0.0), Pose.from_deg(2.0, 1.0, 90.0))
-    assert step.normalization_factor == pytest.approx(10.0 / 12.254027364507984)
-    slow = controller.step(Pose(0.0, 0.0, 0.0), Pose.from_deg(0.1, 0.0, 0.0))
-    assert slow.normalization_factor == 1.0
+    step = step_one(controller, Pose(0.0, 0.0, 0.0), Pose.from_deg(2.0, 1.0, 90.0))
+    assert step.time_scale[0] == pytest.approx(10.0 / 12.254027364507984)
+    slow = step_one(controller, Pose(0.0, 0.0, 0.0), Pose.from_deg(0.1, 0.0, 0.0))
+    assert slow.time_scale[0] == 1.0
 
 
 def test_progress_checker_ignores_the_rotate_regime() -> None:
-    checker = ProgressChecker(diverge_factor=3.0, stall_time=1.0)
+    checker = Checker(ProgressChecker(diverge_factor=3.0, stall_time=1.0))
     checker.reset(start_distance=0.01)
     error = pose_error(Pose(0.01, 0.0, 0.0), Pose(0.0, 0.0, 0.0))
     assert all(checker.update(0.05, error, inside=True) is None for _ in range(100))
@@ -243,8 +337,8 @@ def test_controller_stops_when_reached_and_rejects_unknown_names() -> None:
     controller = PoseController(
         P3DX, k1=0.5, k2=0.5, k3=1.5, e_tol=0.02, yaw_tol=math.radians(1), phi_norm=10.0
     )
-    step = controller.step(Pose(0.01, 0.0, 0.0), Pose.from_deg(0.0, 0.0, 0.5))
-    assert step.reached and (step.phi_r_n, step.phi_l_n) == (0.0, 0.0)
+    step = step_one(controller, Pose(0.01, 0.0, 0.0), Pose.from_deg(0.0, 0.0, 0.5))
+    assert step.done[0] and tuple(step.wheels[0]) == (0.0, 0.0)
     with pytest.raises(ValueError, match="formulation"):
         PoseController(P3DX, k1=1, k2=1, k3=1, e_tol=1, yaw_tol=1, phi_norm=1, formulation="x")
 
@@ -258,3 +352,54 @@ def test_stability_warnings_say_why() -> None:
     assert stability_warnings(3.0, 3.0, 1.5, 0.05, "heading") == []  # stable at any gain
     overshoot = stability_warnings(0.5, 0.5, 25.0, 0.05, "bearing")
     assert len(overshoot) == 1 and "k3 * dt" in overshoot[0]
+
+
+# -- N robots at once ------------------------------------------------------------------
+
+
+def test_the_closed_form_pseudo_inverse_is_numpys_on_the_whole_stack() -> None:
+    rng = np.random.default_rng(9)
+    angles = rng.uniform(-10.0, 10.0, 2000)
+    for robot in (P3DX, DiffDriveRobot("any", 0.03, 0.4, 10.0)):
+        stack = wheel_jacobian(robot, angles)
+        assert stack.shape == (2000, 3, 2)
+        entries = jacobian_pinv(angles, robot.wheel_radius, robot.half_track)
+        closed = np.stack(np.broadcast_arrays(*entries), axis=-1).reshape(2000, 2, 3)
+        np.testing.assert_allclose(closed, np.linalg.pinv(stack), rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("formulation", ["pinv", "ik"])
+@pytest.mark.parametrize("tolerance", ["latched", "square"])
+def test_a_batch_step_is_the_single_steps_side_by_side(formulation: str, tolerance: str) -> None:
+    rng = np.random.default_rng(3)
+    poses = np.column_stack(
+        [rng.uniform(-1, 1, 64), rng.uniform(-1, 1, 64), rng.uniform(-3, 3, 64)]
+    )
+    goals = poses + rng.normal(0.0, 0.02, (64, 3)) * np.array([1.0, 1.0, 50.0])
+    settings = dict(k1=0.5, k2=0.5, k3=1.5, e_tol=0.02, yaw_tol=math.radians(1), phi_norm=10.0,
+                    formulation=formulation, tolerance=tolerance, hysteresis=0.01)  # fmt: skip
+    batch = PoseController(P3DX, **settings)
+    batch.reset(goals)
+    together = batch.step(poses, goals)
+    for index in range(64):
+        alone = step_one(PoseController(P3DX, **settings), Pose.from_row(poses[index]),
+                         Pose.from_row(goals[index]))  # fmt: skip
+        assert np.array_equal(alone.wheels[0], together.wheels[index])
+        assert alone.mode[0] == together.mode[index] and alone.done[0] == together.done[index]
+        for name in batch.columns:
+            assert alone.columns[name][0] == together.columns[name][index]
+
+
+def test_parts_can_be_passed_as_objects() -> None:
+    class Stubborn:
+        """A tolerance of one's own: never inside."""
+
+        def inside(self, e_x: Any, e_y: Any, state: Any) -> Any:
+            return np.zeros(np.shape(e_x), dtype=bool)
+
+    controller = LectureController.from_settings(
+        P3DX, k1=0.5, k2=0.5, k3=1.5, e_tol=0.02, yaw_tol=math.radians(1), phi_norm=10.0,
+        formulation=InverseKinematicsGenerator(P3DX), tolerance=Stubborn(),
+    )  # fmt: skip
+    step = step_one(controller, Pose(0.0, 0.0, 0.0), Pose(0.001, 0.0, 0.0))
+    assert controller.modes[step.mode[0]] == "translate"

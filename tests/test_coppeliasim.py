@@ -25,8 +25,8 @@ from posectl.backends.coppeliasim.remote import Remote, plain
 from posectl.config import Config
 from posectl.errors import BackendError
 from posectl.geometry import Pose, wrap_angle
+from posectl.jobs import run
 from posectl.loop import RunResult
-from posectl.run import run
 from posectl.testing.coppeliasim_standin import Standin, free_port
 
 FAST = {"connect_timeout": 0.5, "call_timeout": 1.0}
@@ -152,7 +152,7 @@ def test_heading_is_robust_to_a_tilted_body() -> None:
     start = Pose(0.3, -0.2, 1.0)
     server = Standin(robot_pose=start, tilt_deg=(4.0, 3.0), goal=Pose(1, 0, 0))
     with server, from_config(_config(server)) as backend:
-        seen = backend.reset(None)
+        seen = backend.reset_pose(None)
         assert (seen.x, seen.y, seen.yaw) == pytest.approx((0.3, -0.2, 1.0), abs=1e-9)
         # The Euler angle gamma would be off by about 0.2 degrees here.
         gamma = backend.remote.call("getObjectOrientation", server.handle("/PioneerP3DX"), -1)[2]
@@ -182,8 +182,8 @@ def test_numpy_values_are_sent_as_plain_numbers() -> None:
     assert type(plain(np.float32(0.5))) is float
     assert plain((np.float64(1.0), [np.int32(2)], True, None)) == [1.0, [2], True, None]
     with Standin(goal=Pose(1, 0, 0)) as server, from_config(_config(server)) as backend:
-        backend.reset(None)
-        backend.command(np.float64(1.5), np.float32(-1.5))
+        backend.reset_pose(None)
+        backend.command_wheels(np.float64(1.5), np.float32(-1.5))
         assert server.motor_targets() == (1.5, -1.5)
 
 
@@ -426,7 +426,7 @@ def test_placing_while_the_simulation_runs_is_refused_in_one_line() -> None:
         assert caught.value.reason == "simulation-running"
         refused = pytest.raises(BackendError, match="cannot be placed while the simulation")
         with from_config(_config(server)) as backend, refused:  # what reset(start) says too
-            backend.reset(Pose(1.0, 0.0, 0.0))
+            backend.reset_pose(Pose(1.0, 0.0, 0.0))
         assert server.robot_pose().distance_to(home) < 1e-12  # untouched
         assert server.state == 17
 

@@ -19,8 +19,8 @@ from posectl.cases import REFERENCE_CASES, Case
 from posectl.config import BACKEND_NAMES, Config, load_config
 from posectl.errors import ConfigError
 from posectl.geometry import Pose, wrap_angle
+from posectl.jobs import run
 from posectl.record.trace import path_deviation
-from posectl.run import run
 
 CASES = {case.name: case for case in REFERENCE_CASES}
 R, L = 0.0975, 0.1655
@@ -121,12 +121,12 @@ def test_one_backend_reset_twice_repeats_itself() -> None:
     backend = from_config(Config())
     traces = []
     for _ in range(2):
-        backend.reset(Pose(1.0, -2.0, 0.3))
-        backend.command(6.0, 2.0)
+        backend.reset_pose(Pose(1.0, -2.0, 0.3))
+        backend.command_wheels(6.0, 2.0)
         rows = []
         for _ in range(40):
             backend.step()
-            rows.append((backend.ground_truth(), tuple(backend.extras().values())))
+            rows.append((backend.ground_truth_pose(), tuple(backend.extra_values().values())))
         traces.append(rows)
     assert traces[0] == traces[1]
 
@@ -156,17 +156,17 @@ def test_odometry_localization_reaches_and_drifts() -> None:
 
 def test_measured_wheel_speeds_follow_the_commands() -> None:
     backend = from_config(Config())
-    backend.reset(Pose(0.0, 0.0, 0.0))
-    backend.command(8.0, 4.0)
+    backend.reset_pose(Pose(0.0, 0.0, 0.0))
+    backend.command_wheels(8.0, 4.0)
     backend.step()
-    early = backend.extras()
+    early = backend.extra_values()
     # The motors are torque-limited (1.2 N m): after one 50 ms period they are still
     # speeding up.
     assert 0.0 < early["phi_r_meas"] < 8.0
     assert early["tau_r"] == pytest.approx(1.2)
     for _ in range(40):
         backend.step()
-    steady = backend.extras()
+    steady = backend.extra_values()
     assert steady["phi_r_meas"] == pytest.approx(8.0, rel=0.01)
     assert steady["phi_l_meas"] == pytest.approx(4.0, rel=0.01)
     v, omega = backend.robot.forward(8.0, 4.0)
@@ -181,13 +181,13 @@ def test_model_facts_and_info() -> None:
     assert facts.half_track == pytest.approx(L)
     assert backend.robot.wheel_radius == facts.wheel_radius
     assert backend.robot.half_track == facts.half_track
-    start = backend.reset(Pose(3.0, 4.0, 1.0))
+    start = backend.reset_pose(Pose(3.0, 4.0, 1.0))
     # The chassis frame is the axle midpoint: localization starts exactly at the start,
     # at wheel height.
     assert start.x == pytest.approx(3.0, abs=1e-12)
     assert start.y == pytest.approx(4.0, abs=1e-12)
     assert start.yaw == pytest.approx(1.0, abs=1e-12)
-    assert backend.extras()["z"] == pytest.approx(R, abs=0.001)
+    assert backend.extra_values()["z"] == pytest.approx(R, abs=0.001)
     info = backend.info()
     assert info["dt_s"] == 0.05 and info["physics_dt_s"] == 0.005 and info["substeps"] == 10
     assert info["model"]["mass_kg"] == pytest.approx(9.0)
@@ -199,7 +199,7 @@ def test_periods_are_configurable() -> None:
     config = load_config(overrides={"mujoco": {"dt": 0.1, "physics_dt": 0.0025}})
     backend = from_config(config)
     assert backend.substeps == 40
-    backend.reset(Pose(0.0, 0.0, 0.0))
+    backend.reset_pose(Pose(0.0, 0.0, 0.0))
     for _ in range(3):
         backend.step()
     assert backend.time == pytest.approx(0.3)
@@ -229,17 +229,17 @@ def test_settings_the_model_cannot_honour_are_refused(
 def test_motor_speed_limit_follows_the_robot_settings() -> None:
     backend = from_config(load_config(overrides={"robot": {"max_wheel_speed": 5.0}}))
     assert backend.robot.max_wheel_speed == 5.0
-    backend.reset(Pose(0.0, 0.0, 0.0))
-    backend.command(10.0, 10.0)
+    backend.reset_pose(Pose(0.0, 0.0, 0.0))
+    backend.command_wheels(10.0, 10.0)
     for _ in range(40):
         backend.step()
-    assert backend.extras()["phi_r_meas"] == pytest.approx(5.0, rel=0.01)
+    assert backend.extra_values()["phi_r_meas"] == pytest.approx(5.0, rel=0.01)
 
 
 def test_stop_and_close_are_safe() -> None:
     backend = from_config(Config())
-    backend.reset(None)
-    backend.command(5.0, 5.0)
+    backend.reset_pose(None)
+    backend.command_wheels(5.0, 5.0)
     backend.stop()
     assert list(backend.data.ctrl) == [0.0, 0.0]
     backend.close()

@@ -16,9 +16,10 @@ from posectl.backends.kinematic import KinematicBackend
 from posectl.cases import REFERENCE_CASES, Case, random_cases
 from posectl.config import Config
 from posectl.errors import BackendError
+from posectl.geometry import Pose
+from posectl.jobs import make_controller, make_progress
 from posectl.loop import RunResult, drive
 from posectl.record.trace import path_deviation
-from posectl.run import make_controller, make_progress
 
 DEFAULTS = Config()
 E_TOL = DEFAULTS.control.e_tol
@@ -164,9 +165,9 @@ class FailingBackend(KinematicBackend):
         self.fail_at, self.failure = fail_at, failure
         self.commands: list[tuple[float, float]] = []
 
-    def command(self, phi_r: float, phi_l: float) -> None:
-        self.commands.append((phi_r, phi_l))
-        super().command(phi_r, phi_l)
+    def command(self, wheels: Any) -> None:
+        self.commands.append((float(wheels[0][0]), float(wheels[0][1])))
+        super().command(wheels)
 
     def step(self) -> None:
         if len(self.commands) >= self.fail_at:
@@ -198,6 +199,6 @@ def test_every_ending_stops_the_wheels_and_keeps_the_trace(
     assert result.reason == reason and not result.reached
     assert backend.commands[-1] == (0.0, 0.0)  # the wheels were stopped
     assert len(result.trace) == 30  # everything recorded before the failure is kept
-    assert result.final == backend.ground_truth()
+    assert result.final == Pose.from_row(backend.ground_truth()[0])
     if reason == "error":
         assert isinstance(result.exception, RuntimeError) and "boom" in result.detail

@@ -12,6 +12,7 @@ from _viz_fixtures import SavedRun, nearest_in_patch, saved_run
 from PIL import Image, ImageSequence
 
 from posectl.errors import ConfigError
+from posectl.record.summary import RunSummary
 from posectl.record.trace import Trace
 from posectl.views import animate
 from posectl.views.animate import (
@@ -177,7 +178,8 @@ def test_the_readout_changes_with_the_regime(turn_run: SavedRun) -> None:
 
 
 def test_the_trace_goal_is_used_when_the_summary_has_none(turn_run: SavedRun) -> None:
-    summary = {key: value for key, value in turn_run.summary.items() if key != "goal"}
+    data = {key: value for key, value in turn_run.summary.to_dict().items() if key != "goal"}
+    summary = RunSummary.from_dict(data, trace=turn_run.trace)
     spec = scene_spec(turn_run.trace, summary)
     assert spec.goal[0] == pytest.approx(0.6) and spec.goal[1] == pytest.approx(0.3)
     assert spec.goal[2] == pytest.approx(math.pi / 2)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import matplotlib
 import numpy as np
@@ -12,10 +13,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from posectl.config import load_config
-from posectl.control.controller import ControlStep
 from posectl.geometry import Pose
+from posectl.jobs import run
+from posectl.loop import LoopStep
 from posectl.robot import P3DX
-from posectl.run import run
 from posectl.views.drawing import REGIME_COLORS
 from posectl.views.live import LiveView, live_view_unavailable
 from posectl.views.scene import FIGSIZE_IN
@@ -52,9 +53,9 @@ def _agg_view(clock: _Clock) -> LiveView:
 def _drive(view: LiveView, clock: _Clock, goal: tuple[float, float, float], wall_dt: float) -> None:
     """A kinematic run whose steps go to the view, ``wall_dt`` wall seconds apart."""
 
-    def on_step(t: float, pose: Pose, step: ControlStep) -> None:
+    def on_step(step: LoopStep) -> None:
         clock.now += wall_dt
-        view.update(t, pose, step)
+        view.update(step)
 
     config = load_config(overrides={"run": {"backend": "kinematic", "goal": list(goal)}})
     run(config, on_step=on_step)
@@ -92,16 +93,16 @@ def test_the_view_shows_the_latest_pose_and_finds_the_goal_itself() -> None:
 def test_the_view_widens_when_the_robot_leaves_it() -> None:
     clock = _Clock()
     view = _agg_view(clock)
-    steps: list[tuple[float, Pose, ControlStep]] = []
+    steps: list[LoopStep] = []
     config = load_config(overrides={"run": {"backend": "kinematic", "goal": [0.6, 0.3, 0.0]}})
-    run(config, on_step=lambda t, pose, step: steps.append((t, pose, step)))
-    t, pose, step = steps[0]
-    view.update(t, pose, step)
+    run(config, on_step=steps.append)
+    step = steps[0]
+    view.update(step)
     assert view.scene is not None
     far = Pose(4.0, -3.0, 1.0)  # a robot pushed far away (a physics simulator can)
     assert not view.scene.contains(far.x, far.y)
     clock.now += 1.0
-    view.update(t + 0.05, far, step)
+    view.update(replace(step, t=step.t + 0.05, poses=far.as_row()))
     assert view.scene.contains(far.x, far.y)
     assert view.scene.contains(0.6, 0.3)  # the goal stays in view
 
@@ -133,9 +134,9 @@ def test_a_closed_or_failing_window_never_stops_the_run(monkeypatch: pytest.Monk
     monkeypatch.setattr(view.figure.canvas, "blit", broken)
     steps: list[int] = []
 
-    def on_step(t: float, pose: Pose, step: ControlStep) -> None:
+    def on_step(step: LoopStep) -> None:
         clock.now += 1.0
-        view.update(t, pose, step)
+        view.update(step)
         steps.append(1)
 
     config = load_config(overrides={"run": {"backend": "kinematic", "goal": [0.2, 0.1, 0.0]}})

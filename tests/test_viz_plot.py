@@ -42,7 +42,7 @@ def test_the_figure_has_the_panels_in_order(figure: Figure) -> None:
 def test_error_panels_are_linear_inside_their_tolerance_band(
     figure: Figure, turn_run: SavedRun
 ) -> None:
-    control = turn_run.summary["config"]["control"]
+    control = turn_run.summary.config["control"]
     for title, band in (
         ("position error", control["e_tol"]),
         ("heading error", control["yaw_tol"]),
@@ -75,7 +75,7 @@ def test_the_rotate_regime_is_shaded_where_the_trace_rotates(
 
 
 def test_wheel_panel_shows_phi_norm_and_both_stages(figure: Figure, turn_run: SavedRun) -> None:
-    phi_norm = turn_run.summary["config"]["control"]["phi_norm"]
+    phi_norm = turn_run.summary.config["control"]["phi_norm"]
     ax = _panel(figure, "wheel speeds")
     levels = {
         round(float(line.get_ydata()[0]), 6)
@@ -109,7 +109,7 @@ def test_the_final_robot_is_drawn_at_the_final_pose(turn_run: SavedRun) -> None:
     image = np.asarray(figure.canvas.buffer_rgba())  # type: ignore[attr-defined]
     ax = _panel(figure, "path")
     x, y, yaw = (turn_run.trace[name][-1] for name in ("x", "y", "yaw"))
-    half_track = turn_run.summary["robot"]["half_track_m"]
+    half_track = turn_run.summary.robot.half_track
     height = image.shape[0]
     for sign in (1, -1):
         wx, wy = x - sign * half_track * math.sin(yaw), y + sign * half_track * math.cos(yaw)

@@ -4,29 +4,40 @@ The library works without the command line::
 
     from posectl import load_config, run
     result = run(load_config(overrides={"run": {"backend": "kinematic", "goal": [2, 1, 90]}}))
+
+and N robots at once (arrays of shape (N, 3), metres and radians)::
+
+    from posectl import run_batch
+    batch = run_batch(config, starts, goals)   # batch.reason, batch.final, ...
 """
 
 from .config import Config, load_config
 from .errors import BackendError, ConfigError, PosectlError
 from .geometry import Pose, wrap_angle
-from .loop import RunResult, drive
+from .jobs import run, run_batch, run_to_folder
+from .loop import BatchResult, RunResult, drive, drive_batch
+from .record.summary import RunSummary
 from .robot import P3DX, DiffDriveRobot
-from .run import run
 
 __version__ = "0.1.0"
 
 __all__ = [
     "P3DX",
     "BackendError",
+    "BatchResult",
     "Config",
     "ConfigError",
     "DiffDriveRobot",
     "Pose",
     "PosectlError",
     "RunResult",
+    "RunSummary",
     "__version__",
     "drive",
+    "drive_batch",
     "load_config",
     "run",
+    "run_batch",
+    "run_to_folder",
     "wrap_angle",
 ]

@@ -11,163 +11,28 @@ simulator that failed; 130 interrupted (Ctrl-C).
 from __future__ import annotations
 
 import math
-import signal
 import sys
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
-from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from . import __version__, console
-from .config import Config, RunSettings, load_config, parse_pose_text, setting_of
+from .config import Config, RunSettings
 from .console import ProgressLine
-from .control.controller import ControlStep
-from .errors import BackendError, ConfigError, PosectlError
-from .geometry import Pose
+from .errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, BackendError, PosectlError
+from .geometry import wrap_angle
+from .options import SCENE_OPTIONS, build_config, config_options, options_of
+
+if TYPE_CHECKING:
+    from .backends.base import Backend
+    from .loop import LoopStep
+    from .record.summary import RunSummary
 
 __all__ = ["main"]
-
-EXIT_OK, EXIT_NOT_REACHED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
-@dataclass(frozen=True)
-class _Option:
-    """A command-line option that sets ``[section] key`` of the configuration."""
-
-    flag: str
-    section: str
-    key: str
-    metavar: str = ""  # instead of the one the setting's kind gives
-    help: str = ""  # instead of the setting's own, where a command means it differently
-
-    @property
-    def param(self) -> str:
-        return self.flag.lstrip("-").replace("-", "_")
-
-
-CONFIG_OPTIONS = (
-    _Option("--backend", "run", "backend"),
-    _Option("--start", "run", "start"),
-    _Option("--goal", "run", "goal"),
-    _Option("--time-limit", "run", "time_limit"),
-    _Option("--seed", "run", "seed"),
-    _Option("--formulation", "control", "formulation"),
-    _Option("--k1", "control", "k1"),
-    _Option("--k2", "control", "k2"),
-    _Option("--k3", "control", "k3"),
-    _Option("--e-tol", "control", "e_tol"),
-    _Option("--yaw-tol", "control", "yaw_tol"),
-    _Option("--phi-norm", "control", "phi_norm"),
-    _Option("--projection", "control", "projection"),
-    _Option("--tolerance", "control", "tolerance"),
-    _Option("--hysteresis", "control", "hysteresis"),
-    _Option("--wheel-radius", "robot", "wheel_radius"),
-    _Option("--half-track", "robot", "half_track"),
-    _Option("--host", "coppeliasim", "host"),
-    _Option("--port", "coppeliasim", "port"),
-    _Option("--robot", "coppeliasim", "robot", "PATH"),
-    _Option("--left-motor", "coppeliasim", "left_motor", "PATH"),
-    _Option("--right-motor", "coppeliasim", "right_motor", "PATH"),
-    _Option("--goal-object", "coppeliasim", "goal_object", "PATH"),
-    _Option("--connect-timeout", "coppeliasim", "connect_timeout"),
-)
-"""Options that override one setting each (the same name as in the TOML file)."""
-
-SCENE_OPTIONS = (
-    _Option("--start", "run", "start", help="where to put the robot (its wheel axle's midpoint)"),
-    _Option("--goal", "run", "goal", help="where to put the goal object"),
-    *(o for o in CONFIG_OPTIONS if o.flag in ("--host", "--port", "--connect-timeout")),
-)
-"""The options of ``posectl scene``."""
-
-
-def _help_of(option: _Option) -> str:
-    setting = setting_of(option.section, option.key)
-    default = getattr(getattr(Config(), option.section), option.key)
-    if setting.kind == "pose":
-        shown = ",".join(f"{v:g}" for v in default)
-    else:
-        shown = f"{default:g}" if isinstance(default, float) else str(default) or "none"
-    unit = f" [{setting.unit}]" if setting.unit else ""
-    choices = f" ({' | '.join(setting.choices)})" if setting.choices else ""
-    text = option.help or setting.help
-    return f"{text}{unit}{choices}. Default {shown} ([{option.section}] {option.key})."
-
-
-def _metavar(option: _Option) -> str:
-    if option.metavar:
-        return option.metavar
-    setting = setting_of(option.section, option.key)
-    return {"pose": "X,Y,YAW_DEG", "choice": "NAME", "int": "N", "str": "TEXT"}.get(
-        setting.kind, "NUMBER"
-    )
-
-
-def options_of(options: Sequence[_Option]) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """A decorator adding ``--config`` and ``options`` to a command."""
-
-    def decorate(command: Callable[..., Any]) -> Callable[..., Any]:
-        for option in reversed(options):
-            command = click.option(
-                option.flag, option.param, default=None, metavar=_metavar(option),
-                help=_help_of(option),
-            )(command)  # fmt: skip
-        return click.option(
-            "--config",
-            "config_file",
-            type=click.Path(path_type=Path, dir_okay=True),
-            default=None,
-            help="TOML file holding any of these settings (see `posectl config`); the options "
-            "given here override it.",
-        )(command)
-
-    return decorate
-
-
-config_options = options_of(CONFIG_OPTIONS)
-"""Add ``--config`` and every configuration option to a command."""
-
-
-def _parse_option(option: _Option, text: str) -> Any:
-    """The value of one command-line option, checked, or a ConfigError naming the flag."""
-    setting = setting_of(option.section, option.key)
-    if setting.kind == "pose":
-        return list(parse_pose_text(text, option.flag))
-    if setting.kind in ("float", "int"):
-        try:
-            number: float = float(text)
-        except ValueError:
-            raise ConfigError(
-                f"{option.flag} {text!r}: not a number; expected {setting.allowed()}"
-            ) from None
-        if setting.kind == "int" and number.is_integer():
-            return setting.check(int(number), option.flag, text)
-        return setting.check(number, option.flag, text)
-    return setting.check(text, option.flag, text)
-
-
-def build_config(
-    config_file: Path | None, values: dict[str, Any], extra: dict[str, dict[str, Any]] | None = None
-) -> Config:
-    """The effective configuration: defaults, the file, then the command-line options
-    (``--start`` also sets ``[coppeliasim] place_robot``)."""
-    overrides: dict[str, dict[str, Any]] = {}
-    for option in CONFIG_OPTIONS:
-        text = values.get(option.param)
-        if text is not None:
-            overrides.setdefault(option.section, {})[option.key] = _parse_option(option, text)
-    if values.get("start") is not None:
-        # A start given explicitly is where the robot must start, on CoppeliaSim too:
-        # there it is placed ([coppeliasim] place_robot) instead of left where it stands.
-        overrides.setdefault("coppeliasim", {})["place_robot"] = True
-    for section, table in (extra or {}).items():
-        overrides.setdefault(section, {}).update(table)
-    return load_config(config_file, overrides)
 
 
 def _warn(message: str) -> None:
@@ -213,44 +78,38 @@ def run_command(
     Exit status: 0 reached, 1 not reached, 2 bad input or simulator failure,
     130 interrupted.
     """
-    from .backends import make_backend
     from .cli_viz import Watch
-    from .record.files import default_run_dir, write_run
-    from .record.summary import make_summary
-    from .run import config_warnings, run
+    from .jobs import run_to_folder
 
     watch = Watch(animate, show, quiet)
     extra = {"run": {"realtime": True}} if realtime or watch.realtime else None
     config = build_config(config_file, values, extra)
-    warnings = config_warnings(config)
-    if warnings and strict:
-        raise ConfigError(f"refused (--strict): {warnings[0]}")
+    notes = []
     if (
         config.run.backend == "coppeliasim"
         and not config.coppeliasim.place_robot
         and config.run.start != RunSettings().start
     ):  # said, not refused: the robot simply starts where it stands
-        warnings.append(
+        notes.append(
             "[run] start is not used on CoppeliaSim: the robot starts where it stands; "
             "give --start, or set [coppeliasim] place_robot = true, to place it there"
         )
-    if not quiet:
-        for message in warnings:
-            _warn(message)
-    out = out_dir or default_run_dir()
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {str(out)!r}: exists and is not a folder")
-    backend = make_backend(config)  # connects: a simulator that is not there fails here
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        watch.start(config, backend)
-        with _Progress(config, quiet) as progress:
-            result = run(config, backend=backend, on_step=watch.chain(progress.update))
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        backend.close()
-    summary = make_summary(result, config, warnings)
-    write_run(out, summary, result.trace)
+    with _Progress(config, quiet) as progress:
+
+        def before(backend: Backend, warnings: list[str]) -> None:
+            if not quiet:
+                for message in warnings:
+                    _warn(message)
+            watch.start(config, backend)
+
+        def on_step(step: LoopStep) -> None:
+            progress.update(step)
+            watch.update(step)
+
+        job = run_to_folder(
+            config, out_dir, strict=strict, notes=notes, before=before, on_step=on_step
+        )
+    result, summary, out = job.result, job.summary, job.folder
     if not quiet:
         _print_summary(summary, out)
     watch.finish(out, summary, result.trace)
@@ -258,20 +117,13 @@ def run_command(
         console.err.print(
             f"posectl: interrupted; wheels stopped, results written to {out}", markup=False
         )
-        return EXIT_INTERRUPTED
-    if isinstance(result.exception, BackendError):
+    elif isinstance(result.exception, BackendError):
         raise BackendError(f"{result.exception} (results written to {out})")
-    if result.reason == "error":
+    elif result.reason == "error":
         console.err.print(
             f"posectl: error: {result.detail} (results written to {out})", markup=False
         )
-        return EXIT_NOT_REACHED
-    return EXIT_OK if result.reached else EXIT_NOT_REACHED
-
-
-def _terminate(signum: int, frame: FrameType | None) -> None:
-    """SIGTERM ends a run like Ctrl-C: wheels stopped, results written."""
-    raise KeyboardInterrupt
+    return job.exit_status
 
 
 class _Progress(ProgressLine):
@@ -291,27 +143,29 @@ class _Progress(ProgressLine):
             state="",
         )
 
-    def update(self, t: float, pose: Pose, step: ControlStep) -> None:
-        """The loop's on_step callback."""
+    def update(self, step: LoopStep) -> None:
+        """The loop's on_step callback (robot 0)."""
         if not self.active:
             return
+        pose, goal = step.pose(0), step.goal(0)
         state = (
-            f"{step.mode:9s} distance {step.error.distance:7.3f} m "
-            f"heading error {math.degrees(abs(step.error.e_yaw)):6.1f}°"
+            f"{step.mode(0):9s} distance {pose.distance_to(goal):7.3f} m "
+            f"heading error {math.degrees(abs(wrap_angle(goal.yaw - pose.yaw))):6.1f}°"
         )
-        self.show(completed=min(t, self.limit), state=state)
+        self.show(completed=min(step.t, self.limit), state=state)
 
 
-def _print_summary(summary: dict[str, Any], out: Path) -> None:
+def _print_summary(run: RunSummary, out: Path) -> None:
+    summary = run.to_dict()
     control = summary["config"]["control"]
-    reached = summary["reached"]
-    head = "[green]reached the goal[/]" if reached else f"[red]not reached: {summary['reason']}[/]"
+    reached = run.reached
+    head = "[green]reached the goal[/]" if reached else f"[red]not reached: {run.reason}[/]"
     console.out.print(
-        f"posectl: {head} in {summary['time_s']:.2f} s ({summary['steps']} steps) on "
-        f"{summary['backend']}, formulation {summary['formulation']}",
+        f"posectl: {head} in {run.time_s:.2f} s ({run.steps} steps) on "
+        f"{run.backend}, formulation {run.formulation}",
     )
-    if summary.get("detail") and not reached:
-        console.out.print(f"  {summary['detail']}", markup=False)
+    if run.detail and not reached:
+        console.out.print(f"  {run.detail}", markup=False)
     table = Table(show_header=False, box=None, pad_edge=False)
     for name in ("start", "goal", "final"):
         pose = summary[name]

@@ -8,7 +8,7 @@ in :mod:`posectl.views.animate` and :mod:`posectl.views.live`.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import click
 
@@ -18,9 +18,8 @@ from .errors import ConfigError
 if TYPE_CHECKING:
     from .backends.base import Backend
     from .config import Config
-    from .control.controller import ControlStep
-    from .geometry import Pose
-    from .loop import StepCallback
+    from .loop import LoopStep
+    from .record.summary import RunSummary
     from .record.trace import Trace
     from .views.animate import AnimationResult
     from .views.live import LiveView
@@ -33,7 +32,7 @@ def _note(message: str) -> None:
 
 
 def write_animation_files(
-    trace: Trace, summary: dict[str, Any], folder: Path, *, speed: float = 1.0,
+    trace: Trace, summary: RunSummary, folder: Path, *, speed: float = 1.0,
     fps: int = 20, fmt: str = "both", quiet: bool = False,
 ) -> AnimationResult:  # fmt: skip
     """Write the animation of a run into ``folder`` and say what was written."""
@@ -127,19 +126,12 @@ class Watch:
             title=f"{backend.robot.name} · {backend.name} · live",
         )
 
-    def chain(self, callback: StepCallback) -> StepCallback:
-        """``callback`` followed by the live view's update, when there is a view."""
-        view = self.view
-        if view is None:
-            return callback
+    def update(self, step: LoopStep) -> None:
+        """The loop's callback: the live view's update, when there is a view."""
+        if self.view is not None:
+            self.view.update(step)
 
-        def both(t: float, pose: Pose, step: ControlStep) -> None:
-            callback(t, pose, step)
-            view.update(t, pose, step)
-
-        return both
-
-    def finish(self, out: Path, summary: dict[str, Any], trace: Trace) -> None:
+    def finish(self, out: Path, summary: RunSummary, trace: Trace) -> None:
         """After the run: the animation if asked for, and the window held open."""
         if self.animate:
             try:
@@ -148,14 +140,11 @@ class Watch:
                 # The run's own results are written; its exit status stays its own.
                 console.err.print(f"posectl: warning: no animation: {exc}", markup=False)
         if self.view is not None:
-            from .geometry import Pose
             from .views.animate import result_line
             from .views.live import wait_until_closed
 
-            final = summary.get("final") or {}
-            pose = Pose.from_deg(final["x"], final["y"], final["yaw_deg"]) if final else None
             self.view.finish(
-                result_line(summary), pose, "reached" if summary["reached"] else "stop"
+                result_line(summary), summary.final, "reached" if summary.reached else "stop"
             )
             if not self.quiet:
                 _note("close the window to finish")

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .control.controller import FORMULATIONS, PROJECTIONS, TOLERANCES
+from .control.lecture import FORMULATIONS, PROJECTIONS, TOLERANCES
 from .errors import ConfigError
 from .geometry import Pose
 from .robot import P3DX, DiffDriveRobot

@@ -7,7 +7,20 @@ traceback and exits with ``exit_code``.
 
 from __future__ import annotations
 
-__all__ = ["BackendError", "ConfigError", "PosectlError"]
+__all__ = [
+    "EXIT_INTERRUPTED",
+    "EXIT_NOT_REACHED",
+    "EXIT_OK",
+    "EXIT_USAGE",
+    "BackendError",
+    "ConfigError",
+    "PosectlError",
+]
+
+EXIT_OK, EXIT_NOT_REACHED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+"""Exit status of ``posectl run``: reached; not reached (timeout, diverged, the
+simulator stopped, an internal error); bad input or a simulator that failed;
+interrupted (Ctrl-C, SIGTERM)."""
 
 
 class PosectlError(Exception):

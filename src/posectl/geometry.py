@@ -9,10 +9,27 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
-__all__ = ["Pose", "wrap_angle"]
+import numpy as np
+
+from .kernels import jitable
+
+__all__ = ["Pose", "end_errors", "wrap_angle", "wrap_angles"]
 
 _TWO_PI = 2.0 * math.pi
+
+
+@jitable
+def wrap_angles(angle: Any) -> Any:
+    """Wrap angles (radians, any shape, or a float) to (-pi, pi], elementwise.
+
+    The kernel behind :func:`wrap_angle`; exactly ``-pi`` maps to ``+pi``.
+    """
+    wrapped = np.fmod(angle + np.pi, _TWO_PI)
+    # select(wrapped <= 0, wrapped + 2 pi, wrapped), as exact arithmetic: adding 0.0 to a
+    # positive number changes nothing.
+    return wrapped + (wrapped <= 0.0) * _TWO_PI - np.pi
 
 
 def wrap_angle(angle: float) -> float:
@@ -30,10 +47,7 @@ def wrap_angle(angle: float) -> float:
         so a robot facing exactly away from its target always turns the same way
         (counter-clockwise).
     """
-    wrapped = math.fmod(angle + math.pi, _TWO_PI)
-    if wrapped <= 0.0:
-        wrapped += _TWO_PI
-    return wrapped - math.pi
+    return float(wrap_angles(angle))
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,9 +80,27 @@ class Pose:
         """``{x, y, yaw_deg}``: metres and degrees, as written in summaries."""
         return {"x": self.x, "y": self.y, "yaw_deg": self.yaw_deg}
 
+    @classmethod
+    def from_row(cls, row: Any) -> Pose:
+        """The pose of one row ``[x m, y m, yaw rad]`` of an (N, 3) array."""
+        return cls(float(row[0]), float(row[1]), float(row[2]))
+
+    def as_row(self) -> np.ndarray[Any, np.dtype[np.float64]]:
+        """``[[x, y, yaw]]``: this pose as an array of shape (1, 3) (m, m, rad)."""
+        return np.array([[self.x, self.y, self.yaw]], dtype=float)
+
     def distance_to(self, other: Pose) -> float:
         """Euclidean distance between the two positions, metres."""
         return math.hypot(other.x - self.x, other.y - self.y)
 
     def __str__(self) -> str:
         return f"({self.x:.3f} m, {self.y:.3f} m, {self.yaw_deg:.1f}°)"
+
+
+def end_errors(final: Any, goal: Any) -> tuple[Any, Any]:
+    """How far poses ``final`` are from ``goal`` (arrays (N, 3) or (3,); m, m, rad): the
+    Euclidean position error (m; the handout's square admits sqrt(2) e_tol along a
+    diagonal) and the absolute wrapped heading error (rad)."""
+    final, goal = np.asarray(final, dtype=float), np.asarray(goal, dtype=float)
+    position = np.hypot(goal[..., 0] - final[..., 0], goal[..., 1] - final[..., 1])
+    return position, np.abs(wrap_angles(goal[..., 2] - final[..., 2]))

@@ -1,9 +1,13 @@
-"""The closed loop: localization -> pose control -> generator -> normalization -> motors -> step.
+"""The closed loop for N robots: localization -> controller -> motors -> step.
 
-The loop owns the run: it resets the backend, steps the controller once per
-control period, and ends the run with a reason. Whatever ends it (the goal, a
-limit, Ctrl-C, the simulator, an error), the wheels are commanded to zero and
-the result holds everything recorded so far.
+The loop owns the runs: it resets the backend, steps the controller once per
+control period for all robots at once, and ends each robot's run with its own
+reason (reached, timeout, diverged) and time while the others go on. Whatever ends
+them all (the last goal, the time limit, Ctrl-C, the simulator, an error), the
+wheels are commanded to zero and the result holds everything recorded so far.
+
+It knows only the two contracts: :class:`~posectl.backends.base.Backend` and
+:class:`~posectl.control.contract.Controller`. A single run is N = 1 (:func:`drive`).
 """
 
 from __future__ import annotations
@@ -14,27 +18,70 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from .backends.base import Backend, RunEnded
+import numpy as np
+from numpy.typing import NDArray
+
+from .backends.base import Backend, RunEnded, as_poses
 from .control.checks import ProgressChecker
-from .control.controller import ControlStep, PoseController
-from .control.law import pose_error
+from .control.contract import Command, Controller
 from .errors import BackendError
-from .geometry import Pose
-from .record.trace import Trace
+from .geometry import Pose, end_errors, wrap_angles
+from .record.trace import BatchTrace, Trace
 from .robot import DiffDriveRobot
 
-__all__ = ["END_REASONS", "RunResult", "drive"]
+__all__ = ["END_REASONS", "BatchResult", "LoopStep", "RunResult", "drive", "drive_batch"]
 
 END_REASONS = ("reached", "timeout", "diverged", "interrupted", "error")
 """The loop's own end reasons; backends add theirs (``simulation-stopped``,
 ``connection-lost``)."""
 
-StepCallback = Callable[[float, Pose, ControlStep], None]
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class LoopStep:
+    """One control step as the ``on_step`` callback sees it.
+
+    Attributes
+    ----------
+    t : float
+        Simulated time, s.
+    poses, goals : ndarray (N, 3)
+        The localized poses and the goals (m, m, rad).
+    command : Command
+        What the controller commanded.
+    modes : tuple of str
+        The controller's mode names (``command.mode`` indexes them).
+    live : ndarray of bool (N,)
+        The robots still running after this step.
+    """
+
+    t: float
+    poses: FloatArray
+    goals: FloatArray
+    command: Command
+    modes: tuple[str, ...]
+    live: NDArray[np.bool_]
+
+    def mode(self, index: int = 0) -> str:
+        """Robot ``index``'s mode by name."""
+        return self.modes[int(self.command.mode[index])]
+
+    def pose(self, index: int = 0) -> Pose:
+        """Robot ``index``'s localized pose."""
+        return Pose.from_row(self.poses[index])
+
+    def goal(self, index: int = 0) -> Pose:
+        """Robot ``index``'s goal."""
+        return Pose.from_row(self.goals[index])
+
+
+StepCallback = Callable[[LoopStep], None]
 
 
 @dataclass
 class RunResult:
-    """What a run did.
+    """What one robot's run did.
 
     Attributes
     ----------
@@ -85,23 +132,295 @@ class RunResult:
     @property
     def position_error(self) -> float:
         """Euclidean distance from the final pose to the goal, metres."""
-        return self.final.distance_to(self.goal)
+        return float(end_errors(self.final.as_row(), self.goal.as_row())[0][0])
 
     @property
     def heading_error(self) -> float:
         """Absolute wrapped heading error at the end, radians."""
-        return abs(pose_error(self.final, self.goal).e_yaw)
+        return float(end_errors(self.final.as_row(), self.goal.as_row())[1][0])
+
+
+@dataclass
+class BatchResult:
+    """What the runs of N robots did, per robot (arrays of shape (N,) or (N, 3)).
+
+    Attributes
+    ----------
+    reason : ndarray of str (N,)
+        Each robot's end reason.
+    detail : list of str
+        Each robot's end sentence (or "").
+    time_s : ndarray (N,)
+        Simulated time at each robot's end, s.
+    steps : ndarray of int (N,)
+        Control steps each robot was driven.
+    start, goal, final : ndarray (N, 3)
+        Ground-truth starts after the reset, goals, ground-truth final poses (m, m, rad).
+    traces : BatchTrace or None
+        The per-robot records, when they were asked for.
+    backend, backend_info, robot, wall_time_s, exception
+        As in :class:`RunResult`, for the whole batch.
+    """
+
+    reason: NDArray[np.str_]
+    detail: list[str]
+    time_s: FloatArray
+    steps: NDArray[np.int64]
+    start: FloatArray
+    goal: FloatArray
+    final: FloatArray
+    traces: BatchTrace | None
+    backend: str
+    backend_info: dict[str, Any]
+    robot: DiffDriveRobot
+    wall_time_s: float = 0.0
+    exception: BaseException | None = field(default=None, repr=False)
+
+    @property
+    def n(self) -> int:
+        """Number of robots."""
+        return len(self.reason)
+
+    @property
+    def reached(self) -> NDArray[np.bool_]:
+        """True where the robot reached its goal."""
+        return np.asarray(self.reason == "reached")
+
+    @property
+    def position_error_m(self) -> FloatArray:
+        """Euclidean distance from each final pose to its goal, m."""
+        return np.asarray(end_errors(self.final, self.goal)[0])
+
+    @property
+    def heading_error_rad(self) -> FloatArray:
+        """Absolute wrapped heading error of each final pose, rad."""
+        return np.asarray(end_errors(self.final, self.goal)[1])
+
+    def run(self, index: int = 0) -> RunResult:
+        """Robot ``index``'s run as a :class:`RunResult`."""
+        trace = self.traces.trace(index) if self.traces is not None else Trace()
+        return RunResult(
+            reason=str(self.reason[index]),
+            start=Pose.from_row(self.start[index]),
+            goal=Pose.from_row(self.goal[index]),
+            final=Pose.from_row(self.final[index]),
+            time_s=float(self.time_s[index]),
+            steps=int(self.steps[index]),
+            trace=trace,
+            backend=self.backend,
+            backend_info=self.backend_info,
+            robot=self.robot,
+            detail=self.detail[index],
+            wall_time_s=self.wall_time_s,
+            exception=self.exception,
+        )
 
 
 def _stop_quietly(backend: Backend) -> None:
     """Zero the wheels; a backend that cannot be reached any more is left alone."""
-    with contextlib.suppress(Exception):  # the run is already ending on an error
+    with contextlib.suppress(Exception):  # the runs are already ending on an error
         backend.stop()
+
+
+def _stop_columns(controller: Controller) -> tuple[str, ...]:
+    """The controller's columns that a stop row zeroes (all but those it keeps)."""
+    kept = tuple(getattr(controller, "kept_when_stopped", ()))
+    return tuple(name for name in controller.columns if name not in kept)
+
+
+def drive_batch(
+    backend: Backend,
+    controller: Controller,
+    goals: FloatArray | None,
+    *,
+    starts: FloatArray | None = None,
+    time_limit: float = 60.0,
+    progress: ProgressChecker | None = None,
+    realtime: bool = False,
+    on_step: StepCallback | None = None,
+    record: bool = True,
+) -> BatchResult:
+    """Drive the robots of ``backend`` from ``starts`` to ``goals``; return what happened.
+
+    Parameters
+    ----------
+    backend : Backend
+        The simulator; the loop resets it, and stops (but does not close) it.
+    controller : Controller
+        The pose controller.
+    goals : ndarray (N, 3) or None
+        The goal poses (m, m, rad); None takes the scene's (``Backend.scene_goal``).
+    starts : ndarray (N, 3) or None
+        Where to put the robots first (the backend's policy decides); None leaves
+        them where they stand.
+    time_limit : float
+        Simulated seconds after which the robots still running end with ``timeout``.
+    progress : ProgressChecker or None
+        Divergence detection; None for none.
+    realtime : bool
+        Let the backend pace the runs to the wall clock (``Backend.pace``).
+    on_step : callable or None
+        Called with a :class:`LoopStep` after each control step is commanded.
+    record : bool
+        Keep the per-robot traces (``BatchResult.traces``).
+
+    Each robot ends on its own: ``reached`` (the controller's goal check),
+    ``diverged`` (the progress check, on the law's clock) or ``timeout``. Ctrl-C
+    (KeyboardInterrupt) ends all robots still running with ``interrupted``; a
+    :class:`BackendError` or :class:`RunEnded` with its own reason; an unexpected
+    exception with ``error`` (the exception is kept in the result). The wheels are
+    commanded to zero in every case.
+    """
+    wall_start = time.perf_counter()
+    n = len(starts) if starts is not None else (len(goals) if goals is not None else backend.n)
+    start_poses = np.zeros((n, 3)) if starts is None else as_poses(starts)
+    goal_poses = np.zeros((n, 3)) if goals is None else as_poses(goals, "goals")
+    final = start_poses.copy()
+    reasons = np.full(n, "error", dtype=object)
+    details = [""] * n
+    end_time = np.zeros(n)
+    steps = np.zeros(n, dtype=np.int64)
+    live = np.ones(n, dtype=bool)
+    trace: BatchTrace | None = None
+    exception: BaseException | None = None
+    failure: tuple[str, str] | None = None
+    try:
+        backend.reset(starts)
+        start_poses = np.array(backend.ground_truth(), dtype=float)
+        n = len(start_poses)
+        if goals is None:
+            scene_goal = backend.scene_goal()
+            if scene_goal is None:
+                raise BackendError("no goal given and the scene defines none")
+            goal_poses = as_poses(scene_goal, "goals")
+        if len(goal_poses) != n:
+            raise ValueError(f"{len(goal_poses)} goals for {n} robots")
+        final = start_poses.copy()
+        reasons = np.full(n, "error", dtype=object)
+        details = [""] * n
+        end_time, steps, live = np.zeros(n), np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool)
+        controller.reset(goal_poses)
+        stop_mode = controller.modes.index("stop")
+        zeroed = _stop_columns(controller)
+        # Per mode: does the stall clock pause in it (a lookup, not a search per step)?
+        paused_in = np.zeros(len(controller.modes), dtype=bool)
+        for name in progress.paused_modes if progress is not None else ():
+            if name in controller.modes:
+                paused_in[controller.modes.index(name)] = True
+        state = None
+        if progress is not None:
+            state = progress.reset(end_errors(start_poses, goal_poses)[0])
+        if record:
+            trace = BatchTrace(
+                n,
+                (*controller.columns, *backend.extras()),
+                modes=controller.modes,
+                csv_layout=getattr(controller, "csv_layout", None),
+            )
+        gx, gy, gyaw = goal_poses[:, 0], goal_poses[:, 1], goal_poses[:, 2]
+        while True:
+            poses, t = backend.localize(), backend.time
+            np.copyto(final, backend.ground_truth(), where=live[:, None])
+            extras = backend.extras()
+            command = controller.step(poses, goal_poses)
+            e_x, e_y = gx - poses[:, 0], gy - poses[:, 1]
+            ending = command.done & live
+            reached = ending.copy()
+            if progress is not None and state is not None:
+                distance = np.hypot(e_x, e_y)
+                law_dt = backend.dt * command.time_scale
+                verdict = progress.update(state, law_dt, distance, paused_in[command.mode])
+                diverged = (verdict != 0) & live & ~reached
+                if diverged.any():
+                    for index in np.flatnonzero(diverged):
+                        reasons[index] = "diverged"
+                        details[index] = progress.why(
+                            state, int(verdict[index]), float(distance[index]), int(index)
+                        )
+                    ending |= diverged
+            if t >= time_limit - 1e-9:
+                timed_out = live & ~ending
+                reasons[timed_out] = "timeout"
+                for index in np.flatnonzero(timed_out):
+                    details[index] = f"time limit {time_limit:g} s reached"
+                ending |= timed_out
+            any_ending = bool(ending.any())
+            if any_ending:
+                reasons[reached] = "reached"
+                end_time[ending] = t
+                still = live & ~ending
+                stopped = ending & ~reached  # a stop row: nothing commanded
+                if still.any():
+                    backend.command(np.where(still[:, None], command.wheels, 0.0))
+                else:
+                    backend.stop()
+            else:
+                still = live
+                backend.command(command.wheels)
+            if trace is not None:
+                row: dict[str, Any] = {
+                    "t": t, "x": poses[:, 0], "y": poses[:, 1], "yaw": poses[:, 2],
+                    "e_x": e_x, "e_y": e_y, "e_yaw": wrap_angles(gyaw - poses[:, 2]),
+                    "v": command.v, "omega": command.omega,
+                    "phi_r_n": command.wheels[:, 0], "phi_l_n": command.wheels[:, 1],
+                    "mode": command.mode,
+                }  # fmt: skip
+                row.update(command.columns)
+                row.update(extras)
+                if any_ending:  # end rows: nothing commanded, every rate zero
+                    keep = ~ending
+                    for name in ("v", "omega", "phi_r_n", "phi_l_n", *zeroed):
+                        row[name] = np.where(keep, row[name], 0.0)
+                    row["mode"] = np.where(stopped, stop_mode, command.mode)
+                trace.record(row, live)
+            live = still
+            if any_ending and not live.any():
+                break
+            if on_step is not None:
+                on_step(LoopStep(t, poses, goal_poses, command, controller.modes, live))
+            backend.step()
+            steps += live
+            if realtime:
+                backend.pace(wall_start)
+    except KeyboardInterrupt:
+        failure = ("interrupted", "interrupted by the user (Ctrl-C)")
+    except RunEnded as ended:
+        failure = (ended.reason, str(ended))
+    except BackendError as error:
+        failure, exception = (error.reason, str(error)), error
+    except Exception as error:
+        failure, exception = ("error", f"{type(error).__name__}: {error}"), error
+    if failure is not None:
+        _stop_quietly(backend)
+        reasons[live] = failure[0]
+        for index in np.flatnonzero(live):
+            details[index] = failure[1]
+        with contextlib.suppress(Exception):  # keep the last pose recorded
+            np.copyto(final, backend.ground_truth(), where=live[:, None])
+        try:
+            end_time[live] = backend.time
+        except Exception:
+            end_time[live] = steps[live] * backend.dt
+    return BatchResult(
+        reason=reasons.astype(str),
+        detail=details,
+        time_s=end_time,
+        steps=steps,
+        start=start_poses,
+        goal=goal_poses,
+        final=final,
+        traces=trace,
+        backend=backend.name,
+        backend_info=_info(backend),
+        robot=backend.robot,
+        wall_time_s=time.perf_counter() - wall_start,
+        exception=exception,
+    )
 
 
 def drive(
     backend: Backend,
-    controller: PoseController,
+    controller: Controller,
     goal: Pose | None,
     *,
     start: Pose | None = None,
@@ -110,115 +429,18 @@ def drive(
     realtime: bool = False,
     on_step: StepCallback | None = None,
 ) -> RunResult:
-    """Drive the robot of ``backend`` from ``start`` to ``goal``; return what happened.
-
-    Parameters
-    ----------
-    backend : Backend
-        The simulator; the loop resets it, and stops (but does not close) it.
-    controller : PoseController
-        The pose control system.
-    goal : Pose or None
-        The goal pose; None takes the scene's goal (``Backend.scene_goal``).
-    start : Pose or None
-        Where to put the robot first; None leaves it where it stands.
-    time_limit : float
-        Simulated seconds after which the run ends with ``timeout``.
-    progress : ProgressChecker or None
-        Divergence detection; None for none.
-    realtime : bool
-        Pace an embedded backend to the wall clock.
-    on_step : callable or None
-        Called with (t s, pose, step) after each control step is commanded.
-
-    Ctrl-C (KeyboardInterrupt) ends the run with reason ``interrupted``; a
-    :class:`BackendError` with its own reason; an unexpected exception with
-    ``error`` (the exception is kept in the result). The wheels are commanded to
-    zero in every case.
-    """
-    wall_start = time.perf_counter()
-    trace = Trace()
-    start_pose = final = start or Pose(0.0, 0.0, 0.0)
-    reason, detail = "error", ""
-    exception: BaseException | None = None
-    steps = 0
-    goal_pose = goal or Pose(0.0, 0.0, 0.0)
-    try:
-        backend.reset(start)
-        start_pose = final = backend.ground_truth()
-        if goal is None:
-            scene_goal = backend.scene_goal()
-            if scene_goal is None:
-                raise BackendError("no goal given and the scene defines none")
-            goal_pose = scene_goal
-        controller.reset()
-        if progress is not None:
-            progress.reset(start_pose.distance_to(goal_pose))
-        trace = Trace(tuple(backend.extras()))
-        while True:
-            pose, t = backend.localize(), backend.time
-            final = backend.ground_truth()
-            extras = backend.extras()
-            step = controller.step(pose, goal_pose)
-            end = "reached" if step.reached else ""
-            if not end and progress is not None:
-                law_dt = backend.dt * step.normalization_factor
-                why = progress.update(law_dt, step.error, step.mode == "rotate")
-                if why:
-                    end, detail = "diverged", why
-            if not end and t >= time_limit - 1e-9:
-                end, detail = "timeout", f"time limit {time_limit:g} s reached"
-            if end:
-                backend.stop()
-                trace.record(
-                    t, pose, step if step.reached else controller.stopped(step.error), extras
-                )
-                reason = end
-                break
-            backend.command(step.phi_r_n, step.phi_l_n)
-            trace.record(t, pose, step, extras)
-            if on_step is not None:
-                on_step(t, pose, step)
-            backend.step()
-            steps += 1
-            if realtime and backend.embedded:
-                lag = wall_start + backend.time - time.perf_counter()
-                if lag > 0.0:
-                    time.sleep(lag)
-    except KeyboardInterrupt:
-        reason, detail = "interrupted", "interrupted by the user (Ctrl-C)"
-        _stop_quietly(backend)
-    except RunEnded as ended:
-        reason, detail = ended.reason, str(ended)
-        _stop_quietly(backend)
-    except BackendError as failure:
-        reason, detail, exception = failure.reason, str(failure), failure
-        _stop_quietly(backend)
-    except Exception as failure:
-        reason, detail, exception = "error", f"{type(failure).__name__}: {failure}", failure
-        _stop_quietly(backend)
-    if reason != "reached" or not len(trace):
-        with contextlib.suppress(Exception):  # keep the last pose recorded
-            final = backend.ground_truth()
-    try:
-        time_s = backend.time
-    except Exception:
-        time_s = steps * backend.dt
-    return RunResult(
-        reason=reason,
-        start=start_pose,
-        goal=goal_pose,
-        final=final,
-        time_s=time_s,
-        steps=steps,
-        trace=trace,
-        backend=backend.name,
-        backend_info=_info(backend),
-        robot=backend.robot,
-        detail=detail,
-        wall_time_s=time.perf_counter() - wall_start,
-        exception=exception,
+    """Drive one robot from ``start`` to ``goal``: :func:`drive_batch` with N = 1."""
+    batch = drive_batch(
+        backend,
+        controller,
+        None if goal is None else goal.as_row(),
+        starts=None if start is None else start.as_row(),
+        time_limit=time_limit,
+        progress=progress,
+        realtime=realtime,
+        on_step=on_step,
     )
+    return batch.run(0)
 
 
 def _info(backend: Backend) -> dict[str, Any]:

@@ -16,11 +16,34 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["P3DX", "DiffDriveRobot"]
+from .geometry import wrap_angles
+from .kernels import jitable
+
+__all__ = ["P3DX", "DiffDriveRobot", "arc_step"]
+
+
+@jitable
+def arc_step(x: Any, y: Any, yaw: Any, v: Any, omega: Any, dt: Any) -> tuple[Any, Any, Any]:
+    """Move poses (x m, y m, yaw rad) by forward speed ``v`` (m/s) and yaw rate ``omega``
+    (rad/s) held for ``dt`` seconds, exactly: constant wheel speeds drive an arc.
+
+    The chord of the arc has length ``v*dt*sinc(omega*dt/2)`` and points along the
+    mean heading ``yaw + omega*dt/2``; this form is exact for every omega and has no
+    singularity at omega = 0 (``numpy.sinc(u) = sin(pi u)/(pi u)``).
+    """
+    half_turn = 0.5 * omega * dt
+    chord = v * dt * np.sinc(half_turn / np.pi)
+    mid_yaw = yaw + half_turn
+    return (
+        x + chord * np.cos(mid_yaw),
+        y + chord * np.sin(mid_yaw),
+        wrap_angles(yaw + 2.0 * half_turn),
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,12 +96,13 @@ class DiffDriveRobot:
         r, half_track = self.wheel_radius, self.half_track
         return np.array([[r / 2.0, r / 2.0], [r / (2.0 * half_track), -r / (2.0 * half_track)]])
 
-    def forward(self, phi_r: float, phi_l: float) -> tuple[float, float]:
-        """Forward kinematics: wheel speeds (rad/s) to (v m/s, omega rad/s)."""
+    def forward(self, phi_r: Any, phi_l: Any) -> tuple[Any, Any]:
+        """Forward kinematics: wheel speeds (rad/s; floats or arrays) to (v m/s,
+        omega rad/s)."""
         r, half_track = self.wheel_radius, self.half_track
         return r * (phi_r + phi_l) / 2.0, r * (phi_r - phi_l) / (2.0 * half_track)
 
-    def inverse(self, v: float, omega: float) -> tuple[float, float]:
+    def inverse(self, v: Any, omega: Any) -> tuple[Any, Any]:
         """Inverse kinematics: (v m/s, omega rad/s) to wheel speeds (phi_r, phi_l), rad/s.
 
         The closed form of the handout's 2x2 inverse:

@@ -11,12 +11,19 @@ import importlib
 from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
-from .base import Backend, RunEnded
+from .base import Backend, RunEnded, SingleRobotBackend
 
 if TYPE_CHECKING:
     from ..config import Config
 
-__all__ = ["BACKEND_MODULES", "Backend", "RunEnded", "make_backend"]
+__all__ = [
+    "BACKEND_MODULES",
+    "Backend",
+    "RunEnded",
+    "SingleRobotBackend",
+    "control_period",
+    "make_backend",
+]
 
 BACKEND_MODULES = {
     "kinematic": "posectl.backends.kinematic",
@@ -35,3 +42,11 @@ def make_backend(config: Config) -> Backend:
     module = importlib.import_module(BACKEND_MODULES[name])
     backend: Backend = module.from_config(config)
     return backend
+
+
+def control_period(config: Config) -> float | None:
+    """The control period the configured backend will use, seconds, when it is known
+    before connecting (None: the simulator says, ``Backend.dt`` once connected)."""
+    module = importlib.import_module(BACKEND_MODULES[config.run.backend])
+    period: float | None = module.control_period(config)
+    return period

@@ -1,28 +1,47 @@
-"""The one contract every simulator implements.
+"""The one contract every simulator implements, for N robots.
 
-A backend is the plant of the closed loop: the loop resets it to a start pose, and
-then, once per control period, reads the robot's pose (localization), commands the
-two wheel speeds and advances it one step. The kinematic simulator, the MuJoCo model
-and CoppeliaSim implement it the same way, so the loop never knows which one runs.
+A backend is the plant of the closed loop: the loop resets it to N start poses, and
+then, once per control period, reads the robots' poses (localization, shape (N, 3):
+metres, metres, radians), commands their wheel speeds (shape (N, 2): [phi_r, phi_l]
+rad/s) and advances it one step. The kinematic simulator runs any N at once; the
+MuJoCo model and CoppeliaSim run one robot (:class:`SingleRobotBackend`) and refuse
+more with a clear error. The loop never knows which one runs.
+
+Each backend owns its policies:
+
+* where its robots start (:meth:`Backend.reset`: the kinematic and MuJoCo
+  simulators put them at the starts; CoppeliaSim leaves its robot where it stands
+  unless told to place it),
+* pacing to the wall clock (:meth:`Backend.pace`: an embedded simulator sleeps,
+  one that paces itself does nothing),
+* its control period (:attr:`Backend.dt`, known once it is connected),
+* whether its runs can go to other processes (:attr:`Backend.in_process`).
 """
 
 from __future__ import annotations
 
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ConfigError
 from ..geometry import Pose
 from ..robot import DiffDriveRobot
 
-__all__ = ["Backend", "RunEnded"]
+__all__ = ["Backend", "RunEnded", "SingleRobotBackend", "as_poses"]
+
+FloatArray = NDArray[np.float64]
 
 
 class RunEnded(Exception):
     """Raised by :meth:`Backend.step` when the simulator ended the run itself.
 
     For example the user stopped CoppeliaSim's simulation. The loop records
-    ``reason`` as the run's end reason; it is not an error.
+    ``reason`` as the run's end reason (for every robot); it is not an error.
     """
 
     def __init__(self, reason: str, message: str = "") -> None:
@@ -30,8 +49,22 @@ class RunEnded(Exception):
         self.reason = reason
 
 
+def as_poses(value: Any, what: str = "starts") -> FloatArray:
+    """``value`` as an array of poses of shape (N, 3), or a one-line error naming it."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 1 and array.shape == (3,):
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] != 3 or array.shape[0] < 1:
+        raise ConfigError(
+            f"{what}: shape {array.shape}; expected (N, 3) poses (x m, y m, yaw rad), N >= 1"
+        )
+    if not np.all(np.isfinite(array)):
+        raise ConfigError(f"{what}: not every value is a finite number")
+    return array
+
+
 class Backend(ABC):
-    """A simulated (or real) differential-drive robot, stepped by the control loop.
+    """N simulated (or real) differential-drive robots, stepped by the control loop.
 
     Attributes
     ----------
@@ -43,10 +76,12 @@ class Backend(ABC):
         knows them (measured from the scene where it can).
     dt : float
         Control period, seconds of simulated time per :meth:`step`.
-    embedded : bool
-        True when the simulator runs inside this process (it can then be paced to
-        the wall clock for watching); False for an external simulator that paces
-        itself.
+    in_process : bool
+        True when the simulator runs inside this process, so that runs can be farmed
+        out to worker processes each with its own copy; False for an external
+        simulator that one process drives.
+    max_robots : int or None
+        How many robots one backend can simulate at once (None: any number).
 
     Failures raise :class:`posectl.errors.BackendError`; a simulator that ends
     the run by itself raises :class:`RunEnded` from :meth:`step`.
@@ -55,27 +90,35 @@ class Backend(ABC):
     name: str
     robot: DiffDriveRobot
     dt: float
-    embedded: bool = True
+    in_process: bool = True
+    max_robots: int | None = None
+
+    @property
+    @abstractmethod
+    def n(self) -> int:
+        """Number of robots simulated (since the last :meth:`reset`)."""
 
     @abstractmethod
-    def reset(self, start: Pose | None) -> Pose:
-        """Put the robot at rest at ``start`` (``None``: where it stands) at time 0.
+    def reset(self, starts: FloatArray | None) -> FloatArray:
+        """Put the robots at rest at ``starts`` (N, 3) at time 0; ``None`` leaves them
+        where they stand. Where the robots really start is the backend's policy.
 
-        Returns the localized pose after the reset.
+        Returns the localized poses after the reset, (N, 3).
         """
 
     @abstractmethod
-    def localize(self) -> Pose:
-        """The robot's pose as the controller sees it (world frame, m and rad)."""
+    def localize(self) -> FloatArray:
+        """The robots' poses as the controller sees them, (N, 3) (world frame, m, rad)."""
 
-    def ground_truth(self) -> Pose:
-        """The robot's true pose; the same as :meth:`localize` unless the backend
-        adds localization noise or dead reckoning."""
+    def ground_truth(self) -> FloatArray:
+        """The robots' true poses, (N, 3); the same as :meth:`localize` unless the
+        backend adds localization noise or dead reckoning."""
         return self.localize()
 
     @abstractmethod
-    def command(self, phi_r: float, phi_l: float) -> None:
-        """Set the right and left wheel target speeds, rad/s, held until the next call."""
+    def command(self, wheels: FloatArray) -> None:
+        """Set the wheel target speeds (N, 2) [phi_r, phi_l], rad/s, held until the
+        next call."""
 
     @abstractmethod
     def step(self) -> None:
@@ -86,12 +129,13 @@ class Backend(ABC):
     def time(self) -> float:
         """Simulated time since :meth:`reset`, seconds."""
 
-    def scene_goal(self) -> Pose | None:
-        """The goal pose the scene defines (a goal object), or ``None``."""
+    def scene_goal(self) -> FloatArray | None:
+        """The goal poses (N, 3) the scene defines (a goal object), or ``None``."""
         return None
 
-    def extras(self) -> Mapping[str, float]:
-        """Extra per-step trace columns this backend measures (SI units, radians).
+    def extras(self) -> Mapping[str, FloatArray]:
+        """Extra per-step trace columns this backend measures (arrays of shape (N,),
+        SI units, radians).
 
         Called once per control step after :meth:`localize`; the keys must be the
         same at every step.
@@ -102,15 +146,91 @@ class Backend(ABC):
         """Facts about this backend for ``summary.json`` (JSON-serializable)."""
         return {}
 
+    def pace(self, wall_start: float) -> None:
+        """Wait until the wall clock (``time.perf_counter``) has caught up with the
+        simulated time since ``wall_start``: the ``realtime`` policy of a simulator in
+        this process. A simulator that paces itself overrides this with nothing."""
+        lag = wall_start + self.time - time.perf_counter()
+        if lag > 0.0:
+            time.sleep(lag)
+
     def stop(self) -> None:
-        """Command both wheels to zero. Must not raise for a backend already closed."""
-        self.command(0.0, 0.0)
+        """Command every wheel to zero. Must not raise for a backend already closed."""
+        self.command(np.zeros((self.n, 2)))
 
     def close(self) -> None:  # noqa: B027 - most backends hold nothing to release
-        """Stop the robot and release the simulator; safe to call more than once."""
+        """Stop the robots and release the simulator; safe to call more than once."""
 
     def __enter__(self) -> Backend:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class SingleRobotBackend(Backend):
+    """A backend that simulates one robot: it implements the contract for N = 1 on
+    top of pose-valued methods, and refuses more robots with a one-line error."""
+
+    max_robots = 1
+
+    @property
+    def n(self) -> int:
+        return 1
+
+    @abstractmethod
+    def reset_pose(self, start: Pose | None) -> Pose:
+        """Reset the one robot to ``start`` (None: where it stands); its localized pose."""
+
+    @abstractmethod
+    def localize_pose(self) -> Pose:
+        """The one robot's pose as the controller sees it."""
+
+    def ground_truth_pose(self) -> Pose:
+        """The one robot's true pose."""
+        return self.localize_pose()
+
+    @abstractmethod
+    def command_wheels(self, phi_r: float, phi_l: float) -> None:
+        """Set the right and left wheel target speeds, rad/s."""
+
+    def goal_pose(self) -> Pose | None:
+        """The goal the scene defines, or None."""
+        return None
+
+    def extra_values(self) -> Mapping[str, float]:
+        """The extra trace columns of the one robot, as floats."""
+        return {}
+
+    def reset(self, starts: FloatArray | None) -> FloatArray:
+        if starts is None:
+            return self.reset_pose(None).as_row()
+        poses = as_poses(starts)
+        if len(poses) != 1:
+            raise ConfigError(
+                f"the {self.name} backend simulates one robot: got {len(poses)} starts; "
+                "use the kinematic backend for batches"
+            )
+        return self.reset_pose(Pose.from_row(poses[0])).as_row()
+
+    def localize(self) -> FloatArray:
+        return self.localize_pose().as_row()
+
+    def ground_truth(self) -> FloatArray:
+        return self.ground_truth_pose().as_row()
+
+    def command(self, wheels: FloatArray) -> None:
+        wheels = np.asarray(wheels, dtype=float).reshape(-1)
+        if wheels.shape != (2,):
+            raise ConfigError(f"wheels: {wheels.size // 2} robots; the {self.name} backend has 1")
+        self.command_wheels(float(wheels[0]), float(wheels[1]))
+
+    def scene_goal(self) -> FloatArray | None:
+        goal = self.goal_pose()
+        return None if goal is None else goal.as_row()
+
+    def extras(self) -> Mapping[str, FloatArray]:
+        return {name: np.array([value]) for name, value in self.extra_values().items()}
+
+    def stop(self) -> None:
+        self.command_wheels(0.0, 0.0)

@@ -1,10 +1,10 @@
-"""The exact kinematic simulator of a differential drive.
+"""The exact kinematic simulator of N differential drives at once.
 
-Wheel speeds are held constant over one step, so the robot moves along an arc of
-constant curvature; the step integrates that arc in closed form (no Euler error).
-Optionally the wheels obey an acceleration limit (applied per wheel at each step
-boundary, so each step is still an exact arc) and the localization carries seeded
-Gaussian noise.
+Wheel speeds are held constant over one step, so each robot moves along an arc of
+constant curvature; the step integrates that arc in closed form (no Euler error,
+:func:`posectl.robot.arc_step`). Optionally the wheels obey an acceleration limit
+(applied per wheel at each step boundary, so each step is still an exact arc) and
+the localization carries seeded Gaussian noise.
 """
 
 from __future__ import annotations
@@ -14,38 +14,30 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..geometry import Pose, wrap_angle
-from ..robot import DiffDriveRobot
-from .base import Backend
+from ..geometry import Pose, wrap_angles
+from ..robot import DiffDriveRobot, arc_step
+from .base import Backend, as_poses
 
 if TYPE_CHECKING:
     from ..config import Config
 
-__all__ = ["KinematicBackend", "from_config", "integrate_arc"]
+__all__ = ["KinematicBackend", "control_period", "from_config", "integrate_arc"]
+
+FloatArray = NDArray[np.float64]
 
 
 def integrate_arc(pose: Pose, v: float, omega: float, dt: float) -> Pose:
     """Move ``pose`` by forward speed ``v`` (m/s) and yaw rate ``omega`` (rad/s) held for
-    ``dt`` seconds, exactly.
-
-    The chord of the arc has length ``v*dt*sinc(omega*dt/2)`` and points along the
-    mean heading ``yaw + omega*dt/2``; this form is exact for every omega and has no
-    singularity at omega = 0.
-    """
-    half_turn = 0.5 * omega * dt
-    chord = v * dt * (math.sin(half_turn) / half_turn if half_turn != 0.0 else 1.0)
-    mid_yaw = pose.yaw + half_turn
-    return Pose(
-        pose.x + chord * math.cos(mid_yaw),
-        pose.y + chord * math.sin(mid_yaw),
-        wrap_angle(pose.yaw + 2.0 * half_turn),
-    )
+    ``dt`` seconds, exactly (one pose; see :func:`posectl.robot.arc_step`)."""
+    x, y, yaw = arc_step(pose.x, pose.y, pose.yaw, v, omega, dt)
+    return Pose(float(x), float(y), float(yaw))
 
 
 class KinematicBackend(Backend):
-    """An ideal differential drive: wheels roll without slip, commands take effect at once
-    (or at a bounded acceleration).
+    """Ideal differential drives: wheels roll without slip, commands take effect at once
+    (or at a bounded acceleration). Simulates any number of robots at once.
 
     Parameters
     ----------
@@ -60,11 +52,13 @@ class KinematicBackend(Backend):
     noise_yaw : float
         Standard deviation of the localization noise on yaw, radians; 0 for none.
     seed : int
-        Seed of the noise generator.
+        Seed of the noise generator. Each step draws an (N, 3) block of standard
+        normals, robot by robot: a single robot (N = 1) sees the sequence it always
+        saw; robot i of a batch depends on the seed and on N.
     """
 
     name = "kinematic"
-    embedded = True
+    in_process = True
 
     def __init__(
         self,
@@ -80,56 +74,64 @@ class KinematicBackend(Backend):
         self._accel_limit = wheel_accel_limit
         self._noise_xy = noise_xy
         self._noise_yaw = noise_yaw
+        self._noisy = noise_xy > 0.0 or noise_yaw > 0.0
         self._seed = seed
         self._rng = np.random.default_rng(seed)
-        self._pose = Pose(0.0, 0.0, 0.0)
+        self._pose = np.zeros((1, 3))
         self._seen = self._pose
-        self._target = (0.0, 0.0)
-        self._wheels = (0.0, 0.0)
+        self._target = np.zeros((1, 2))
+        self._wheels = np.zeros((1, 2))
         self._steps = 0
 
-    def reset(self, start: Pose | None) -> Pose:
-        if start is not None:
-            self._pose = start
+    @property
+    def n(self) -> int:
+        return len(self._pose)
+
+    def reset(self, starts: FloatArray | None) -> FloatArray:
+        if starts is not None:
+            self._pose = as_poses(starts).copy()
+        n = len(self._pose)
         self._rng = np.random.default_rng(self._seed)
-        self._target = (0.0, 0.0)
-        self._wheels = (0.0, 0.0)
+        self._target = np.zeros((n, 2))
+        self._wheels = np.zeros((n, 2))
         self._steps = 0
         self._observe()
         return self._seen
 
     def _observe(self) -> None:
         """Draw this step's localization (once per step, so repeated reads agree)."""
-        pose = self._pose
-        if self._noise_xy > 0.0 or self._noise_yaw > 0.0:
-            dx, dy, dyaw = self._rng.normal(0.0, 1.0, size=3)
-            pose = Pose(
-                pose.x + self._noise_xy * float(dx),
-                pose.y + self._noise_xy * float(dy),
-                wrap_angle(pose.yaw + self._noise_yaw * float(dyaw)),
-            )
-        self._seen = pose
+        if not self._noisy:
+            self._seen = self._pose
+            return
+        noise = self._rng.normal(0.0, 1.0, size=(len(self._pose), 3))
+        seen = np.empty_like(self._pose)
+        seen[:, :2] = self._pose[:, :2] + self._noise_xy * noise[:, :2]
+        seen[:, 2] = wrap_angles(self._pose[:, 2] + self._noise_yaw * noise[:, 2])
+        self._seen = seen
 
-    def localize(self) -> Pose:
+    def localize(self) -> FloatArray:
         return self._seen
 
-    def ground_truth(self) -> Pose:
+    def ground_truth(self) -> FloatArray:
         return self._pose
 
-    def command(self, phi_r: float, phi_l: float) -> None:
-        self._target = (float(phi_r), float(phi_l))
+    def command(self, wheels: FloatArray) -> None:
+        wheels = np.asarray(wheels, dtype=float)
+        if wheels.shape != self._target.shape:
+            raise ValueError(f"wheels of shape {wheels.shape}; expected {self._target.shape}")
+        self._target = wheels.copy()
 
     def step(self) -> None:
         if self._accel_limit > 0.0:
             max_change = self._accel_limit * self.dt
-            self._wheels = tuple(  # type: ignore[assignment]
-                now + min(max(target - now, -max_change), max_change)
-                for now, target in zip(self._wheels, self._target, strict=True)
-            )
+            change = np.minimum(np.maximum(self._target - self._wheels, -max_change), max_change)
+            self._wheels = self._wheels + change
         else:
             self._wheels = self._target
-        v, omega = self.robot.forward(*self._wheels)
-        self._pose = integrate_arc(self._pose, v, omega, self.dt)
+        v, omega = self.robot.forward(self._wheels[:, 0], self._wheels[:, 1])
+        pose = self._pose
+        x, y, yaw = arc_step(pose[:, 0], pose[:, 1], pose[:, 2], v, omega, self.dt)
+        self._pose = np.stack([x, y, yaw], axis=1)
         self._steps += 1
         self._observe()
 
@@ -137,13 +139,13 @@ class KinematicBackend(Backend):
     def time(self) -> float:
         return self._steps * self.dt
 
-    def extras(self) -> Mapping[str, float]:
-        columns: dict[str, float] = {}
+    def extras(self) -> Mapping[str, FloatArray]:
+        columns: dict[str, FloatArray] = {}
         if self._accel_limit > 0.0:
-            columns["phi_r_meas"], columns["phi_l_meas"] = self._wheels
-        if self._noise_xy > 0.0 or self._noise_yaw > 0.0:
+            columns["phi_r_meas"], columns["phi_l_meas"] = self._wheels[:, 0], self._wheels[:, 1]
+        if self._noisy:
             truth = self._pose
-            columns.update(x_true=truth.x, y_true=truth.y, yaw_true=truth.yaw)
+            columns.update(x_true=truth[:, 0], y_true=truth[:, 1], yaw_true=truth[:, 2])
         return columns
 
     def info(self) -> dict[str, Any]:
@@ -167,3 +169,9 @@ def from_config(config: Config) -> KinematicBackend:
         noise_yaw=math.radians(settings.noise_yaw),
         seed=config.run.seed,
     )
+
+
+def control_period(config: Config) -> float | None:
+    """The control period of ``config`` on this backend, s, known before connecting
+    (None: the scene decides)."""
+    return config.kinematic.dt

@@ -23,6 +23,7 @@ from .. import console
 from ..config import load_config
 from ..console import ProgressLine
 from ..errors import ConfigError
+from ..options import CONFIG_OPTIONS, build_config, options_of
 from .settings import named_variants
 
 if TYPE_CHECKING:
@@ -38,7 +39,6 @@ _CASE_OWNED = (("run", "start"), ("run", "goal"))
 def command_line_overrides(values: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """``{section: {key: value}}`` of the configuration options given on the command
     line, each checked as ``build_config`` checks it (one-line errors naming the flag)."""
-    from ..cli import CONFIG_OPTIONS, build_config
 
     overrides: dict[str, dict[str, Any]] = {}
     for option in CONFIG_OPTIONS:
@@ -56,12 +56,8 @@ def bench_command() -> click.Command:
     """The ``posectl bench`` command: the common configuration options (all but start
     and goal) and the bench's own.
 
-    cli.py calls this at its end, ``cli.add_command(bench_command())``: the common
-    options are defined there, and importing cli.py at the top of this module would be
-    circular.
+    The common options come from :mod:`posectl.options`, as the other commands'.
     """
-    from ..cli import CONFIG_OPTIONS, options_of
-
     common = options_of([o for o in CONFIG_OPTIONS if (o.section, o.key) not in _CASE_OWNED])
 
     @click.command("bench", help=inspect.cleandoc(_bench.__doc__ or ""))
@@ -116,8 +112,9 @@ def _bench(
     Exit status: 0 every run reached its goal, 1 some did not, 2 bad input or
     simulator failure, 130 interrupted.
     """
+    from ..backends import control_period
+    from ..jobs import config_warnings
     from ..record.files import default_run_dir, prepare_out_dir
-    from ..run import config_warnings
     from . import aggregate_bench, parse_settings, resolve_suite, run_bench
     from .report import write_bench
     from .settings import identical_settings
@@ -129,7 +126,7 @@ def _bench(
         for first, second in identical_settings(settings):
             _warn(f"settings {first!r} and {second!r} are the same configuration")
         for setting in settings:
-            for message in config_warnings(setting.config):
+            for message in config_warnings(setting.config, control_period(setting.config)):
                 _warn(f"setting {setting.label!r}: {message}")
     out = out_dir or default_run_dir(Path("runs") / "bench")
     if out.exists() and not out.is_dir():  # found now rather than after every run

@@ -1,13 +1,13 @@
 """Running a suite under each setting: one run per (setting, case), in parallel.
 
 Every run builds its own backend from its configuration (``make_backend``, as
-``posectl run`` does) and goes through :func:`posectl.run.run`, so the bench works
+``posectl run`` does) and goes through :func:`posectl.jobs.run`, so the bench works
 the same on every backend and no run can leak state into the next. Runs are
 spread over worker processes (:class:`concurrent.futures.ProcessPoolExecutor`);
 results are put back in (setting, case) order, so everything but the wall-clock
 figures is the same whatever the number of jobs.
 
-A setting whose simulator lives outside this process (``Backend.embedded`` is
+A setting whose simulator lives outside this process (``Backend.in_process`` is
 False, as for CoppeliaSim: one scene that every run shares) runs its cases one
 after the other in this process. Every case starts at its own start pose on every
 backend: on CoppeliaSim the robot is placed there (``[coppeliasim] place_robot``)
@@ -34,8 +34,8 @@ from ..cases import Case
 from ..config import Config
 from ..errors import PosectlError
 from ..geometry import Pose
+from ..jobs import run
 from ..record.trace import Trace
-from ..run import run
 from .metrics import CaseMetrics, measure, measure_trace
 from .settings import BenchSetting
 from .suites import Suite
@@ -195,11 +195,11 @@ def run_case(task: CaseTask) -> CaseResult:
         backend.close()
     metrics = measure(result, _wheel_speed_limit(config), backend.compute_time_us)
     if task.trace_dir is not None:
+        from ..jobs import summary_of
         from ..record.files import write_run
-        from ..record.summary import make_summary
 
         folder = task.trace_dir / safe_name(task.setting) / safe_name(task.case.name)
-        write_run(folder, make_summary(result, config), result.trace, plot=False)
+        write_run(folder, summary_of(result, config), result.trace)
     x, y, _ = result.trace.true_pose()
     path = np.column_stack([x, y]).reshape(-1, 2)
     return CaseResult(task.setting, task.case, metrics, path, result.start, result.goal)
@@ -230,7 +230,7 @@ def _external(config: Config) -> bool:
     one-line error, before any run starts."""
     backend = make_backend(config)
     try:
-        return not backend.embedded
+        return not backend.in_process
     finally:
         backend.close()
 

@@ -18,8 +18,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.law import pose_error
-from ..geometry import Pose
+from ..geometry import Pose, end_errors
 from ..loop import RunResult
 from ..record.trace import Trace
 from ..robot import DiffDriveRobot
@@ -304,7 +303,8 @@ def measure_trace(
     rtr = rtr_time(start, goal, robot, wheel_speed_rad_s)
     v, omega = trace.sent_velocity(robot) if len(trace) else (np.zeros(0), np.zeros(0))
     t = trace["t"] if len(trace) else np.zeros(0)
-    heading_error = abs(pose_error(final, goal).e_yaw)
+    # The summary's own measures of the end (one definition: geometry.end_errors).
+    position_error, heading_error = (float(e[0]) for e in end_errors(final.as_row(), goal.as_row()))
     return CaseMetrics(
         reached=reached,
         reason=reason,
@@ -314,7 +314,7 @@ def measure_trace(
         time_to_goal_s=time_to_goal,
         time_over_bound=_ratio(time_to_goal, bound),
         time_over_rtr=_ratio(time_to_goal, rtr),
-        position_error_m=final.distance_to(goal),
+        position_error_m=position_error,
         heading_error_deg=math.degrees(heading_error),
         path_length_m=trace.path_length(),
         total_rotation_deg=math.degrees(total_rotation(trace)),
@@ -339,7 +339,7 @@ def measure(
     Parameters
     ----------
     result : RunResult
-        What :func:`posectl.run.run` returned.
+        What :func:`posectl.jobs.run` returned.
     wheel_speed_rad_s : float
         The wheel speed limit of the physical reference, rad/s
         (``min(phi_norm, max_wheel_speed)``).

@@ -28,7 +28,8 @@ from typing import Any
 
 from .. import __version__
 from ..geometry import Pose
-from ..record.files import _json_safe, prepare_out_dir
+from ..record.files import prepare_out_dir
+from ..record.summary import _json_safe
 from .aggregate import SettingAggregate
 from .execute import BenchResult, safe_name
 from .metrics import METRICS, CaseMetrics, Metric

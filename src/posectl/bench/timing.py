@@ -14,8 +14,7 @@ import time
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from ..backends.base import Backend
-from ..geometry import Pose
+from ..backends.base import Backend, FloatArray
 
 __all__ = ["TimedBackend"]
 
@@ -36,7 +35,8 @@ class TimedBackend(Backend):
         self.name = inner.name
         self.robot = inner.robot
         self.dt = inner.dt
-        self.embedded = inner.embedded
+        self.in_process = inner.in_process
+        self.max_robots = inner.max_robots
         self._mark = time.perf_counter()
         self._total = 0.0
         self._count = 0
@@ -52,23 +52,27 @@ class TimedBackend(Backend):
         before the first step)."""
         return 1e6 * self._total / self._count if self._count else math.nan
 
-    def reset(self, start: Pose | None) -> Pose:
+    @property
+    def n(self) -> int:
+        return self.inner.n
+
+    def reset(self, starts: FloatArray | None) -> FloatArray:
         self._total, self._count = 0.0, 0
-        pose = self.inner.reset(start)
+        pose = self.inner.reset(starts)
         # A backend may measure its robot from the scene when it resets.
         self.robot = self.inner.robot
         return self._marked(pose)
 
-    def localize(self) -> Pose:
+    def localize(self) -> FloatArray:
         return self._marked(self.inner.localize())
 
-    def ground_truth(self) -> Pose:
+    def ground_truth(self) -> FloatArray:
         return self._marked(self.inner.ground_truth())
 
-    def command(self, phi_r: float, phi_l: float) -> None:
+    def command(self, wheels: FloatArray) -> None:
         self._total += time.perf_counter() - self._mark
         self._count += 1
-        self.inner.command(phi_r, phi_l)
+        self.inner.command(wheels)
         self._mark = time.perf_counter()
 
     def step(self) -> None:
@@ -79,14 +83,17 @@ class TimedBackend(Backend):
     def time(self) -> float:
         return self._marked(self.inner.time)
 
-    def scene_goal(self) -> Pose | None:
+    def scene_goal(self) -> FloatArray | None:
         return self._marked(self.inner.scene_goal())
 
-    def extras(self) -> Mapping[str, float]:
+    def extras(self) -> Mapping[str, FloatArray]:
         return self._marked(self.inner.extras())
 
     def info(self) -> dict[str, Any]:
         return self.inner.info()
+
+    def pace(self, wall_start: float) -> None:
+        self.inner.pace(wall_start)
 
     def stop(self) -> None:
         self.inner.stop()

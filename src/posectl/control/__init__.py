@@ -1,42 +1,50 @@
-"""The lecture's pose control system, one small part per job."""
+"""Pose control: the controller contract and the lecture's system, one small part per job."""
 
-from .checks import GoalChecker, ProgressChecker
-from .controller import (
-    FORMULATIONS,
-    PROJECTIONS,
-    TOLERANCES,
-    ControlStep,
-    PoseController,
-    stability_warnings,
-)
+from .checks import GoalChecker, ProgressChecker, goal_reached, progress_update
+from .contract import Command, Controller
 from .generator import (
     InverseKinematicsGenerator,
     PseudoInverseGenerator,
-    WheelCommand,
+    ik_wheels,
+    jacobian_pinv,
+    pinv_wheels,
     wheel_jacobian,
 )
-from .law import PoseControlLaw, PoseError, TaskVelocity, pose_error
+from .law import PoseControlLaw, pose_control, pose_error
+from .lecture import (
+    FORMULATIONS,
+    PROJECTIONS,
+    TOLERANCES,
+    LectureController,
+    stability_warnings,
+)
 from .normalize import normalize
-from .tolerance import LatchedTolerance, SquareTolerance
+from .tolerance import LatchedTolerance, SquareTolerance, latched_inside, square_inside
 
 __all__ = [
     "FORMULATIONS",
     "PROJECTIONS",
     "TOLERANCES",
-    "ControlStep",
+    "Command",
+    "Controller",
     "GoalChecker",
     "InverseKinematicsGenerator",
     "LatchedTolerance",
+    "LectureController",
     "PoseControlLaw",
-    "PoseController",
-    "PoseError",
     "ProgressChecker",
     "PseudoInverseGenerator",
     "SquareTolerance",
-    "TaskVelocity",
-    "WheelCommand",
+    "goal_reached",
+    "ik_wheels",
+    "jacobian_pinv",
+    "latched_inside",
     "normalize",
+    "pinv_wheels",
+    "pose_control",
     "pose_error",
+    "progress_update",
+    "square_inside",
     "stability_warnings",
     "wheel_jacobian",
 ]

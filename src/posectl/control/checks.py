@@ -1,17 +1,40 @@
 """The run's end decisions: goal reached, and progress (divergence).
 
 Separate from the law so that either can be swapped without touching it, as Nav2
-splits its goal checker and progress checker from the controller.
+splits its goal checker and progress checker from the controller. Both are written
+as elementwise kernels over N robots; the progress checker's state (per robot: the
+distance limit, the best distance, the time since it improved) is passed explicitly.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import Any
 
-from .law import PoseError
+import numpy as np
+from numpy.typing import NDArray
 
-__all__ = ["GoalChecker", "ProgressChecker"]
+from ..kernels import jitable, select
+
+__all__ = [
+    "DIVERGED_GREW",
+    "DIVERGED_STALLED",
+    "GoalChecker",
+    "ProgressChecker",
+    "ProgressState",
+    "goal_reached",
+    "progress_update",
+]
+
+DIVERGED_GREW, DIVERGED_STALLED = 1, 2
+"""The progress kernel's verdicts besides 0 (going on): the distance grew past its
+limit, or it made no progress for the stall time."""
+
+
+@jitable
+def goal_reached(e_yaw: Any, inside: Any, yaw_tol: Any) -> Any:
+    """Reached = inside the position tolerance and |e_yaw| <= yaw_tol (radians)."""
+    return inside & (np.abs(e_yaw) <= yaw_tol)
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,20 +46,67 @@ class GoalChecker:
 
     Attributes
     ----------
-    yaw_tol : float
+    yaw_tol : float or ndarray
         Heading tolerance, radians, > 0.
     """
 
-    yaw_tol: float
+    yaw_tol: Any
 
-    def reached(self, error: PoseError, inside: bool) -> bool:
-        """True when the run has reached its goal."""
-        return inside and abs(error.e_yaw) <= self.yaw_tol
+    def reached(self, e_yaw: Any, inside: Any) -> Any:
+        """True where the run has reached its goal."""
+        return goal_reached(e_yaw, inside, self.yaw_tol)
+
+
+@jitable
+def progress_update(
+    distance: Any,
+    paused: Any,
+    law_dt: Any,
+    limit: Any,
+    best: Any,
+    since: Any,
+    diverge_factor: Any,
+    stall_time: Any,
+) -> tuple[Any, Any, Any]:
+    """One control period of ``law_dt`` seconds on the law's clock.
+
+    ``distance`` (m) to the goal; ``paused`` where the stall clock does not run (the
+    robot turns in place inside the tolerance). Returns the new (best, since) and the
+    verdict: 0, :data:`DIVERGED_GREW` or :data:`DIVERGED_STALLED`.
+    """
+    enabled = diverge_factor > 0.0
+    grew = enabled & (distance > limit)
+    active = enabled & ~grew & ~paused
+    improved = active & (distance < best - np.maximum(1e-4, 1e-3 * best))
+    new_best = select(improved, distance, best)
+    # The clock runs while active and restarts on a new best (exact: since >= 0, and
+    # adding or multiplying by the masks' 0 or 1 rounds nothing).
+    new_since = (since + active * law_dt) * ~improved
+    # 1e-9: sums of dt round down
+    stalled = active & ~improved & (stall_time > 0.0) & (stall_time <= new_since + 1e-9)
+    verdict = grew * DIVERGED_GREW + stalled * DIVERGED_STALLED  # never both
+    return new_best, new_since, verdict
 
 
 @dataclass(slots=True)
+class ProgressState:
+    """The progress checker's state for N robots (arrays of shape (N,)).
+
+    Attributes
+    ----------
+    limit : distance past which a robot has diverged, m
+    best : the closest each robot came, m
+    since : law's seconds since ``best`` last improved
+    """
+
+    limit: NDArray[np.float64]
+    best: NDArray[np.float64]
+    since: NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
 class ProgressChecker:
-    """Detects a run that will not reach its goal while it translates.
+    """Detects runs that will not reach their goal while they translate.
 
     Two signs: the distance grows past ``diverge_factor`` times the start distance
     (plus ``diverge_margin`` metres, so that a start at the goal is not judged), or
@@ -44,10 +114,12 @@ class ProgressChecker:
     A minimum counts as new when it improves on the best by more than 0.1 % (and
     at least 0.1 mm).
 
-    The stall is timed on the law's own clock: the caller passes each period
-    multiplied by the normalization's factor. Normalization rescales time, not the
-    path, so a far goal driven at the wheel speed limit takes longer in simulated
-    time but not in the law's, and is not judged stalled for it.
+    The stall is timed on the law's own clock: the loop passes each period
+    multiplied by the command's time scale (the normalization's factor).
+    Normalization rescales time, not the path, so a far goal driven at the wheel
+    speed limit takes longer in simulated time but not in the law's, and is not
+    judged stalled for it. The stall clock pauses in the controller's modes named
+    in ``paused_modes`` (turning in place makes no progress in distance).
 
     Attributes
     ----------
@@ -58,42 +130,42 @@ class ProgressChecker:
         Seconds without progress in the translate regime that end the run; 0 disables.
     diverge_margin : float
         Metres always allowed on top of the start distance times the factor.
+    paused_modes : tuple of str
+        Modes of the controller in which the stall clock pauses.
     """
 
     diverge_factor: float
     stall_time: float
     diverge_margin: float = 1.0
-    _limit: float = math.inf
-    _best: float = math.inf
-    _since: float = 0.0
+    paused_modes: tuple[str, ...] = ("rotate",)
 
-    def reset(self, start_distance: float) -> None:
-        """Start a run whose start is ``start_distance`` metres from the goal."""
-        self._limit = self.diverge_factor * start_distance + self.diverge_margin
-        self._best = start_distance
-        self._since = 0.0
+    def reset(self, start_distance: NDArray[np.float64]) -> ProgressState:
+        """The state for runs whose starts are ``start_distance`` (N,) metres from
+        their goals."""
+        start = np.asarray(start_distance, dtype=float)
+        return ProgressState(
+            self.diverge_factor * start + self.diverge_margin, start.copy(), np.zeros_like(start)
+        )
 
-    def update(self, dt: float, error: PoseError, inside: bool) -> str | None:
-        """Account for one control period of ``dt`` seconds on the law's clock (the period
-        times the normalization's factor); return why the run diverged, or None."""
-        if self.diverge_factor <= 0.0:
-            return None
-        distance = error.distance
-        if distance > self._limit:
+    def update(
+        self, state: ProgressState, law_dt: Any, distance: Any, paused: Any
+    ) -> NDArray[np.int8]:
+        """Account for one control period (``law_dt`` s on the law's clock) in place;
+        return the verdict per robot (0 going on, else why it diverged)."""
+        state.best, state.since, verdict = progress_update(
+            distance, paused, law_dt, state.limit, state.best, state.since,
+            self.diverge_factor, self.stall_time,
+        )  # fmt: skip
+        return np.asarray(verdict, dtype=np.int8)
+
+    def why(self, state: ProgressState, verdict: int, distance: float, index: int) -> str:
+        """The sentence for robot ``index``'s ``verdict`` at ``distance`` metres."""
+        if verdict == DIVERGED_GREW:
             return (
-                f"distance {distance:.2f} m grew past {self._limit:.2f} m "
+                f"distance {distance:.2f} m grew past {float(state.limit[index]):.2f} m "
                 f"({self.diverge_factor:g} x the start distance + {self.diverge_margin:g} m)"
             )
-        if inside:
-            return None
-        if distance < self._best - max(1e-4, 1e-3 * self._best):
-            self._best = distance
-            self._since = 0.0
-            return None
-        self._since += dt
-        if 0.0 < self.stall_time <= self._since + 1e-9:  # 1e-9: sums of dt round down
-            return (
-                f"no progress for {self._since:.1f} s of the law's time (closest "
-                f"{self._best:.3f} m, now {distance:.3f} m)"
-            )
-        return None
+        return (
+            f"no progress for {float(state.since[index]):.1f} s of the law's time (closest "
+            f"{float(state.best[index]):.3f} m, now {distance:.3f} m)"
+        )

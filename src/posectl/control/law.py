@@ -10,89 +10,73 @@ and inside it stops translating and turns to the goal heading::
 
 with theta = atan2(e_y, e_x) (the handout's tg^-1(e_y/e_x) in its two-argument form,
 which gives the right quadrant and survives e_x = 0).
+
+Both are elementwise kernels (:mod:`posectl.kernels`): arrays of shape (N,) for N
+robots, or floats.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import Any
 
-from ..geometry import Pose, wrap_angle
+import numpy as np
 
-__all__ = ["PoseControlLaw", "PoseError", "TaskVelocity", "pose_error"]
+from ..geometry import wrap_angles
+from ..kernels import jitable, select
+
+__all__ = ["PoseControlLaw", "pose_control", "pose_error"]
 
 
-@dataclass(frozen=True, slots=True)
-class PoseError:
-    """The error of a pose against the goal.
+@jitable
+def pose_error(
+    x: Any, y: Any, yaw: Any, goal_x: Any, goal_y: Any, goal_yaw: Any
+) -> tuple[Any, Any, Any, Any]:
+    """Errors of the pose (x m, y m, yaw rad) against the goal (step 2 of the chain).
 
-    Attributes
-    ----------
-    e_x, e_y : float
-        Goal minus robot position, metres, world frame.
-    e_yaw : float
-        Goal heading minus robot heading, wrapped to (-pi, pi], radians.
-    theta : float
-        Bearing from the robot to the goal, atan2(e_y, e_x), radians.
+    Returns
+    -------
+    e_x, e_y : goal minus robot position, metres, world frame
+    e_yaw : goal heading minus robot heading, wrapped to (-pi, pi], radians
+    theta : bearing from the robot to the goal, atan2(e_y, e_x), radians
     """
-
-    e_x: float
-    e_y: float
-    e_yaw: float
-    theta: float
-
-    @property
-    def distance(self) -> float:
-        """Euclidean distance to the goal, metres."""
-        return math.hypot(self.e_x, self.e_y)
+    e_x = goal_x - x
+    e_y = goal_y - y
+    return e_x, e_y, wrap_angles(goal_yaw - yaw), np.arctan2(e_y, e_x)
 
 
-def pose_error(pose: Pose, goal: Pose) -> PoseError:
-    """Errors of ``pose`` against ``goal`` (step 2 of the handout's chain)."""
-    e_x = goal.x - pose.x
-    e_y = goal.y - pose.y
-    return PoseError(e_x, e_y, wrap_angle(goal.yaw - pose.yaw), math.atan2(e_y, e_x))
-
-
-@dataclass(frozen=True, slots=True)
-class TaskVelocity:
-    """The pose controller's output: the commanded world-frame velocity.
-
-    Attributes
-    ----------
-    xc_dot, yc_dot : float
-        Commanded velocity along world x and y, m/s.
-    yawc_dot : float
-        Commanded yaw rate, rad/s.
-    """
-
-    xc_dot: float
-    yc_dot: float
-    yawc_dot: float
+@jitable
+def pose_control(
+    e_x: Any, e_y: Any, e_yaw: Any, theta: Any, yaw: Any, inside: Any, k1: Any, k2: Any, k3: Any
+) -> tuple[Any, Any, Any]:
+    """The commanded world velocity (xc_dot m/s, yc_dot m/s, yawc_dot rad/s) of a robot
+    with heading ``yaw`` (rad); ``inside`` (bool) is the tolerance's regime decision."""
+    xc_dot = select(inside, 0.0, k1 * e_x)
+    yc_dot = select(inside, 0.0, k2 * e_y)
+    yawc_dot = select(inside, k3 * e_yaw, wrap_angles(theta - yaw))
+    return xc_dot, yc_dot, yawc_dot
 
 
 @dataclass(frozen=True, slots=True)
 class PoseControlLaw:
-    """The handout's pose control, with its gains.
+    """The handout's pose control, with its gains (floats, or arrays of shape (N,)
+    for one gain per robot).
 
     Attributes
     ----------
-    k1, k2 : float
+    k1, k2 : float or ndarray
         Position gains on e_x and e_y, 1/s.
-    k3 : float
+    k3 : float or ndarray
         Final heading gain on e_yaw, 1/s.
     """
 
-    k1: float
-    k2: float
-    k3: float
+    k1: Any
+    k2: Any
+    k3: Any
 
-    def __call__(self, error: PoseError, yaw: float, inside: bool) -> TaskVelocity:
-        """The commanded velocity for a robot with heading ``yaw`` (rad).
-
-        ``inside`` says whether the robot is within the position tolerance (the
-        decision belongs to a :mod:`posectl.control.tolerance` policy).
-        """
-        if inside:
-            return TaskVelocity(0.0, 0.0, self.k3 * error.e_yaw)
-        return TaskVelocity(self.k1 * error.e_x, self.k2 * error.e_y, wrap_angle(error.theta - yaw))
+    def __call__(
+        self, e_x: Any, e_y: Any, e_yaw: Any, theta: Any, yaw: Any, inside: Any
+    ) -> tuple[Any, Any, Any]:
+        """(xc_dot, yc_dot, yawc_dot) for errors from :func:`pose_error`, see
+        :func:`pose_control`."""
+        return pose_control(e_x, e_y, e_yaw, theta, yaw, inside, self.k1, self.k2, self.k3)

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
-import math
+from typing import Any
+
+import numpy as np
+
+from ..kernels import jitable, select
 
 __all__ = ["normalize"]
 
 
-def normalize(phi_r: float, phi_l: float, phi_norm: float) -> tuple[float, float]:
-    """Scale both wheel speeds by phi_norm / phi_max when phi_max > phi_norm.
+@jitable
+def normalize(phi_r: Any, phi_l: Any, phi_norm: Any) -> tuple[Any, Any, Any]:
+    """Scale both wheel speeds by phi_norm / phi_max where phi_max > phi_norm.
 
     phi_max = max(|phi_r|, |phi_l|): the handout writes max(phi_r, phi_l), which
     would leave a fast reverse wheel unlimited. One factor for both wheels keeps
@@ -17,21 +22,31 @@ def normalize(phi_r: float, phi_l: float, phi_norm: float) -> tuple[float, float
 
     Parameters
     ----------
-    phi_r, phi_l : float
+    phi_r, phi_l : float or ndarray
         Right and left wheel speeds, rad/s.
-    phi_norm : float
+    phi_norm : float or ndarray
         The speed limit, rad/s, > 0.
 
     Returns
     -------
-    tuple of float
-        (phi_rn, phi_ln), rad/s, with max(|phi_rn|, |phi_ln|) <= phi_norm exactly.
+    phi_rn, phi_ln
+        rad/s, with max(|phi_rn|, |phi_ln|) <= phi_norm exactly.
+    factor
+        The common factor applied (1 where nothing was scaled): the factor from
+        simulated time to the law's own time.
     """
-    phi_max = max(abs(phi_r), abs(phi_l))
-    if phi_max <= phi_norm:
-        return phi_r, phi_l
-    scale = phi_norm / phi_max
+    abs_r, abs_l = np.abs(phi_r), np.abs(phi_l)
+    phi_max = np.maximum(abs_r, abs_l)
+    over = phi_max > phi_norm
+    # phi_norm / phi_max where over, else 1 (the ratio is >= 1 there; 1e-300 keeps a
+    # robot at rest from dividing by zero).
+    factor = np.minimum(phi_norm / np.maximum(phi_max, 1e-300), 1.0)
+    # Scaled and clipped to the limit; where nothing is over, the factor is 1 and this
+    # is the wheel speed itself, exactly.
+    scaled_r = np.minimum(np.maximum(phi_r * factor, -phi_norm), phi_norm)
+    scaled_l = np.minimum(np.maximum(phi_l * factor, -phi_norm), phi_norm)
     # The faster wheel lands on the limit exactly (no rounding past it).
-    if abs(phi_r) >= abs(phi_l):
-        return math.copysign(phi_norm, phi_r), min(max(phi_l * scale, -phi_norm), phi_norm)
-    return min(max(phi_r * scale, -phi_norm), phi_norm), math.copysign(phi_norm, phi_l)
+    right_fast = abs_r >= abs_l
+    phi_rn = select(over & right_fast, np.copysign(phi_norm, phi_r), scaled_r)
+    phi_ln = select(over & ~right_fast, np.copysign(phi_norm, phi_l), scaled_l)
+    return phi_rn, phi_ln, factor

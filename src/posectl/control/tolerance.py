@@ -6,56 +6,70 @@ few millimetres while it turns in place, can leave the square and switch transla
 back on, which turns it towards the bearing and back again (chattering).
 :class:`LatchedTolerance` keeps the rotate regime once entered, until the error grows
 past the square plus a hysteresis band.
+
+A policy is stateless itself: its state (one bool per robot, "was inside at the last
+step") is passed in and the new state returned, as the kernels' rules ask.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
-from .law import PoseError
+import numpy as np
 
-__all__ = ["LatchedTolerance", "PositionTolerance", "SquareTolerance"]
+from ..kernels import jitable, select
+
+__all__ = [
+    "LatchedTolerance",
+    "PositionTolerance",
+    "SquareTolerance",
+    "latched_inside",
+    "square_inside",
+]
+
+
+@jitable
+def square_inside(e_x: Any, e_y: Any, e_tol: Any) -> Any:
+    """The handout's literal rule: |e_x| <= e_tol and |e_y| <= e_tol (metres)."""
+    return (np.abs(e_x) <= e_tol) & (np.abs(e_y) <= e_tol)
+
+
+@jitable
+def latched_inside(e_x: Any, e_y: Any, latched: Any, e_tol: Any, hysteresis: Any) -> Any:
+    """Enter on the handout's square; once in (``latched``), stay until |e_x| or |e_y|
+    exceeds e_tol + hysteresis (metres). Returns the new state, which is the regime."""
+    bound = select(latched, e_tol + hysteresis, e_tol)
+    return (np.abs(e_x) <= bound) & (np.abs(e_y) <= bound)
 
 
 class PositionTolerance(Protocol):
-    """Decides, once per control step, whether the robot is within the position tolerance."""
+    """Decides, once per control step, which robots are within the position tolerance."""
 
-    def inside(self, error: PoseError) -> bool:
-        """True for the rotate regime, False for the translate regime."""
-        ...
-
-    def reset(self) -> None:
-        """Forget any state (start of a run)."""
+    def inside(self, e_x: Any, e_y: Any, state: Any) -> Any:
+        """True (rotate regime) or False (translate regime) per robot; this is also the
+        state passed to the next call."""
         ...
 
 
-@dataclass(slots=True)
+@dataclass(frozen=True, slots=True)
 class SquareTolerance:
-    """The handout's literal rule: |e_x| <= e_tol and |e_y| <= e_tol (metres)."""
+    """The handout's literal square of half-width ``e_tol`` (metres), decided afresh;
+    the state is not used."""
 
-    e_tol: float
+    e_tol: Any
 
-    def inside(self, error: PoseError) -> bool:
-        return abs(error.e_x) <= self.e_tol and abs(error.e_y) <= self.e_tol
-
-    def reset(self) -> None:
-        pass
+    def inside(self, e_x: Any, e_y: Any, state: Any) -> Any:
+        return square_inside(e_x, e_y, self.e_tol)
 
 
-@dataclass(slots=True)
+@dataclass(frozen=True, slots=True)
 class LatchedTolerance:
-    """Enter on the handout's square; once in, stay until |e_x| or |e_y| exceeds
-    e_tol + hysteresis (metres)."""
+    """The square of ``e_tol``, held until the error leaves e_tol + ``hysteresis``
+    (metres)."""
 
-    e_tol: float
-    hysteresis: float
-    latched: bool = False
+    e_tol: Any
+    hysteresis: Any
 
-    def inside(self, error: PoseError) -> bool:
-        bound = self.e_tol + self.hysteresis if self.latched else self.e_tol
-        self.latched = abs(error.e_x) <= bound and abs(error.e_y) <= bound
-        return self.latched
-
-    def reset(self) -> None:
-        self.latched = False
+    def inside(self, e_x: Any, e_y: Any, state: Any) -> Any:
+        return latched_inside(e_x, e_y, state, self.e_tol, self.hysteresis)

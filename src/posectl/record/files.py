@@ -1,21 +1,30 @@
 """A run folder: ``summary.json``, ``trace.csv`` and ``plot.png``.
 
-The summary and the trace are written first, the figure last, so that a run whose
-plotting fails still leaves its numbers behind.
+The summary and the trace are written first, the figure (by the views, above the
+record) last, so that a run whose plotting fails still leaves its numbers behind.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from datetime import datetime
 from pathlib import Path
-from typing import Any
 
 from ..errors import ConfigError
+from .summary import RunSummary
 from .trace import Trace
 
-__all__ = ["RunFiles", "default_run_dir", "load_run", "prepare_out_dir", "write_run"]
+__all__ = [
+    "PLOT",
+    "SUMMARY",
+    "TRACE",
+    "RunFiles",
+    "default_run_dir",
+    "load_run",
+    "prepare_out_dir",
+    "write_run",
+    "write_summary",
+]
 
 SUMMARY, TRACE, PLOT = "summary.json", "trace.csv", "plot.png"
 
@@ -44,44 +53,26 @@ def prepare_out_dir(path: Path) -> Path:
     return path
 
 
-def _json_safe(value: Any) -> Any:
-    """JSON has no NaN or infinity: write null for them."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
+def write_summary(out_dir: Path, summary: RunSummary) -> Path:
+    """Write ``summary.json`` into ``out_dir``; returns its path."""
+    path = out_dir / SUMMARY
+    path.write_text(summary.to_json())
+    return path
 
 
-def write_run(
-    out_dir: Path, summary: dict[str, Any], trace: Trace, *, plot: bool = True
-) -> list[Path]:
-    """Write the run folder; returns the files written. A failing plot is reported in
-    ``summary.json`` (``plot_error``) instead of losing the rest."""
+def write_run(out_dir: Path, summary: RunSummary, trace: Trace) -> list[Path]:
+    """Write the run folder's numbers (``trace.csv``, ``summary.json``); returns the
+    files written. The figure is drawn by the caller above the record
+    (:func:`posectl.jobs.run_to_folder`)."""
     out_dir = prepare_out_dir(out_dir)
     trace.write_csv(out_dir / TRACE)
-    written = [out_dir / TRACE]
-    summary_path = out_dir / SUMMARY
-    summary_path.write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
-    written.append(summary_path)
-    if plot:
-        from ..views.plot import plot_run
-
-        try:
-            plot_run(trace, summary, out_dir / PLOT)
-            written.append(out_dir / PLOT)
-        except Exception as exc:
-            summary["plot_error"] = f"{type(exc).__name__}: {exc}"
-            summary_path.write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
-    return written
+    return [out_dir / TRACE, write_summary(out_dir, summary)]
 
 
 class RunFiles:
     """A saved run read back: its summary and trace."""
 
-    def __init__(self, summary: dict[str, Any], trace: Trace, folder: Path) -> None:
+    def __init__(self, summary: RunSummary, trace: Trace, folder: Path) -> None:
         self.summary = summary
         self.trace = trace
         self.folder = folder
@@ -95,11 +86,13 @@ def load_run(folder: Path) -> RunFiles:
         if not (folder / name).is_file():
             raise ConfigError(f"run folder {str(folder)!r}: no {name} (not a posectl run folder?)")
     try:
-        summary = json.loads((folder / SUMMARY).read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{str(folder / SUMMARY)!r}: not valid JSON ({exc})") from None
-    try:
         trace = Trace.read_csv(folder / TRACE)
     except (ValueError, StopIteration, IndexError) as exc:
         raise ConfigError(f"{str(folder / TRACE)!r}: not a posectl trace ({exc})") from None
+    try:
+        summary = RunSummary.from_json((folder / SUMMARY).read_text(), trace)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{str(folder / SUMMARY)!r}: not valid JSON ({exc})") from None
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{str(folder / SUMMARY)!r}: not a posectl summary ({exc})") from None
     return RunFiles(summary, trace, folder)

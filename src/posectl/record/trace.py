@@ -1,7 +1,16 @@
-"""The trace: one row per control step, kept in memory and written as CSV.
+"""The trace: one row per control step, kept in columns of numpy arrays and written as CSV.
 
-Rows are appended as whole tuples, so a run interrupted at any moment leaves a
-consistent trace behind.
+Columns are preallocated and grown by doubling, so recording a step costs no Python
+object per value. A run interrupted at any moment leaves a consistent trace behind:
+a row becomes visible only once it is complete.
+
+Every trace has the :data:`CORE_COLUMNS`; the controller's own columns
+(``Controller.columns``) and the backend's (``Backend.extras``) follow. ``mode`` is
+kept as a small int and named by the controller's ``modes``.
+
+The CSV file's columns are the trace's, unless a layout says otherwise: the lecture
+controller's ``trace.csv`` keeps the layout it always had (:data:`LECTURE_CSV`), and
+reading such a file maps it back.
 """
 
 from __future__ import annotations
@@ -13,100 +22,196 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.controller import ControlStep
-from ..geometry import Pose
 from ..robot import DiffDriveRobot
 
-__all__ = ["CORE_COLUMNS", "Trace", "path_deviation", "polyline_distances"]
+__all__ = [
+    "CORE_COLUMNS",
+    "LECTURE_CSV",
+    "LECTURE_MODES",
+    "BatchTrace",
+    "Trace",
+    "path_deviation",
+    "polyline_distances",
+]
+
+Array = NDArray[np.float64]
 
 CORE_COLUMNS = (
     "t",  # simulated time, s
     "x", "y", "yaw",  # localized pose the controller saw: m, m, rad
-    "e_x", "e_y", "e_yaw", "theta",  # errors (m, m, rad) and bearing (rad)
-    "xc_dot", "yc_dot", "yawc_dot",  # pose control output: m/s, m/s, rad/s
-    "v", "omega",  # body velocity from the generator: m/s, rad/s
-    "phi_r", "phi_l",  # wheel speeds before normalization, rad/s
+    "e_x", "e_y", "e_yaw",  # goal minus pose: m, m, rad (wrapped)
+    "v", "omega",  # body velocity of the wheel speeds sent: m/s, rad/s
     "phi_r_n", "phi_l_n",  # wheel speeds sent to the motors, rad/s
-    "mode",  # translate | rotate | reached | stop
+    "mode",  # the controller's regime (an index into its modes)
 )  # fmt: skip
-"""The columns every trace has, in order; backends add their own after these."""
+"""The columns every trace has, in order."""
 
-MODES = ("translate", "rotate", "reached", "stop")
+LECTURE_MODES = ("translate", "rotate", "reached", "stop")
+"""The lecture controller's modes: the names in the ``mode`` column of its trace.csv."""
+
+LECTURE_CSV: tuple[tuple[str, str], ...] = (
+    ("t", "t"), ("x", "x"), ("y", "y"), ("yaw", "yaw"),
+    ("e_x", "e_x"), ("e_y", "e_y"), ("e_yaw", "e_yaw"), ("theta", "theta"),
+    ("xc_dot", "xc_dot"), ("yc_dot", "yc_dot"), ("yawc_dot", "yawc_dot"),
+    ("v", "v_gen"), ("omega", "omega_gen"),  # the generator's v, omega (before normalization)
+    ("phi_r", "phi_r"), ("phi_l", "phi_l"), ("phi_r_n", "phi_r_n"), ("phi_l_n", "phi_l_n"),
+    ("mode", "mode"),
+)  # fmt: skip
+"""The lecture's ``trace.csv`` layout, (CSV header, trace column) in order, as it has
+always been written; the backend's columns follow. Its ``v``/``omega`` are the velocity
+generator's (the trace's ``v_gen``/``omega_gen``), not the sent ones: those are the
+forward kinematics of ``phi_r_n``/``phi_l_n`` (:meth:`Trace.sent_velocity`)."""
 
 
 class Trace:
-    """Per-step records of a run.
+    """Per-step records of one robot's run, in columns.
 
     Parameters
     ----------
     extra_columns : sequence of str
-        Names of the backend's extra columns (see ``Backend.extras``), after the
-        core columns.
+        Names of the columns after the core ones (controller's, then backend's).
+    modes : tuple of str
+        Names of the ``mode`` values.
+    csv_layout : tuple of (str, str) or None
+        How :meth:`write_csv` lays the file out: (header, column) pairs, then every
+        column not named in them; None for the columns as they are.
     """
 
-    def __init__(self, extra_columns: Sequence[str] = ()) -> None:
-        self.columns: tuple[str, ...] = CORE_COLUMNS + tuple(extra_columns)
-        self._rows: list[tuple[float | str, ...]] = []
+    def __init__(
+        self,
+        extra_columns: Sequence[str] = (),
+        *,
+        modes: Sequence[str] = LECTURE_MODES,
+        csv_layout: Sequence[tuple[str, str]] | None = None,
+    ) -> None:
+        self.columns: tuple[str, ...] = CORE_COLUMNS + tuple(
+            name for name in extra_columns if name not in CORE_COLUMNS
+        )
+        self.mode_names = tuple(modes)
+        self.csv_layout = tuple(csv_layout) if csv_layout is not None else None
+        self._data: dict[str, NDArray[np.float64] | NDArray[np.int8]] = {
+            name: np.zeros(16, dtype=np.int8 if name == "mode" else float) for name in self.columns
+        }
+        self._length = 0
 
-    def record(self, t: float, pose: Pose, step: ControlStep, extras: Mapping[str, float]) -> None:
-        """Append the row of one control step."""
-        e, task, w = step.error, step.task, step.wheels
-        row: tuple[float | str, ...] = (
-            t, pose.x, pose.y, pose.yaw, e.e_x, e.e_y, e.e_yaw, e.theta,
-            task.xc_dot, task.yc_dot, task.yawc_dot, w.v, w.omega, w.phi_r, w.phi_l,
-            step.phi_r_n, step.phi_l_n, step.mode,
-            *(extras[name] for name in self.columns[len(CORE_COLUMNS):]),
-        )  # fmt: skip
-        self._rows.append(row)
+    @classmethod
+    def from_columns(
+        cls,
+        data: Mapping[str, NDArray[np.float64] | NDArray[np.int8]],
+        *,
+        modes: Sequence[str] = LECTURE_MODES,
+        csv_layout: Sequence[tuple[str, str]] | None = None,
+    ) -> Trace:
+        """A trace holding the given columns (1-D arrays of one length; the core ones
+        among them)."""
+        trace = cls(tuple(data), modes=modes, csv_layout=csv_layout)
+        lengths = {len(values) for values in data.values()}
+        if len(lengths) > 1:
+            raise ValueError(f"columns of different lengths {sorted(lengths)}")
+        trace._data = {
+            name: np.ascontiguousarray(data[name], dtype=np.int8 if name == "mode" else float)
+            for name in trace.columns
+        }
+        trace._length = lengths.pop() if lengths else 0
+        return trace
+
+    def append(self, values: Mapping[str, float | int]) -> None:
+        """Append one row (every column by name; ``mode`` an index into the modes)."""
+        if self._length == len(self._data["t"]):
+            for name, column in self._data.items():
+                grown = np.zeros(2 * len(column), dtype=column.dtype)
+                grown[: self._length] = column
+                self._data[name] = grown
+        for name in self.columns:
+            self._data[name][self._length] = values[name]
+        self._length += 1
 
     def __len__(self) -> int:
-        return len(self._rows)
+        return self._length
 
     def __getitem__(self, name: str) -> NDArray[np.float64]:
-        """One numeric column as an array (``mode`` is numbered as in :data:`MODES`)."""
-        index = self.columns.index(name)
-        if name == "mode":
-            return np.array([MODES.index(str(row[index])) for row in self._rows], dtype=float)
-        return np.array([row[index] for row in self._rows], dtype=float)
+        """One column as an array of floats (``mode`` as its index into the modes)."""
+        if name not in self._data:
+            raise KeyError(f"no trace column {name!r}")
+        return np.asarray(self._data[name][: self._length], dtype=float)
 
     def modes(self) -> list[str]:
-        """The ``mode`` column."""
-        index = self.columns.index("mode")
-        return [str(row[index]) for row in self._rows]
+        """The ``mode`` column by name."""
+        names = self.mode_names
+        return [names[index] for index in self._data["mode"][: self._length].tolist()]
 
     def has(self, name: str) -> bool:
         """True when the trace has column ``name``."""
-        return name in self.columns
+        return name in self._data
+
+    def _layout(self) -> list[tuple[str, str]]:
+        if self.csv_layout is None:
+            return [(name, name) for name in self.columns]
+        named = {column for _, column in self.csv_layout}
+        layout = [(header, column) for header, column in self.csv_layout if column in self._data]
+        return layout + [
+            (name, name) for name in self.columns if name not in named and name not in CORE_COLUMNS
+        ]
+
+    def header(self) -> list[str]:
+        """The CSV header :meth:`write_csv` writes."""
+        return [header for header, _ in self._layout()]
+
+    def _rows(self, names: Sequence[str]) -> Iterable[tuple[float | str, ...]]:
+        columns: list[list[float] | list[str]] = []
+        for name in names:
+            columns.append(self.modes() if name == "mode" else self[name].tolist())
+        return zip(*columns, strict=True)
 
     def rows(self) -> Iterable[tuple[float | str, ...]]:
-        """The rows, in column order."""
-        return iter(self._rows)
+        """The rows, in the order of :attr:`columns` (``mode`` by name)."""
+        return self._rows(self.columns)
 
     def write_csv(self, path: Path) -> None:
-        """Write the trace as CSV with a header (floats written exactly, repr)."""
+        """Write the trace as CSV with a header (floats written exactly, repr), laid out
+        as :attr:`csv_layout` says."""
+        layout = self._layout()
         with path.open("w", newline="") as stream:
             writer = csv.writer(stream)
-            writer.writerow(self.columns)
-            for row in self._rows:
+            writer.writerow([header for header, _ in layout])
+            for row in self._rows([name for _, name in layout]):
                 writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
 
     @classmethod
-    def read_csv(cls, path: Path) -> Trace:
-        """Read a trace written by :meth:`write_csv`."""
+    def read_csv(cls, path: Path, *, modes: Sequence[str] = LECTURE_MODES) -> Trace:
+        """Read a trace written by :meth:`write_csv`: the lecture's layout (every
+        ``trace.csv`` posectl has written) or a trace's own columns. A lecture file
+        holds no sent ``v``/``omega``: those columns read as NaN (use
+        :meth:`sent_velocity`)."""
         with path.open(newline="") as stream:
             reader = csv.reader(stream)
             header = next(reader)
-            if tuple(header[: len(CORE_COLUMNS)]) != CORE_COLUMNS:
-                raise ValueError(f"{path}: not a posectl trace (unexpected header)")
-            trace = cls(header[len(CORE_COLUMNS) :])
-            mode_index = header.index("mode")
-            for row in reader:
-                trace._rows.append(
-                    tuple(v if i == mode_index else float(v) for i, v in enumerate(row))
-                )
-        return trace
+            rows = list(reader)
+        lecture = [h for h, _ in LECTURE_CSV]
+        layout: Sequence[tuple[str, str]] | None
+        if header[: len(lecture)] == lecture:
+            layout = LECTURE_CSV
+            names = [column for _, column in LECTURE_CSV] + header[len(lecture) :]
+        elif all(name in header for name in CORE_COLUMNS):
+            layout, names = None, header
+        else:
+            raise ValueError(f"{path}: not a posectl trace (unexpected header)")
+        mode_index = header.index("mode")
+        mode_names = list(modes)
+        data: dict[str, NDArray[np.float64] | NDArray[np.int8]] = {}
+        for index, name in enumerate(names):
+            if index == mode_index:
+                for row in rows:
+                    if row[index] not in mode_names:
+                        mode_names.append(row[index])
+                data[name] = np.array([mode_names.index(row[index]) for row in rows], np.int8)
+            else:
+                data[name] = np.array([float(row[index]) for row in rows], dtype=float)
+        for name in CORE_COLUMNS:
+            data.setdefault(name, np.full(len(rows), np.nan))
+        return cls.from_columns(data, modes=mode_names, csv_layout=layout)
 
-    def true_pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def true_pose(self) -> tuple[Array, Array, Array]:
         """Ground-truth x (m), y (m) and yaw (rad) columns: ``x_true``/``y_true``/
         ``yaw_true`` where the backend records them (localization differs from the truth),
         else the localized ``x``/``y``/``yaw``. What the robot really did."""
@@ -122,9 +227,7 @@ class Trace:
         x, y, _ = self.true_pose()
         return float(np.sum(np.hypot(np.diff(x), np.diff(y))))
 
-    def sent_velocity(
-        self, robot: DiffDriveRobot
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def sent_velocity(self, robot: DiffDriveRobot) -> tuple[Array, Array]:
         """Forward speed v (m/s) and yaw rate omega (rad/s) as sent to the motors: the
         forward kinematics of the normalized wheel speeds ``phi_r_n``/``phi_l_n``."""
         phi_r, phi_l = self["phi_r_n"], self["phi_l_n"]
@@ -133,14 +236,71 @@ class Trace:
 
     def max_wheel_speed(self) -> float:
         """Largest wheel speed sent to the motors, rad/s."""
-        if not self._rows:
+        if not len(self):
             return 0.0
         return float(max(np.max(np.abs(self["phi_r_n"])), np.max(np.abs(self["phi_l_n"]))))
 
 
-def polyline_distances(
-    points: NDArray[np.float64], line: NDArray[np.float64]
-) -> NDArray[np.float64]:
+class BatchTrace:
+    """The traces of N robots recorded together: one row of N values per step.
+
+    Robot ``i``'s trace is the first ``lengths[i]`` rows of its column (every robot
+    starts at step 0; the loop stops counting a robot's rows once it has ended).
+
+    Parameters
+    ----------
+    n : int
+        Number of robots.
+    extra_columns, modes, csv_layout
+        As for :class:`Trace`.
+    """
+
+    def __init__(
+        self,
+        n: int,
+        extra_columns: Sequence[str] = (),
+        *,
+        modes: Sequence[str] = LECTURE_MODES,
+        csv_layout: Sequence[tuple[str, str]] | None = None,
+    ) -> None:
+        self.n = n
+        self.columns: tuple[str, ...] = CORE_COLUMNS + tuple(
+            name for name in extra_columns if name not in CORE_COLUMNS
+        )
+        self.mode_names = tuple(modes)
+        self.csv_layout = tuple(csv_layout) if csv_layout is not None else None
+        self._data = {
+            name: np.zeros((16, n), dtype=np.int8 if name == "mode" else float)
+            for name in self.columns
+        }
+        self._rows = 0
+        self.lengths = np.zeros(n, dtype=np.int64)
+
+    def record(self, values: Mapping[str, object], live: NDArray[np.bool_]) -> None:
+        """Append one step: ``values`` by column (arrays of shape (N,) or scalars); the
+        row counts for the robots in ``live``."""
+        if self._rows == len(self._data["t"]):
+            for name, column in self._data.items():
+                grown = np.zeros((2 * len(column), self.n), dtype=column.dtype)
+                grown[: self._rows] = column
+                self._data[name] = grown
+        row = self._rows
+        for name in self.columns:
+            self._data[name][row] = values[name]
+        self._rows += 1
+        self.lengths[live] = self._rows
+
+    def trace(self, index: int) -> Trace:
+        """Robot ``index``'s trace."""
+        length = int(self.lengths[index])
+        return Trace.from_columns(
+            {name: column[:length, index] for name, column in self._data.items()},
+            modes=self.mode_names,
+            csv_layout=self.csv_layout,
+        )
+
+
+def polyline_distances(points: Array, line: Array) -> Array:
     """Distance (m) from each of ``points`` (n x 2, m) to the polyline ``line`` (m x 2, m)."""
     if len(line) == 1:
         return np.asarray(np.linalg.norm(points - line[0], axis=1))

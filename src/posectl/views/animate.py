@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from PIL import GifImagePlugin, Image
 
 from ..errors import ConfigError
+from ..record.summary import RunSummary
 from ..record.trace import Trace
 from .scene import FIGSIZE_IN, FrameState, RunScene, SceneSpec, pose_label, world_extent
 
@@ -149,41 +150,19 @@ def plan_frames(
     return FramePlan(rows.astype(np.int64), times, fps, used, float(speed))
 
 
-def _control(summary: dict[str, Any], key: str, default: float) -> float:
-    try:
-        return float(summary["config"]["control"][key])
-    except (KeyError, TypeError, ValueError):
-        return default
-
-
-def _pose_of(summary: dict[str, Any], key: str, fallback: tuple[float, float, float]
-             ) -> tuple[float, float, float]:  # fmt: skip
-    try:
-        pose = summary[key]
-        return float(pose["x"]), float(pose["y"]), math.radians(float(pose["yaw_deg"]))
-    except (KeyError, TypeError, ValueError):
-        return fallback
-
-
-def scene_spec(trace: Trace, summary: dict[str, Any]) -> SceneSpec:
+def scene_spec(trace: Trace, summary: RunSummary) -> SceneSpec:
     """The view of a saved run: its robot, start, goal, tolerance and extent."""
     from .plot import robot_of
 
     robot = robot_of(summary)
-    x, y, yaw = trace.true_pose()
-    start = _pose_of(summary, "start", (float(x[0]), float(y[0]), float(yaw[0])))
-    # A trace knows its goal too: the pose plus the controller's error.
-    goal_from_trace = (
-        float(trace["x"][0] + trace["e_x"][0]),
-        float(trace["y"][0] + trace["e_y"][0]),
-        float(trace["yaw"][0] + trace["e_yaw"][0]),
-    )
-    goal = _pose_of(summary, "goal", goal_from_trace)
+    x, y, _ = trace.true_pose()
+    start = (summary.start.x, summary.start.y, summary.start.yaw)
+    goal = (summary.goal.x, summary.goal.y, summary.goal.yaw)
     extent = world_extent(
         np.concatenate([x, [start[0], goal[0]]]), np.concatenate([y, [start[1], goal[1]]]), robot
     )
     title = (
-        f"{robot.name} · {summary.get('backend', '?')} · "
+        f"{robot.name} · {summary.backend} · "
         f"{pose_label(start[0], start[1], math.degrees(start[2]))} → "
         f"{pose_label(goal[0], goal[1], math.degrees(goal[2]))}"
     )
@@ -191,22 +170,22 @@ def scene_spec(trace: Trace, summary: dict[str, Any]) -> SceneSpec:
         robot=robot,
         start=start,
         goal=goal,
-        e_tol=_control(summary, "e_tol", 0.02),
-        phi_norm=_control(summary, "phi_norm", robot.max_wheel_speed),
+        e_tol=summary.control("e_tol", 0.02),
+        phi_norm=summary.control("phi_norm", robot.max_wheel_speed),
         extent=extent,
         title=title,
         measured=trace.has("phi_r_meas") and trace.has("phi_l_meas"),
     )
 
 
-def result_line(summary: dict[str, Any]) -> str:
+def result_line(summary: RunSummary) -> str:
     """The run's outcome in two short lines, for the last frame."""
-    reason = str(summary.get("reason", "?"))
-    time_s = float(summary.get("time_s") or 0.0)
-    error = float(summary.get("position_error_m") or 0.0)
+    reason = summary.reason
+    time_s = summary.time_s if math.isfinite(summary.time_s) else 0.0
+    error = summary.position_error_m if math.isfinite(summary.position_error_m) else 0.0
     distance = f"{error * 1000:.1f} mm" if error < 1.0 else f"{error:.2f} m"
-    heading = float(summary.get("heading_error_deg") or 0.0)
-    verb = f"reached in {time_s:.2f} s" if summary.get("reached") else f"{reason} at {time_s:.2f} s"
+    heading = summary.heading_error_deg if math.isfinite(summary.heading_error_deg) else 0.0
+    verb = f"reached in {time_s:.2f} s" if summary.reached else f"{reason} at {time_s:.2f} s"
     return f"{verb}, {distance} and {heading:.2f}°\nfrom the goal"
 
 
@@ -262,7 +241,7 @@ def run_scene(spec: SceneSpec, dpi: int = _DPI) -> RunScene:
 
 
 def render_frames(
-    trace: Trace, summary: dict[str, Any], plan: FramePlan, *, scene: RunScene | None = None,
+    trace: Trace, summary: RunSummary, plan: FramePlan, *, scene: RunScene | None = None,
     copy: bool = True,
 ) -> Iterator[NDArray[np.uint8]]:  # fmt: skip
     """The frames of ``plan`` as RGB arrays (540 x 960 x 3 at the default size), each
@@ -466,7 +445,7 @@ class AnimationResult:
 
 def write_animation(
     trace: Trace,
-    summary: dict[str, Any],
+    summary: RunSummary,
     out_dir: Path,
     *,
     speed: float = 1.0,
@@ -479,7 +458,7 @@ def write_animation(
 
     Parameters
     ----------
-    trace, summary : Trace, dict
+    trace, summary : Trace, RunSummary
         The run (as :func:`posectl.record.files.load_run` reads it back).
     out_dir : Path
         An existing folder (the run folder).

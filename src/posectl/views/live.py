@@ -23,8 +23,8 @@ from collections.abc import Callable
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..control.controller import ControlStep
-from ..geometry import Pose
+from ..geometry import Pose, wrap_angle
+from ..loop import LoopStep
 from ..robot import DiffDriveRobot
 from .scene import FIGSIZE_IN, FrameState, RunScene, SceneSpec, world_extent
 
@@ -110,7 +110,7 @@ class LiveView:
         self._trail_x: list[float] = []
         self._trail_y: list[float] = []
         self._last_draw = -math.inf
-        self._latest: tuple[float, Pose, ControlStep] | None = None
+        self._latest: tuple[float, Pose, LoopStep] | None = None
         self._ending: tuple[str, Pose | None, str] = ("", None, "")
         self._goal: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._blit = bool(getattr(figure.canvas, "supports_blit", False))
@@ -119,8 +119,9 @@ class LiveView:
         figure.canvas.mpl_connect("close_event", self._on_close)
 
     # -- the loop's callback ---------------------------------------------------------
-    def update(self, t: float, pose: Pose, step: ControlStep) -> None:
-        """Record one control step; redraw when the last redraw is old enough."""
+    def update(self, step: LoopStep) -> None:
+        """Record one control step (robot 0's); redraw when the last redraw is old enough."""
+        t, pose = step.t, step.pose(0)
         self.steps += 1
         self._trail_x.append(pose.x)
         self._trail_y.append(pose.y)
@@ -128,8 +129,8 @@ class LiveView:
         if self.closed:
             return
         if self.scene is None:
-            error = step.error
-            self._goal = (pose.x + error.e_x, pose.y + error.e_y, pose.yaw + error.e_yaw)
+            goal = step.goal(0)
+            self._goal = (goal.x, goal.y, goal.yaw)
             try:
                 self._build((pose.x, pose.y, pose.yaw))
             except Exception:
@@ -153,11 +154,16 @@ class LiveView:
         t, pose, step = self._latest
         result, final, mode = self._ending
         at = final or pose
-        error, wheels = step.error, step.wheels
+        goal = step.goal(0)
+        sent = step.command.wheels[0]
+        columns = step.command.columns  # before normalization where the controller has it
+        phi_r = float(columns["phi_r"][0]) if "phi_r" in columns else float(sent[0])
+        phi_l = float(columns["phi_l"][0]) if "phi_l" in columns else float(sent[1])
         return FrameState(
-            t=t, x=at.x, y=at.y, yaw=at.yaw, e_x=error.e_x, e_y=error.e_y, e_yaw=error.e_yaw,
-            mode=mode or step.mode, phi_r=wheels.phi_r, phi_l=wheels.phi_l,
-            phi_r_n=step.phi_r_n, phi_l_n=step.phi_l_n,
+            t=t, x=at.x, y=at.y, yaw=at.yaw, e_x=goal.x - pose.x, e_y=goal.y - pose.y,
+            e_yaw=wrap_angle(goal.yaw - pose.yaw),
+            mode=mode or step.mode(0), phi_r=phi_r, phi_l=phi_l,
+            phi_r_n=float(sent[0]), phi_l_n=float(sent[1]),
             # Arrays from the lists only here, at most MAX_RATE_HZ times a second.
             trail_x=np.asarray(self._trail_x), trail_y=np.asarray(self._trail_y),
             pace="live", result=result,

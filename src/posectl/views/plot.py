@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -29,8 +28,10 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 from numpy.typing import NDArray
 
+from ..geometry import Pose
+from ..record.summary import RunSummary
 from ..record.trace import Trace
-from ..robot import P3DX, DiffDriveRobot
+from ..robot import DiffDriveRobot
 from .drawing import REGIME_COLORS, draw_robot, regime_spans, tolerance_square
 from .scene import fit_aspect, pose_label, world_extent
 
@@ -43,18 +44,9 @@ on the right)."""
 Array = NDArray[np.float64]
 
 
-def robot_of(summary: dict[str, Any]) -> DiffDriveRobot:
+def robot_of(summary: RunSummary) -> DiffDriveRobot:
     """The robot description a summary records (the P3DX when it records none)."""
-    robot = summary.get("robot") or {}
-    try:
-        return DiffDriveRobot(
-            str(robot.get("name", P3DX.name)),
-            float(robot["wheel_radius_m"]),
-            float(robot["half_track_m"]),
-            float(robot.get("max_wheel_speed_rad_s", P3DX.max_wheel_speed)),
-        )
-    except (KeyError, TypeError, ValueError):
-        return P3DX
+    return summary.robot
 
 
 def outline_indices(
@@ -81,24 +73,13 @@ def outline_indices(
     return sorted({int(i) for i in np.searchsorted(travelled, marks)})
 
 
-def _control(summary: dict[str, Any], key: str, default: float) -> float:
-    try:
-        return float(summary["config"]["control"][key])
-    except (KeyError, TypeError, ValueError):
-        return default
+def _control(summary: RunSummary, key: str, default: float) -> float:
+    return summary.control(key, default)
 
 
-def _goal_of(summary: dict[str, Any], trace: Trace) -> tuple[float, float, float]:
-    goal = summary.get("goal") or {}
-    try:
-        return float(goal["x"]), float(goal["y"]), math.radians(float(goal["yaw_deg"]))
-    except (KeyError, TypeError, ValueError):
-        # A trace knows its goal too: the pose plus the controller's error.
-        return (
-            float(trace["x"][0] + trace["e_x"][0]),
-            float(trace["y"][0] + trace["e_y"][0]),
-            float(trace["yaw"][0] + trace["e_yaw"][0]),
-        )
+def _goal_of(summary: RunSummary) -> tuple[float, float, float]:
+    goal = summary.goal
+    return goal.x, goal.y, goal.yaw
 
 
 def _shade_rotate(ax: Axes, t: Array, modes: list[str]) -> None:
@@ -133,7 +114,7 @@ def _inset_corner(ax: Axes, x: Array, y: Array, size: float) -> tuple[float, flo
 
 
 def _goal_zoom(
-    ax: Axes, trace: Trace, summary: dict[str, Any], goal: tuple[float, float, float],
+    ax: Axes, trace: Trace, summary: RunSummary, goal: tuple[float, float, float],
     e_tol: float,
 ) -> None:  # fmt: skip
     """An inset on the goal where the tolerance square is large enough to read."""
@@ -162,7 +143,7 @@ def _goal_zoom(
                    xytext=(gx, gy), arrowprops={"arrowstyle": "->", "color": "tab:red",
                                                 "linestyle": "--", "lw": 1.0})  # fmt: skip
     inset.plot([gx], [gy], "+", color="tab:red", markersize=8)
-    end_color = REGIME_COLORS["reached"] if summary.get("reached") else "tab:blue"
+    end_color = REGIME_COLORS["reached"] if summary.reached else "tab:blue"
     inset.plot([x[-1]], [y[-1]], "o", color=end_color, markersize=5)
     heading_x = [x[-1], x[-1] + length * math.cos(yaw[-1])]
     heading_y = [y[-1], y[-1] + length * math.sin(yaw[-1])]
@@ -184,10 +165,10 @@ def _fit_limits(
     ax.set_aspect("equal", adjustable="box")
 
 
-def _path_panel(ax: Axes, trace: Trace, summary: dict[str, Any], robot: DiffDriveRobot) -> None:
+def _path_panel(ax: Axes, trace: Trace, summary: RunSummary, robot: DiffDriveRobot) -> None:
     x, y, yaw = trace.true_pose()
     t = trace["t"]
-    goal = _goal_of(summary, trace)
+    goal = _goal_of(summary)
     gx, gy, gyaw = goal
     outlines = outline_indices(x, y, spacing=robot.body_length, yaw=yaw,
                                turn_radius=0.5 * robot.body_length)  # fmt: skip
@@ -236,7 +217,7 @@ def _symlog(ax: Axes, band: float, values: Array) -> None:
     )
 
 
-def _position_panel(ax: Axes, trace: Trace, summary: dict[str, Any]) -> None:
+def _position_panel(ax: Axes, trace: Trace, summary: RunSummary) -> None:
     t, modes = trace["t"], trace.modes()
     e_tol = _control(summary, "e_tol", 0.02)
     distance = np.hypot(trace["e_x"], trace["e_y"])
@@ -250,7 +231,7 @@ def _position_panel(ax: Axes, trace: Trace, summary: dict[str, Any]) -> None:
     ax.legend(loc="upper right", fontsize=7, ncol=3)
 
 
-def _heading_panel(ax: Axes, trace: Trace, summary: dict[str, Any]) -> None:
+def _heading_panel(ax: Axes, trace: Trace, summary: RunSummary) -> None:
     t, modes = trace["t"], trace.modes()
     yaw_tol = _control(summary, "yaw_tol", 1.0)
     e_yaw = np.degrees(trace["e_yaw"])
@@ -262,7 +243,7 @@ def _heading_panel(ax: Axes, trace: Trace, summary: dict[str, Any]) -> None:
     ax.legend(loc="upper right", fontsize=7, ncol=3)
 
 
-def _wheels_panel(ax: Axes, trace: Trace, summary: dict[str, Any]) -> None:
+def _wheels_panel(ax: Axes, trace: Trace, summary: RunSummary) -> None:
     t, modes = trace["t"], trace.modes()
     phi_norm = _control(summary, "phi_norm", 10.0)
     _shade_rotate(ax, t, modes)
@@ -336,22 +317,22 @@ def _velocity_panel(ax: Axes, trace: Trace, robot: DiffDriveRobot) -> None:
               ncol=3)  # fmt: skip
 
 
-def _title(summary: dict[str, Any]) -> str:
-    def pose(key: str) -> str:
-        p = summary.get(key) or {}
-        try:
-            return pose_label(float(p["x"]), float(p["y"]), float(p["yaw_deg"]))
-        except (KeyError, TypeError, ValueError):
-            return "?"
+def _title(summary: RunSummary) -> str:
+    def pose(p: Pose) -> str:
+        return pose_label(p.x, p.y, p.yaw_deg)
 
-    reason = summary.get("reason", "?")
     return (
-        f"posectl · {summary.get('backend', '?')} · formulation {summary.get('formulation', '?')}"
-        f" · {pose('start')} → {pose('goal')} · {reason} in "
-        f"{float(summary.get('time_s') or 0.0):.2f} s · position error "
-        f"{float(summary.get('position_error_m') or 0.0) * 1000:.1f} mm · heading error "
-        f"{float(summary.get('heading_error_deg') or 0.0):.2f}°"
+        f"posectl · {summary.backend} · formulation {summary.formulation}"
+        f" · {pose(summary.start)} → {pose(summary.goal)} · {summary.reason} in "
+        f"{_number(summary.time_s):.2f} s · position error "
+        f"{_number(summary.position_error_m) * 1000:.1f} mm · heading error "
+        f"{_number(summary.heading_error_deg):.2f}°"
     )
+
+
+def _number(value: float) -> float:
+    """0 for a value the summary does not know (NaN)."""
+    return value if math.isfinite(value) else 0.0
 
 
 _PATH_BOX = (0.058, 0.065, 0.42, 0.865)  # figure fractions: left, bottom, width, height
@@ -359,7 +340,7 @@ _TIME_LEFT, _TIME_WIDTH = 0.545, 0.405
 _TIME_BOTTOM, _TIME_TOP, _TIME_GAP = 0.065, 0.93, 0.035
 
 
-def make_figure(trace: Trace, summary: dict[str, Any]) -> Figure:
+def make_figure(trace: Trace, summary: RunSummary) -> Figure:
     """The run's figure (see :data:`PANELS`), on an Agg canvas of its own.
 
     The layout is fixed, not computed by a layout engine, because the path's limits
@@ -390,6 +371,6 @@ def make_figure(trace: Trace, summary: dict[str, Any]) -> Figure:
     return figure
 
 
-def plot_run(trace: Trace, summary: dict[str, Any], path: Path) -> None:
+def plot_run(trace: Trace, summary: RunSummary, path: Path) -> None:
     """Write the run's figure to ``path`` (PNG)."""
     make_figure(trace, summary).savefig(path, dpi=110)

@@ -19,9 +19,15 @@ from .scene import SceneReport, build_scene
 if TYPE_CHECKING:
     from ...config import Config
 
-__all__ = ["CoppeliaSimBackend", "SceneReport", "build_scene", "from_config"]
+__all__ = ["CoppeliaSimBackend", "SceneReport", "build_scene", "control_period", "from_config"]
 
 
 def from_config(config: Config) -> CoppeliaSimBackend:
     """The CoppeliaSim backend of ``config`` ([coppeliasim], [robot]); connects at once."""
     return CoppeliaSimBackend(config.coppeliasim, config.robot.description())
+
+
+def control_period(config: Config) -> float | None:
+    """The control period of ``config`` on this backend, s, known before connecting
+    (None: the scene decides)."""
+    return None

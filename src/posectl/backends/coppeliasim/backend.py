@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 from ...errors import BackendError
 from ...geometry import Pose
 from ...robot import DiffDriveRobot
-from ..base import Backend, RunEnded
+from ..base import FloatArray, RunEnded, SingleRobotBackend
 from .objects import Geometry, find_object, measure_geometry, place_robot, planar_pose
 from .remote import SIM, Remote
 
@@ -50,7 +50,7 @@ _DRAW_SPACING = 0.005  # m between drawn path points
 _POLL = 0.01  # s between state polls while CoppeliaSim starts, stops or is paused
 
 
-class CoppeliaSimBackend(Backend):
+class CoppeliaSimBackend(SingleRobotBackend):
     """The P3DX of a CoppeliaSim scene, over the ZMQ remote API (protocol 2).
 
     Connecting happens here: the robot, its motors and the goal object are looked up,
@@ -69,7 +69,7 @@ class CoppeliaSimBackend(Backend):
     """
 
     name = "coppeliasim"
-    embedded = False
+    in_process = False  # one CoppeliaSim, driven from this process
 
     def __init__(self, settings: CoppeliaSimSettings, robot: DiffDriveRobot) -> None:
         self.settings = settings
@@ -120,7 +120,15 @@ class CoppeliaSimBackend(Backend):
 
     # -- Backend --------------------------------------------------------------------------
 
-    def reset(self, start: Pose | None) -> Pose:
+    def reset(self, starts: FloatArray | None) -> FloatArray:
+        """The start policy: the robot starts where it stands in the scene, unless
+        ``[coppeliasim] place_robot`` asks to place it at ``starts`` first."""
+        return super().reset(starts if self.settings.place_robot else None)
+
+    def pace(self, wall_start: float) -> None:
+        """CoppeliaSim paces itself (its real-time mode, its own stepping)."""
+
+    def reset_pose(self, start: Pose | None) -> Pose:
         """Take over the robot, with the simulation running in stepping mode.
 
         ``start`` None: the robot starts where it stands. A stopped simulation is
@@ -168,11 +176,11 @@ class CoppeliaSimBackend(Backend):
         self._trips_at_reset = self._trips_at_step = self.remote.round_trips
         return self._pose
 
-    def localize(self) -> Pose:
+    def localize_pose(self) -> Pose:
         """The pose of the wheel axle's midpoint, read once per step (m, m, rad)."""
         return self._pose
 
-    def command(self, phi_r: float, phi_l: float) -> None:
+    def command_wheels(self, phi_r: float, phi_l: float) -> None:
         self.remote.call("setJointTargetVelocity", self._right, float(phi_r))
         self.remote.call("setJointTargetVelocity", self._left, float(phi_l))
 
@@ -217,7 +225,7 @@ class CoppeliaSimBackend(Backend):
     def time(self) -> float:
         return self._sim_time - self._t0
 
-    def scene_goal(self) -> Pose | None:
+    def goal_pose(self) -> Pose | None:
         """The pose of the goal object (its origin, and the heading of its x axis)."""
         if self._goal is None:
             return None
@@ -225,7 +233,7 @@ class CoppeliaSimBackend(Backend):
 
     def stop(self) -> None:
         if self.remote.usable:
-            self.command(0.0, 0.0)
+            self.command_wheels(0.0, 0.0)
 
     def info(self) -> dict[str, Any]:
         steps = self._steps
@@ -285,7 +293,7 @@ class CoppeliaSimBackend(Backend):
     # -- inside ---------------------------------------------------------------------------
 
     def _restore(self) -> None:
-        self.command(0.0, 0.0)
+        self.command_wheels(0.0, 0.0)
         if self._drawing is not None:
             self.remote.call("removeDrawingObject", self._drawing)
             self._drawing = None

@@ -29,6 +29,7 @@ __all__ = [
     "MODEL_FILE",
     "ModelFacts",
     "MujocoBackend",
+    "control_period",
     "from_config",
     "load_model",
     "model_xml",
@@ -51,3 +52,9 @@ def from_config(config: Config) -> MujocoBackend:
     )
     check_robot(backend, config.robot.wheel_radius, config.robot.half_track)
     return backend
+
+
+def control_period(config: Config) -> float | None:
+    """The control period of ``config`` on this backend, s, known before connecting
+    (None: the scene decides)."""
+    return config.mujoco.dt

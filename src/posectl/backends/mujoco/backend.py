@@ -21,7 +21,7 @@ import numpy as np
 from ...errors import ConfigError
 from ...geometry import Pose
 from ...robot import DiffDriveRobot
-from ..base import Backend
+from ..base import SingleRobotBackend
 from ..kinematic import integrate_arc
 
 __all__ = [
@@ -125,7 +125,7 @@ def _attitude(quat: Sequence[float]) -> tuple[float, float, float]:
     return yaw, pitch, roll
 
 
-class MujocoBackend(Backend):
+class MujocoBackend(SingleRobotBackend):
     """A Pioneer P3DX simulated by MuJoCo: motors with torque limits, a swivel caster,
     friction, a robot that takes time to speed up and to turn.
 
@@ -153,7 +153,6 @@ class MujocoBackend(Backend):
     """
 
     name = "mujoco"
-    embedded = True
 
     def __init__(
         self,
@@ -193,8 +192,8 @@ class MujocoBackend(Backend):
         self._last_angles = (0.0, 0.0)
         self._closed = False
 
-    def reset(self, start: Pose | None) -> Pose:
-        where = self.ground_truth() if start is None else start
+    def reset_pose(self, start: Pose | None) -> Pose:
+        where = self.ground_truth_pose() if start is None else start
         data, model = self.data, self.model
         mujoco.mj_resetData(model, data)
         self._place(where.x, where.y, self.facts.wheel_radius, where.yaw)
@@ -202,7 +201,7 @@ class MujocoBackend(Backend):
         mujoco.mj_step(model, data, nstep=max(1, round(_SETTLE_TIME / self.physics_dt)))
         # Settling moves the robot a fraction of a millimetre; put it back so the run
         # starts exactly at ``start``, keeping the height and tilt it settled to.
-        settled = self.ground_truth()
+        settled = self.ground_truth_pose()
         qpos = data.qpos[self._free_qpos : self._free_qpos + 7]
         qpos[0] += where.x - settled.x
         qpos[1] += where.y - settled.y
@@ -216,9 +215,9 @@ class MujocoBackend(Backend):
         data.time = 0.0
         mujoco.mj_forward(model, data)
         self._steps = 0
-        self._odometry = self.ground_truth()
+        self._odometry = self.ground_truth_pose()
         self._last_angles = self._wheel_angles()
-        return self.localize()
+        return self.localize_pose()
 
     def _place(self, x: float, y: float, z: float, yaw: float) -> None:
         """Put the chassis at (x, y, z) m, level, heading ``yaw`` rad."""
@@ -230,17 +229,17 @@ class MujocoBackend(Backend):
         right, left = self._wheel_qpos
         return float(self.data.qpos[right]), float(self.data.qpos[left])
 
-    def localize(self) -> Pose:
-        return self._odometry if self.localization == "odometry" else self.ground_truth()
+    def localize_pose(self) -> Pose:
+        return self._odometry if self.localization == "odometry" else self.ground_truth_pose()
 
-    def ground_truth(self) -> Pose:
+    def ground_truth_pose(self) -> Pose:
         # The free joint's coordinates, not xpos/xmat: after mj_step those still
         # describe the state before the last integration, one physics step stale.
         qpos = self.data.qpos[self._free_qpos : self._free_qpos + 7]
         yaw, _, _ = _attitude(qpos[3:7])
         return Pose(float(qpos[0]), float(qpos[1]), yaw)
 
-    def command(self, phi_r: float, phi_l: float) -> None:
+    def command_wheels(self, phi_r: float, phi_l: float) -> None:
         if self._closed:
             return
         # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
@@ -268,7 +267,7 @@ class MujocoBackend(Backend):
     def time(self) -> float:
         return self._steps * self.dt
 
-    def extras(self) -> Mapping[str, float]:
+    def extra_values(self) -> Mapping[str, float]:
         data = self.data
         right, left = self._wheel_dof
         chassis = data.qpos[self._free_qpos : self._free_qpos + 7]
@@ -283,7 +282,7 @@ class MujocoBackend(Backend):
             "pitch": pitch,
         }
         if self.localization == "odometry":
-            truth = self.ground_truth()
+            truth = self.ground_truth_pose()
             columns.update(x_true=truth.x, y_true=truth.y, yaw_true=truth.yaw)
         return columns
 

@@ -1,0 +1,300 @@
+"""Whole jobs from a :class:`~posectl.config.Config`: the library's main entry points.
+
+* :func:`run`: one run on the configured backend (a :class:`~posectl.loop.RunResult`);
+* :func:`run_to_folder`: what ``posectl run`` does (backend, SIGTERM, summary, files,
+  figure, exit status) into a results folder;
+* :func:`run_batch`: N robots at once, per-robot arrays (a
+  :class:`~posectl.loop.BatchResult`)::
+
+    import numpy as np
+    from posectl import load_config, run_batch
+    starts = np.zeros((1000, 3))
+    goals = np.column_stack([np.linspace(-2, 2, 1000), np.ones(1000), np.zeros(1000)])
+    batch = run_batch(load_config(overrides={"run": {"backend": "kinematic"}}), starts, goals)
+    print(batch.reached.mean(), batch.time_s.max())
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+
+from numpy.typing import ArrayLike
+
+from .backends import Backend, make_backend
+from .backends.base import as_poses
+from .config import Config
+from .control.checks import ProgressChecker
+from .control.lecture import LectureController, stability_warnings
+from .errors import EXIT_INTERRUPTED, EXIT_NOT_REACHED, EXIT_OK, BackendError, ConfigError
+from .loop import BatchResult, RunResult, StepCallback, drive, drive_batch
+from .record.files import PLOT, default_run_dir, write_run, write_summary
+from .record.summary import RunSummary, summarize
+from .robot import DiffDriveRobot
+
+__all__ = [
+    "FolderRun",
+    "config_warnings",
+    "make_controller",
+    "make_progress",
+    "run",
+    "run_batch",
+    "run_to_folder",
+    "summary_of",
+]
+
+
+def make_controller(config: Config, robot: DiffDriveRobot) -> LectureController:
+    """The pose controller of ``config.control`` for ``robot``."""
+    c = config.control
+    return LectureController.from_settings(
+        robot,
+        k1=c.k1,
+        k2=c.k2,
+        k3=c.k3,
+        e_tol=c.e_tol,
+        yaw_tol=math.radians(c.yaw_tol),
+        phi_norm=c.phi_norm,
+        formulation=c.formulation,
+        projection=c.projection,
+        tolerance=c.tolerance,
+        hysteresis=c.hysteresis,
+    )
+
+
+def make_progress(config: Config) -> ProgressChecker | None:
+    """The divergence detection of ``config.run`` (None when disabled)."""
+    if config.run.diverge_factor <= 0.0 and config.run.stall_time <= 0.0:
+        return None
+    return ProgressChecker(config.run.diverge_factor, config.run.stall_time)
+
+
+def config_warnings(config: Config, dt: float | None) -> list[str]:
+    """Why settings in ``config`` are outside the safe range, one sentence each, for a
+    backend whose control period is ``dt`` seconds (``Backend.dt``, once connected;
+    None when not known yet: the K3 dt check is then left out)."""
+    c = config.control
+    warnings = stability_warnings(c.k1, c.k2, c.k3, 0.0 if dt is None else dt, c.projection)
+    if c.phi_norm > config.robot.max_wheel_speed:
+        warnings.append(
+            f"phi_norm = {c.phi_norm:g} rad/s is above the wheels' limit "
+            f"{config.robot.max_wheel_speed:g} rad/s: the motors saturate one by one, "
+            "which bends the path"
+        )
+    return warnings
+
+
+def run(
+    config: Config,
+    *,
+    backend: Backend | None = None,
+    on_step: StepCallback | None = None,
+) -> RunResult:
+    """Drive from ``config.run.start`` to ``config.run.goal`` on the configured backend.
+
+    Where the robot really starts is the backend's policy (CoppeliaSim: where it
+    stands, unless ``[coppeliasim] place_robot``). The goal is the scene's goal object
+    when the backend has one, else ``config.run.goal``.
+
+    Parameters
+    ----------
+    config : Config
+        The effective configuration.
+    backend : Backend or None
+        A backend to use instead of building the configured one (it is then not
+        closed here).
+    on_step : callable or None
+        Progress callback, see :func:`posectl.loop.drive_batch`.
+    """
+    owned = backend is None
+    plant = make_backend(config) if backend is None else backend
+    try:
+        scene_goal = plant.scene_goal()
+        return drive(
+            plant,
+            make_controller(config, plant.robot),
+            config.goal if scene_goal is None else None,
+            start=config.start,
+            time_limit=config.run.time_limit,
+            progress=make_progress(config),
+            realtime=config.run.realtime,
+            on_step=on_step,
+        )
+    finally:
+        if owned:
+            plant.close()
+
+
+def run_batch(
+    config: Config,
+    starts: ArrayLike,
+    goals: ArrayLike,
+    *,
+    traces: bool = False,
+    backend: Backend | None = None,
+) -> BatchResult:
+    """Drive N robots at once from ``starts`` to ``goals`` (arrays of shape (N, 3):
+    metres, metres, radians) with the controller and backend of ``config``.
+
+    Returns per-robot arrays: ``reason``, ``reached``, ``time_s``, ``steps``,
+    ``final`` (N, 3), ``position_error_m``, ``heading_error_rad``; with ``traces``
+    each robot's trace (``BatchResult.run(i).trace``). Robot i's run is the run
+    :func:`run` makes from ``starts[i]`` to ``goals[i]`` (the same code, N = 1).
+    Only the kinematic backend simulates more than one robot.
+    """
+    start_poses, goal_poses = as_poses(starts, "starts"), as_poses(goals, "goals")
+    if len(start_poses) != len(goal_poses):
+        raise ConfigError(
+            f"starts and goals: {len(start_poses)} starts but {len(goal_poses)} goals"
+        )
+    owned = backend is None
+    plant = make_backend(config) if backend is None else backend
+    try:
+        if plant.max_robots is not None and len(start_poses) > plant.max_robots:
+            raise ConfigError(
+                f"the {plant.name} backend simulates {plant.max_robots} robot(s): got "
+                f"{len(start_poses)} starts; use the kinematic backend for batches"
+            )
+        return drive_batch(
+            plant,
+            make_controller(config, plant.robot),
+            goal_poses,
+            starts=start_poses,
+            time_limit=config.run.time_limit,
+            progress=make_progress(config),
+            realtime=config.run.realtime,
+            record=traces,
+        )
+    finally:
+        if owned:
+            plant.close()
+
+
+def summary_of(result: RunResult, config: Config, warnings: list[str] | None = None) -> RunSummary:
+    """The summary of ``result`` run with ``config``."""
+    from . import __version__
+
+    return summarize(
+        result,
+        formulation=config.control.formulation,
+        config=config.to_dict(),
+        version=__version__,
+        warnings=warnings,
+    )
+
+
+@dataclass
+class FolderRun:
+    """What :func:`run_to_folder` did.
+
+    Attributes
+    ----------
+    result : RunResult
+        The run.
+    summary : RunSummary
+        Its summary, as written.
+    folder : Path
+        The results folder.
+    files : list of Path
+        The files written.
+    """
+
+    result: RunResult
+    summary: RunSummary
+    folder: Path
+    files: list[Path]
+
+    @property
+    def exit_status(self) -> int:
+        """``posectl run``'s exit status for this run (see :data:`EXIT_OK`)."""
+        if self.result.reason == "interrupted":
+            return EXIT_INTERRUPTED
+        if isinstance(self.result.exception, BackendError):
+            return self.result.exception.exit_code
+        return EXIT_OK if self.result.reached else EXIT_NOT_REACHED
+
+
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    """SIGTERM ends a run like Ctrl-C: wheels stopped, results written."""
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """While inside, SIGTERM interrupts like Ctrl-C (in the main thread; elsewhere
+    signals cannot be handled and nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def run_to_folder(
+    config: Config,
+    out: Path | None = None,
+    *,
+    strict: bool = False,
+    notes: list[str] | None = None,
+    before: Callable[[Backend, list[str]], None] | None = None,
+    on_step: StepCallback | None = None,
+    plot: bool = True,
+) -> FolderRun:
+    """Do what ``posectl run`` does: connect the backend, check the gains against its
+    control period, run (SIGTERM ends it like Ctrl-C), write ``trace.csv``,
+    ``summary.json`` and ``plot.png`` into ``out`` (default: a new timestamped folder
+    under ``runs/``).
+
+    Parameters
+    ----------
+    config : Config
+        The effective configuration.
+    out : Path or None
+        The results folder.
+    strict : bool
+        Refuse (ConfigError) gains outside the law's safe range.
+    notes : list of str or None
+        Further warnings to record in the summary.
+    before : callable or None
+        Called with the connected backend and the warnings before the run starts.
+    on_step : callable or None
+        The loop's progress callback.
+    plot : bool
+        Draw ``plot.png`` (a failing figure is recorded as ``plot_error``).
+    """
+    folder = out or default_run_dir()
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(f"--out {str(folder)!r}: exists and is not a folder")
+    backend = make_backend(config)  # connects: a simulator that is not there fails here
+    try:
+        warnings = config_warnings(config, backend.dt)
+        if warnings and strict:
+            raise ConfigError(f"refused (--strict): {warnings[0]}")
+        warnings += list(notes or [])
+        if before is not None:
+            before(backend, warnings)
+        with _sigterm_as_interrupt():
+            result = run(config, backend=backend, on_step=on_step)
+    finally:
+        backend.close()
+    summary = summary_of(result, config, warnings)
+    files = write_run(folder, summary, result.trace)
+    if plot:
+        from .views.plot import plot_run
+
+        try:
+            plot_run(result.trace, summary, folder / PLOT)
+            files.append(folder / PLOT)
+        except Exception as exc:
+            summary.plot_error = f"{type(exc).__name__}: {exc}"
+            write_summary(folder, summary)
+    return FolderRun(result, summary, folder, files)

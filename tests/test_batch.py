@@ -1,0 +1,91 @@
+"""N robots at once: ``run_batch`` gives each robot the run it gets alone (a single run is
+N = 1 of the same code), each robot ends on its own, and bad batches are refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from posectl import load_config, run_batch
+from posectl.backends.kinematic import KinematicBackend
+from posectl.errors import ConfigError
+from posectl.geometry import Pose
+from posectl.jobs import make_controller, make_progress
+from posectl.loop import drive
+
+N = 1000
+
+
+def _pairs(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    starts = np.column_stack(
+        [rng.uniform(-3, 3, n), rng.uniform(-3, 3, n), rng.uniform(-3.1, 3.1, n)]
+    )
+    goals = np.column_stack(
+        [rng.uniform(-3, 3, n), rng.uniform(-3, 3, n), rng.uniform(-3.1, 3.1, n)]
+    )
+    return starts, goals
+
+
+@pytest.mark.parametrize("formulation", ["pinv", "ik"])
+@pytest.mark.parametrize("tolerance", ["latched", "square"])
+def test_a_batch_of_1000_is_1000_single_runs(formulation: str, tolerance: str) -> None:
+    # Gains past 1 make some robots spiral, orbit or run away: every end reason shows up.
+    config = load_config(overrides={
+        "run": {"backend": "kinematic", "time_limit": 15.0},
+        "control": {"formulation": formulation, "tolerance": tolerance, "k1": 2.2, "k2": 0.5},
+    })  # fmt: skip
+    starts, goals = _pairs(N, seed=2026)
+    batch = run_batch(config, starts, goals)
+    assert set(batch.reason) == {"reached", "timeout", "diverged"}
+    backend = KinematicBackend(config.robot.description(), dt=config.kinematic.dt)
+    controller = make_controller(config, backend.robot)
+    for index in range(N):
+        alone = drive(
+            backend,
+            controller,
+            Pose.from_row(goals[index]),
+            start=Pose.from_row(starts[index]),
+            time_limit=config.run.time_limit,
+            progress=make_progress(config),
+        )
+        assert batch.reason[index] == alone.reason, index
+        assert batch.steps[index] == alone.steps, index
+        assert batch.time_s[index] == alone.time_s, index
+        final = np.array([alone.final.x, alone.final.y, alone.final.yaw])
+        np.testing.assert_allclose(batch.final[index], final, rtol=0.0, atol=1e-9)
+
+
+def test_each_robot_ends_on_its_own_and_keeps_its_trace() -> None:
+    config = load_config(overrides={"run": {"backend": "kinematic", "time_limit": 12.0}})
+    starts = np.zeros((3, 3))
+    goals = np.array([[0.2, 0.0, 0.0], [1.0, 1.0, 1.5], [40.0, 0.0, 0.0]])
+    batch = run_batch(config, starts, goals, traces=True)
+    assert list(batch.reason) == ["reached", "reached", "timeout"]
+    assert batch.time_s[0] < batch.time_s[1] < batch.time_s[2] == pytest.approx(12.0)
+    assert batch.reached.tolist() == [True, True, False]
+    assert np.all(batch.position_error_m[:2] <= np.sqrt(2) * config.control.e_tol)
+    for index in range(3):
+        trace = batch.run(index).trace
+        assert len(trace) == batch.steps[index] + 1  # the last row is the end
+        assert trace.modes()[-1] == ("reached" if index < 2 else "stop")
+        assert trace["phi_r_n"][-1] == 0.0
+        assert trace["x"][-1] == pytest.approx(batch.final[index, 0])
+
+
+def test_bad_batches_are_refused_in_one_line() -> None:
+    config = load_config(overrides={"run": {"backend": "kinematic"}})
+    with pytest.raises(ConfigError, match=r"2 starts but 3 goals"):
+        run_batch(config, np.zeros((2, 3)), np.zeros((3, 3)))
+    with pytest.raises(ConfigError, match=r"shape \(4, 2\); expected \(N, 3\)"):
+        run_batch(config, np.zeros((4, 2)), np.zeros((4, 2)))
+    with pytest.raises(ConfigError, match="finite"):
+        run_batch(config, np.full((1, 3), np.nan), np.zeros((1, 3)))
+
+
+def test_the_mujoco_backend_refuses_more_than_one_robot() -> None:
+    config = load_config(overrides={"run": {"backend": "mujoco"}})
+    with pytest.raises(ConfigError) as refused:
+        run_batch(config, np.zeros((2, 3)), np.ones((2, 3)))
+    message = str(refused.value)
+    assert "mujoco backend simulates 1 robot" in message and "\n" not in message
