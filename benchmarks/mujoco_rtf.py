@@ -14,21 +14,33 @@ machine), with the median beside it:
   fixed wheel command, no controller;
 * kinematic: the same closed loop on the kinematic backend, and the ratio of the two.
 
+With ``--parent DIR`` (a checkout of another commit, e.g. ``git worktree add /tmp/parent
+883680f``) it also measures that commit's closed loop, in the same run: child processes
+alternate between this tree's ``src`` and ``DIR/src`` on ``PYTHONPATH``, and the ratio of
+the best figures is printed (the figure the issue holds to at least 85 %).
+
 The process is pinned to one CPU so that the figure is a one-core figure.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
-from posectl.backends.mujoco import from_config
 from posectl.config import Config, load_config
 from posectl.geometry import Pose
-from posectl.jobs import run
+
+try:
+    from posectl.jobs import run
+except ImportError:  # a parent commit measured with --parent: posectl.run was the module
+    from posectl.run import run  # type: ignore[no-redef, import-not-found]
 
 GOAL = [24.0, -12.0, -90.0]
 """27 m away to the right: the robot turns towards it, speeds up and drives, slowing as
@@ -68,6 +80,8 @@ def closed_loop(backend: str, sim_time: float) -> Callable[[], float]:
 
 
 def plant_only(sim_time: float) -> Callable[[], float]:
+    from posectl.backends.mujoco import from_config
+
     backend = from_config(Config())
     steps = round(sim_time / backend.dt)
 
@@ -83,12 +97,35 @@ def plant_only(sim_time: float) -> Callable[[], float]:
     return job
 
 
+def against_parent(parent: Path, sim_time: float, repeat: int) -> None:
+    """The closed loop of this tree and of ``parent``, alternating child processes."""
+    here = Path(__file__).resolve().parents[1] / "src"
+    best = {"this": 0.0, "parent": 0.0}
+    for _ in range(repeat):
+        for label, src in (("this", here), ("parent", parent.resolve() / "src")):
+            env = {**os.environ, "PYTHONPATH": str(src)}
+            command = [sys.executable, __file__, "--closed-loop-only", "--sim-time", str(sim_time)]
+            out = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+            best[label] = max(best[label], float(json.loads(out.stdout)["rtf"]))
+    print(
+        f"  mujoco closed loop, this tree {best['this']:8.0f} x real time, parent "
+        f"{best['parent']:.0f} x ({parent}): {best['this'] / best['parent']:.1%} of the parent"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="runs per figure (best is kept)")
     parser.add_argument("--sim-time", type=float, default=30.0, help="simulated seconds per run")
+    parser.add_argument("--parent", type=Path, default=None,
+                        help="a checkout of the commit to compare with (its src/)")  # fmt: skip
+    parser.add_argument("--closed-loop-only", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     cpu = pin_to_one_core()
+    if args.closed_loop_only:  # a child of --parent: one figure, as JSON
+        closed_loop("mujoco", args.sim_time)()
+        print(json.dumps({"rtf": timed(closed_loop("mujoco", args.sim_time), 3)[0]}))
+        return
     closed_loop("mujoco", args.sim_time)()  # warm up: imports, first model load
     mujoco_best, mujoco_median = timed(closed_loop("mujoco", args.sim_time), args.repeat)
     plant_best, plant_median = timed(plant_only(args.sim_time), args.repeat)
@@ -100,6 +137,8 @@ def main() -> None:
         f"  kinematic closed loop {kinematic_best:7.0f} x real time (median {kinematic_median:.0f})"
     )
     print(f"  kinematic / mujoco   {kinematic_best / mujoco_best:8.1f}")
+    if args.parent is not None:
+        against_parent(args.parent, args.sim_time, args.repeat)
 
 
 if __name__ == "__main__":

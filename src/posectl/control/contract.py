@@ -43,10 +43,10 @@ class Command:
         The regime (phase) of each robot, an index into the controller's
         :attr:`Controller.modes`.
     done : ndarray of bool, shape (N,)
-        True where the controller judges the goal reached (its goal check). The loop
-        ends those robots' runs: it commands them zero wheel speeds and records their
-        last row with zero rates (the controller's columns zeroed, but for those it
-        names in an optional ``kept_when_stopped`` attribute).
+        True where the controller judges the goal reached (its goal check); those
+        robots are commanded zero wheel speeds. The loop ends their runs and records
+        their last row with zero rates (the controller's columns zeroed, but for those
+        it names in an optional ``kept_when_stopped`` attribute).
     time_scale : ndarray, shape (N,)
         Factor from simulated time to the law's own clock for the progress check
         (the normalization's common factor, 1 where nothing was scaled; not used

@@ -186,11 +186,15 @@ class LectureController:
         angle = yaw if self.projection == "heading" else theta
         phi_r, phi_l, v_gen, omega_gen = self.generator(xc_dot, yc_dot, yawc_dot, angle)
         phi_rn, phi_ln, factor = normalize(phi_r, phi_l, self.phi_norm)
+        # A robot that reached its goal is commanded nothing (x * 1 + 0 is x, x * 0 + 0
+        # is +0.0: exact); the loop ends its run and records that last row with every
+        # rate zero (theta kept).
+        moving = ~reached
         wheels = np.empty((len(poses), 2))
-        wheels[:, 0], wheels[:, 1] = phi_rn, phi_ln
+        wheels[:, 0] = phi_rn * moving + 0.0
+        wheels[:, 1] = phi_ln * moving + 0.0
+        phi_rn, phi_ln = wheels[:, 0], wheels[:, 1]
         r, half_track = self.robot.wheel_radius, self.robot.half_track
-        # A robot that reached its goal ends there: the loop commands it nothing and
-        # records its last row with every rate zero (theta kept).
         return Command(
             wheels=wheels,
             v=r * (phi_rn + phi_ln) / 2.0,
