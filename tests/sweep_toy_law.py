@@ -7,8 +7,9 @@ from typing import Any
 
 import numpy as np
 
+from posectl.geometry import wrap_angles as wrap_kernel
 from posectl.kernels import jitable, select
-from posectl.sweep.vector import KernelForm, wrap_kernel
+from posectl.sweep.vector import KernelForm
 
 MODES = ("translate", "rotate", "reached", "stop")
 

@@ -1,40 +1,38 @@
-"""MuJoCo in batches: robots stepped together by mujoco.rollout follow the trajectories
-they follow alone."""
+"""MuJoCo in batches: robots stepped together by mujoco.rollout, closed by the one loop,
+end as they end alone (final pose to 1e-6 m on the reference cases)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from posectl.backends.mujoco.backend import MujocoBackend
-from posectl.backends.mujoco.batch import MujocoBatch
-from posectl.geometry import Pose
+from posectl import load_config
+from posectl.backends.mujoco import from_config
+from posectl.backends.mujoco.batch import MujocoBatchBackend
+from posectl.bench import resolve_suite
+from posectl.bench.execute import case_config
+from posectl.jobs import make_controller, make_progress, run
+from posectl.loop import drive_batch
 
 
-def test_a_batch_steps_each_robot_as_it_steps_alone() -> None:
-    starts = [Pose(0.0, 0.0, 0.0), Pose(100.0, -50.0, 0.5), Pose(-250.0, 400.0, -3.0)]
-    singles = [MujocoBackend() for _ in starts]
-    batch = MujocoBatch([MujocoBackend() for _ in starts], threads=2)
+def test_a_batch_ends_every_reference_case_as_a_single_run_does() -> None:
+    base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 40.0}})
+    cases = resolve_suite("reference").cases
+    singles = [run(case_config(base, case)) for case in cases]
+    starts = np.array([[c.start[0], c.start[1], math.radians(c.start[2])] for c in cases])
+    goals = np.array([[c.goal[0], c.goal[1], math.radians(c.goal[2])] for c in cases])
+    backend = MujocoBatchBackend(len(cases), lambda: from_config(base), threads=2)
     try:
-        for single, start in zip(singles, starts, strict=True):
-            single.reset(start)
-        poses = batch.reset(starts)
-        first = np.array([[p.x, p.y, p.yaw] for p in (s.ground_truth() for s in singles)])
-        assert np.abs(poses - first).max() < 1e-15  # the same reset
-        commands = np.random.default_rng(7).uniform(-2.0, 6.0, (120, len(starts), 2))
-        active = np.array([True, True, False])
-        for k, wheels in enumerate(commands):
-            moving = active if k >= 100 else np.ones(3, dtype=bool)  # the last one stops
-            for i, single in enumerate(singles):
-                if moving[i]:
-                    single.command(*wheels[i])
-                    single.step()
-            batch.command(wheels)
-            batch.step(moving)
-        alone = np.array([[p.x, p.y, p.yaw] for p in (s.ground_truth() for s in singles)])
-        assert np.abs(batch.localize() - alone).max() < 1e-9
-        assert list(batch.steps) == [120, 120, 100]
-        assert np.hypot(*(alone[0, :2] - first[0, :2])) > 0.5  # it did move
+        batch = drive_batch(backend, make_controller(base, backend.robot), goals, starts=starts,
+                            time_limit=base.run.time_limit, progress=make_progress(base),
+                            record=False)  # fmt: skip
     finally:
-        batch.close()
-        for single in singles:
-            single.close()
+        backend.close()
+    for i, single in enumerate(singles):
+        assert batch.reason[i] == single.reason, cases[i].name
+        assert batch.steps[i] == single.steps, cases[i].name
+        final = single.final.as_row().reshape(3)
+        assert np.hypot(*(batch.final[i, :2] - final[:2])) < 1e-6, cases[i].name
+        assert abs(batch.final[i, 2] - final[2]) < 1e-6, cases[i].name
+    assert batch.reached.sum() >= len(cases) - 2

@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 from sweep_toy_law import MODES, TOY, toy_step
 
+from posectl.control.checks import progress_update
+from posectl.robot import arc_step
 from posectl.sweep.streaming import metrics_result, metrics_row, metrics_start
-from posectl.sweep.vector import OUTPUTS, arc_step, progress_step, run_robots
+from posectl.sweep.vector import OUTPUTS, run_robots
 
 R, L = 0.0975, 0.1655
 
@@ -34,8 +36,9 @@ def _numpy_loop(starts, goals, params, settings):  # type: ignore[no-untyped-def
         t = steps * dt
         phi_r, phi_l, mode, done, scale, count, _ = toy_step(x, y, yaw, gx, gy, gyaw, count,
                                                              *params.T)  # fmt: skip
-        new_best, new_since, diverged = progress_step(best, since, dt * scale,
-            np.hypot(gx - x, gy - y), resting[mode], limit, factor, stall)  # fmt: skip
+        new_best, new_since, verdict = progress_update(np.hypot(gx - x, gy - y), resting[mode],
+            dt * scale, limit, best, since, factor, stall)  # fmt: skip
+        diverged = verdict != 0
         end = np.where(done, 1, np.where(diverged, 3, np.where(t >= time_limit - 1e-9, 2, 0)))
         end = np.where(running, end, 0)
         best = np.where(running & ~done, new_best, best)
@@ -49,7 +52,8 @@ def _numpy_loop(starts, goals, params, settings):  # type: ignore[no-untyped-def
         metrics = tuple(np.where(running, u, m) for u, m in zip(updated, metrics, strict=True))
         reason = np.where(stopping, end, reason)
         moving = running & ~stopping
-        nx, ny, nyaw = arc_step(x, y, yaw, phi_r, phi_l, radius, half, dt)
+        v, omega = radius * (phi_r + phi_l) / 2.0, radius * (phi_r - phi_l) / (2.0 * half)
+        nx, ny, nyaw = arc_step(x, y, yaw, v, omega, dt)
         x, y, yaw = (np.where(moving, a, b) for a, b in ((nx, x), (ny, y), (nyaw, yaw)))
         steps = steps + moving
         running = moving

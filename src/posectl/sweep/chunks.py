@@ -91,6 +91,14 @@ def _runs_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
 
 
 def _engine(name: str) -> Callable[[Chunk], dict[str, NDArray[np.generic]]]:
+    if name == "vector":
+        from .vector import vector_engine
+
+        return vector_engine
+    if name == "mujoco-batch":
+        from .mujoco_batch import mujoco_batch_engine
+
+        return mujoco_batch_engine
     return _runs_engine
 
 

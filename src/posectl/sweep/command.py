@@ -34,7 +34,7 @@ or is an axis: ``--grid seed=0:9:10``)."""
 
 def sweep_command() -> click.Command:
     """The ``posectl sweep`` command (cli.py adds it: ``cli.add_command(sweep_command())``)."""
-    from ..cli import CONFIG_OPTIONS, options_of
+    from ..options import CONFIG_OPTIONS, options_of
 
     common = options_of([o for o in CONFIG_OPTIONS if (o.section, o.key) not in _LEFT_OUT])
 

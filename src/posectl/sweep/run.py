@@ -40,7 +40,7 @@ from .. import __version__
 from ..bench.suites import Suite
 from ..config import Config
 from ..errors import ConfigError
-from ..record.files import _json_safe, prepare_out_dir
+from ..record.files import prepare_out_dir
 from .axes import Axis, axis_points, parse_axes, point_config
 from .execute import SweepRun, execute_sweep
 from .plan import SweepPlan
@@ -60,6 +60,19 @@ __all__ = [
 ]
 
 POINTS_CSV, BEST_CSV, SWEEP_JSON = "points.csv", "best.csv", "sweep.json"
+
+
+def _json_ready(value: Any) -> Any:
+    """JSON has no NaN or infinity: null for them."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    return value
+
+
 SWEEP_BACKENDS = ("kinematic", "mujoco")
 
 _CHUNK_RUNS = {"runs": 32, "vector": 20_000, "mujoco-batch": 128}
@@ -67,7 +80,7 @@ _CHUNK_RUNS = {"runs": 32, "vector": 20_000, "mujoco-batch": 128}
 MuJoCo, one of the vectorized engine a few (docs/sweep.md)."""
 
 
-AVAILABLE_ENGINES = ("runs",)
+AVAILABLE_ENGINES = ("runs", "vector", "mujoco-batch")
 """The engines this build has (the vectorized and the MuJoCo batch engine come with
 the N-robot controller contract)."""
 
@@ -126,11 +139,13 @@ def plan_sweep(
 
 
 def gain_check(plan: SweepPlan) -> list[list[str]]:
-    """Per point, what the gain check (:func:`posectl.run.config_warnings`) predicts:
+    """Per point, what the gain check (:func:`posectl.jobs.config_warnings`) predicts:
     one sentence per reason the settings are outside the safe range."""
-    from ..run import config_warnings
+    from ..backends import control_period
+    from ..jobs import config_warnings
 
-    return [config_warnings(point_config(plan.base, plan.axes, v)) for v in plan.points]
+    configs = [point_config(plan.base, plan.axes, v) for v in plan.points]
+    return [config_warnings(config, control_period(config)) for config in configs]
 
 
 def best_points(aggregates: Sequence[PointAggregate], count: int = 10) -> list[PointAggregate]:
@@ -290,7 +305,7 @@ def write_outputs(
         "gain_check": sorted({w for c in checks for w in c}),
         "configuration": plan.base.to_dict(),
     }
-    (out / SWEEP_JSON).write_text(json.dumps(_json_safe(info), indent=2) + "\n", encoding="utf-8")
+    (out / SWEEP_JSON).write_text(json.dumps(_json_ready(info), indent=2) + "\n", encoding="utf-8")
     files.append(out / SWEEP_JSON)
     figures: list[Path] = []
     if plots and aggregates:

@@ -112,12 +112,18 @@ def run_header(axes: Sequence[Axis]) -> list[str]:
     return ["run", "point", *(axis.name for axis in axes), "case", *(n for n, _ in METRIC_COLUMNS)]
 
 
-def _cell(value: Any) -> Any:
-    if isinstance(value, float | np.floating):
-        return "" if not math.isfinite(value) else repr(float(value))
-    if isinstance(value, np.bool_ | bool):
-        return "true" if value else "false"
-    return value
+def _cells(values: NDArray[np.generic]) -> list[Any]:
+    """One column as CSV cells: floats exactly (repr), "" where not finite; true/false."""
+    if values.dtype == np.bool_:
+        flags: list[Any] = np.where(values, "true", "false").tolist()
+        return flags
+    if values.dtype.kind == "f":
+        cells = list(map(repr, values.tolist()))
+        for index in np.flatnonzero(~np.isfinite(values)):
+            cells[index] = ""
+        return cells
+    plain: list[Any] = values.tolist()
+    return plain
 
 
 class ResultSink:
@@ -198,9 +204,7 @@ class ResultSink:
             table[axis.name] = self.points[points, i]
         table["case"] = self.case_names[runs % cases]
         table.update(chunk.columns)
-        names = list(table)
-        for row in zip(*(table[name].tolist() for name in names), strict=True):
-            self._csv.writerow([_cell(value) for value in row])
+        self._csv.writerows(zip(*(_cells(values) for values in table.values()), strict=True))
         if self.parquet_path is not None:
             self._write_parquet(table)
         self._open.append((points, chunk.columns))

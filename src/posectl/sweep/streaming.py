@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..bench.metrics import REVERSAL_SPEED_M_S
-from ..kernels import jitable, select
+from ..kernels import fmod, jitable, select
 
 __all__ = [
     "MODE_OTHER",
@@ -79,7 +79,10 @@ def metrics_row(
     rows = state[0]
     later = rows > 0.0
     step_yaw = yaw - state[3]
-    wrapped = np.mod(step_yaw + np.pi, 2.0 * np.pi) - np.pi
+    # np.mod (as total_rotation takes it): fmod, moved into [0, 2 pi) where negative
+    remainder = fmod(step_yaw + np.pi, 2.0 * np.pi)
+    remainder = select(remainder < 0.0, remainder + 2.0 * np.pi, remainder)
+    wrapped = remainder - np.pi
     path = state[4] + select(later, np.hypot(x - state[1], y - state[2]), 0.0)
     rotation = state[5] + select(later, np.abs(wrapped), 0.0)
     largest = np.maximum(state[6], np.maximum(np.abs(phi_r_n), np.abs(phi_l_n)))

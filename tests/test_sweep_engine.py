@@ -1,0 +1,94 @@
+"""The vectorized engine: every run's metrics equal those of a single ``posectl run``
+of the same case and settings (the runs engine is that path), in either formulation,
+projection and tolerance, stable gains or not; the lecture kernel equals the
+controller's step."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from posectl import load_config
+from posectl.bench import resolve_suite
+from posectl.bench.metrics import MACHINE_DEPENDENT
+from posectl.control.lecture import LectureController
+from posectl.robot import P3DX
+from posectl.sweep import plan_sweep, run_sweep
+from posectl.sweep.lecture_form import lecture_step
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def _same(a: str, b: str) -> bool:
+    if a == b:
+        return True
+    try:
+        x, y = float(a), float(b)
+    except ValueError:
+        return False
+    return math.isclose(x, y, rel_tol=1e-9, abs_tol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},  # the defaults: pinv, bearing, latched
+        {"control": {"formulation": "ik", "tolerance": "square"}},
+        {"control": {"projection": "heading", "phi_norm": 3.0}, "run": {"stall_time": 5.0}},
+    ],
+)
+def test_every_run_equals_a_single_run(
+    tmp_path: Path, overrides: dict[str, dict[str, object]]
+) -> None:
+    base = load_config(overrides={**overrides, "run": {"backend": "kinematic", "time_limit": 40.0,
+                                                       **overrides.get("run", {})}})  # fmt: skip
+    suite = resolve_suite("random:12:5")
+    grid = ["k1=0.3:1.8:3", "k3=1:25:2"]  # stable, unstable, orbiting; k3 dt >= 1
+    results = {}
+    for engine in ("runs", "vector"):
+        plan = plan_sweep(base, suite, grid=grid, engine=engine, jobs=1)
+        run_sweep(plan, tmp_path / engine, jobs=1, plots=False)
+        results[engine] = _rows(tmp_path / engine / "runs.csv")
+    single, vector = results["runs"], results["vector"]
+    assert len(single) == len(vector) == 72
+    for a, b in zip(single, vector, strict=True):
+        for key in a:
+            if key not in MACHINE_DEPENDENT:
+                assert _same(a[key], b[key]), (a["case"], a["point"], key, a[key], b[key])
+    assert {row["reason"] for row in single} >= {"reached"}
+
+
+def test_the_lecture_kernel_is_the_controllers_step() -> None:
+    rng = np.random.default_rng(2)
+    n = 400
+    poses = np.column_stack([rng.uniform(-0.05, 0.05, (n, 2)), rng.uniform(-4, 4, n)])
+    poses[: n // 2, :2] *= 100.0  # half of them far from the goal
+    goals = np.column_stack([np.zeros((n, 2)), rng.uniform(-3, 3, n)])
+    for formulation in ("pinv", "ik"):
+        for projection in ("bearing", "heading"):
+            controller = LectureController.from_settings(
+                P3DX, k1=0.7, k2=0.4, k3=2.0, e_tol=0.02, yaw_tol=0.01, phi_norm=6.0,
+                formulation=formulation, projection=projection, tolerance="latched",
+                hysteresis=0.01,
+            )  # fmt: skip
+            controller.reset(goals)
+            inside = np.zeros(n)
+            for _ in range(2):  # the second step sees the latched state
+                command = controller.step(poses, goals)
+                out = lecture_step(*poses.T, *goals.T, inside, 0.7, 0.4, 2.0, 0.02, 0.01, 0.01,
+                                   6.0, P3DX.wheel_radius, P3DX.half_track,
+                                   float(formulation == "pinv"), float(projection == "heading"),
+                                   1.0)  # fmt: skip
+                phi_rn, phi_ln, mode, done, factor, inside = out
+                assert np.array_equal(phi_rn, command.wheels[:, 0])
+                assert np.array_equal(phi_ln, command.wheels[:, 1])
+                assert np.array_equal(mode, command.mode) and np.array_equal(done, command.done)
+                assert np.array_equal(factor, command.time_scale)
+                poses[:, 2] += 0.01
