@@ -5,15 +5,14 @@
 
 The 80 000 runs are the issue's: ``--grid k1=0.1:1.5:20 --grid k3=0.5:5:20 --suite
 random:200:0`` on the kinematic backend. The million is 50 x 50 gain points over
-``random:400:0``. Peak resident memory is the largest of the command's processes
-(``ru_maxrss`` of the children: this process waits for each command alone).
+``random:400:0``. Peak resident memory is the largest sum of the resident sets of the
+command and all its processes (workers, forkserver), sampled every 0.2 s with psutil.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -24,6 +23,24 @@ MAP = ["--grid", "k1=0.1:1.5:20", "--grid", "k3=0.5:5:20", "--suite", "random:20
 MILLION = ["--grid", "k1=0.1:1.5:50", "--grid", "k3=0.5:5:50", "--suite", "random:400:0"]
 
 
+def _tree_rss(pid: int) -> int:
+    """Resident bytes of process ``pid`` and all its descendants now (0 if it is gone)."""
+    import psutil  # type: ignore[import-untyped]
+
+    try:
+        root = psutil.Process(pid)
+        processes = [root, *root.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return 0
+    total = 0
+    for process in processes:
+        try:
+            total += process.memory_info().rss
+        except psutil.NoSuchProcess:
+            continue
+    return total
+
+
 def measure(name: str, args: list[str]) -> None:
     """Run ``posectl sweep ARGS`` and print its wall time, runs/s and peak memory."""
     with tempfile.TemporaryDirectory() as folder:
@@ -31,13 +48,18 @@ def measure(name: str, args: list[str]) -> None:
         command = [sys.executable, "-m", "posectl.cli", "sweep", "--backend", "kinematic",
                    *args, "--quiet", "--out", str(out)]  # fmt: skip
         start = time.perf_counter()
-        status = subprocess.run(command, check=False).returncode
+        process = subprocess.Popen(command)
+        peak = 0
+        while process.poll() is None:
+            peak = max(peak, _tree_rss(process.pid))
+            time.sleep(0.2)
+        status = process.returncode
         wall = time.perf_counter() - start
-        peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        peak_mb = peak / 2**20
         runs = sum(1 for _ in (out / "runs.csv").open()) - 1
         figures = sorted(p.name for p in out.glob("*.png"))
         print(f"{name}: {runs} runs in {wall:.1f} s ({runs / wall:,.0f} runs/s), exit {status}, "
-              f"peak resident {peak_mb:,.0f} MB (largest process); wrote report.html "
+              f"peak resident {peak_mb:,.0f} MB (all its processes); wrote report.html "
               f"{(out / 'report.html').exists()}, {', '.join(figures)}")  # fmt: skip
 
 

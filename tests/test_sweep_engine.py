@@ -92,3 +92,18 @@ def test_the_lecture_kernel_is_the_controllers_step() -> None:
                 assert np.array_equal(mode, command.mode) and np.array_equal(done, command.done)
                 assert np.array_equal(factor, command.time_scale)
                 poses[:, 2] += 0.01
+
+
+def test_runs_the_loop_cannot_take_go_one_by_one(tmp_path: Path) -> None:
+    base = load_config(overrides={"run": {"backend": "kinematic", "time_limit": 20.0},
+                                  "kinematic": {"noise_xy": 0.002}})  # fmt: skip
+    suite = resolve_suite("random:3:1")
+    rows = {}
+    for engine in ("runs", "vector"):
+        plan = plan_sweep(base, suite, grid=["k1=0.3:0.6:2"], engine=engine, jobs=1)
+        run_sweep(plan, tmp_path / engine, jobs=1, plots=False)
+        rows[engine] = _rows(tmp_path / engine / "runs.csv")
+    for a, b in zip(rows["runs"], rows["vector"], strict=True):
+        assert {k: v for k, v in a.items() if k not in MACHINE_DEPENDENT} == {
+            k: v for k, v in b.items() if k not in MACHINE_DEPENDENT
+        }

@@ -23,11 +23,12 @@ from numpy.typing import NDArray
 
 from ..bench.execute import CaseTask, case_config, run_case
 from ..bench.metrics import CaseMetrics
+from ..cases import Case
 from ..config import Config
 from .axes import point_config
 from .plan import Chunk
 
-__all__ = ["METRIC_COLUMNS", "ChunkResult", "empty_columns", "run_chunk"]
+__all__ = ["METRIC_COLUMNS", "ChunkResult", "empty_columns", "run_chunk", "run_single"]
 
 _SKIPPED = ("detail",)
 METRIC_COLUMNS: tuple[tuple[str, type], ...] = tuple(
@@ -73,6 +74,16 @@ def empty_columns(runs: int) -> dict[str, NDArray[np.generic]]:
     return out
 
 
+def run_single(
+    columns: dict[str, NDArray[np.generic]], offset: int, case: Case, config: Config
+) -> None:
+    """Run ``case`` under ``config`` (its point's) as ``posectl run`` does and put its
+    metrics in row ``offset`` of ``columns``."""
+    metrics = run_case(CaseTask(offset, "sweep", case, case_config(config, case))).metrics
+    for name, _ in METRIC_COLUMNS:
+        columns[name][offset] = getattr(metrics, name)
+
+
 def _runs_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     columns = empty_columns(chunk.runs)
     configs: dict[int, Config] = {}
@@ -82,11 +93,7 @@ def _runs_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
             configs[point] = point_config(
                 chunk.base, chunk.axes, chunk.values[point - chunk.first_point]
             )
-        case = chunk.case_of(run)
-        task = CaseTask(run, f"point-{point}", case, case_config(configs[point], case))
-        metrics = run_case(task).metrics
-        for name, _ in METRIC_COLUMNS:
-            columns[name][offset] = getattr(metrics, name)
+        run_single(columns, offset, chunk.case_of(run), configs[point])
     return columns
 
 

@@ -22,9 +22,10 @@ from ..bench.metrics import measure
 from ..control.lecture import LectureController
 from ..jobs import make_progress
 from ..loop import drive_batch
-from .chunks import METRIC_COLUMNS, empty_columns
+from .chunks import METRIC_COLUMNS, empty_columns, run_single
 from .groups import CONTROLLER_ARRAYS, Batch, batches, poses_of
 from .plan import Chunk
+from .vector import lecture_law
 
 __all__ = ["BATCH_ROBOTS", "batch_controller", "mujoco_batch_engine"]
 
@@ -55,6 +56,10 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     columns = empty_columns(chunk.runs)
     for batch in batches(chunk, CONTROLLER_ARRAYS, BATCH_ROBOTS):
         config = batch.config
+        if not (lecture_law(config) and config.mujoco.localization == "truth"):
+            for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
+                run_single(columns, int(offset), batch.cases[i], batch.configs[i])
+            continue
         starts, goals = poses_of(batch.cases)
         began = time.perf_counter()
         backend = MujocoBatchBackend(len(batch.cases), partial(from_config, config))

@@ -335,12 +335,20 @@ DIVERGE_MARGIN_M = 1.0
 """The progress check's margin (:class:`posectl.control.checks.ProgressChecker`'s default)."""
 
 
+def lecture_law(config: Config) -> bool:
+    """True when ``config`` drives the lecture controller (the batch engines' own form;
+    runs of other laws go one by one through ``posectl run``)."""
+    return str(getattr(config.control, "law", "lecture")) == "lecture"
+
+
 def vector_ready(config: Config) -> bool:
-    """True when the engine can run ``config``: the kinematic backend without noise
-    or acceleration limit (those runs go one by one through ``posectl run``)."""
+    """True when the engine can run ``config``: the lecture controller on the kinematic
+    backend without noise or acceleration limit (other runs go one by one through
+    ``posectl run``)."""
     k = config.kinematic
     return (
-        config.run.backend == "kinematic"
+        lecture_law(config)
+        and config.run.backend == "kinematic"
         and k.noise_xy == 0.0
         and k.noise_yaw == 0.0
         and k.wheel_accel_limit == 0.0
@@ -385,9 +393,8 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     """
     import time
 
-    from ..bench.execute import CaseTask, case_config, run_case
     from ..geometry import end_errors
-    from .chunks import METRIC_COLUMNS, empty_columns
+    from .chunks import METRIC_COLUMNS, empty_columns, run_single
     from .groups import CONTROLLER_ARRAYS, batches, poses_of
     from .lecture_form import LECTURE_FORM
 
@@ -395,12 +402,8 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     for batch in batches(chunk, (*CONTROLLER_ARRAYS, *LOOP_ARRAYS)):
         config = batch.config
         if not vector_ready(config):
-            for i, offset in enumerate(batch.offsets):
-                case = batch.cases[i]
-                task = CaseTask(int(offset), "vector", case, case_config(batch.configs[i], case))
-                metrics = run_case(task).metrics
-                for name, _ in METRIC_COLUMNS:
-                    columns[name][offset] = getattr(metrics, name)
+            for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
+                run_single(columns, int(offset), batch.cases[i], batch.configs[i])
             continue
         c = config.control
         radius, half = batch.values("robot", "wheel_radius"), batch.values("robot", "half_track")
