@@ -199,7 +199,7 @@ def mujoco_batch_against_single(cases: tuple[Case, ...]) -> None:
     single = single_steps / (time.perf_counter() - start)
     starts, goals = poses_of(cases)
     start = time.perf_counter()
-    backend = MujocoBatchBackend(len(cases), lambda: from_config(base))
+    backend = MujocoBatchBackend(len(cases), from_config(base))
     try:
         batch = drive_batch(backend, make_controller(base, backend.robot), goals, starts=starts,
                             time_limit=base.run.time_limit, progress=make_progress(base),

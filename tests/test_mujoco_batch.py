@@ -22,7 +22,7 @@ def test_a_batch_ends_every_reference_case_as_a_single_run_does() -> None:
     singles = [run(case_config(base, case)) for case in cases]
     starts = np.array([[c.start[0], c.start[1], math.radians(c.start[2])] for c in cases])
     goals = np.array([[c.goal[0], c.goal[1], math.radians(c.goal[2])] for c in cases])
-    backend = MujocoBatchBackend(len(cases), lambda: from_config(base), threads=2)
+    backend = MujocoBatchBackend(len(cases), from_config(base), threads=2)
     try:
         batch = drive_batch(backend, make_controller(base, backend.robot), goals, starts=starts,
                             time_limit=base.run.time_limit, progress=make_progress(base),

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import time
-from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,7 +61,7 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
             continue
         starts, goals = poses_of(batch.cases)
         began = time.perf_counter()
-        backend = MujocoBatchBackend(len(batch.cases), partial(from_config, config))
+        backend = MujocoBatchBackend(len(batch.cases), from_config(config))
         try:
             result = drive_batch(
                 backend, batch_controller(batch, backend.robot), goals, starts=starts,

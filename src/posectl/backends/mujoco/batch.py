@@ -3,9 +3,10 @@
 :class:`MujocoBatchBackend` is the MuJoCo backend for N robots (the one backend
 contract, :class:`~posectl.backends.base.Backend`), so the one loop
 (:func:`posectl.loop.drive_batch`) closes it with any controller for all robots at
-once. Each robot is reset exactly as a single run's
+once. Each robot is reset exactly as a single run's, by one single-robot backend in turn
 (:meth:`~posectl.backends.mujoco.backend.MujocoBackend.reset_pose`: placed, settled,
-put back at its start) and its full physics state taken from that MjData. A control
+put back at its start), its full physics state taken from that MjData; all robots share
+that backend's model. A control
 step hands every running robot's state and wheel targets to ``mujoco.rollout`` with
 ``nstep`` = the control decimation (``dt / physics_dt``): MuJoCo's own thread pool
 (C++, no GIL) advances them on every core. Robots whose runs ended (``retire``) are
@@ -25,7 +26,6 @@ the single-run backend.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -50,9 +50,9 @@ class MujocoBatchBackend(Backend):
     ----------
     n : int
         Robots.
-    make : callable
-        Builds one single-robot :class:`MujocoBackend` (all alike: one ``dt`` and
-        ``physics_dt``, localization ``truth``); it resets each robot as a single run.
+    single : MujocoBackend
+        The single-robot backend whose model every robot shares and which resets each
+        robot as a single run (localization ``truth``); closed with the batch.
     threads : int or None
         MuJoCo threads; None for one per CPU this process may use.
     """
@@ -61,13 +61,10 @@ class MujocoBatchBackend(Backend):
     in_process = True
     max_robots = None
 
-    def __init__(
-        self, n: int, make: Callable[[], MujocoBackend], threads: int | None = None
-    ) -> None:
+    def __init__(self, n: int, single: MujocoBackend, threads: int | None = None) -> None:
         if n < 1:
             raise ValueError("a batch needs at least one robot")
-        self.robots = tuple(make() for _ in range(n))
-        first = self.robots[0]
+        self.single = first = single
         if first.localization != "truth":
             raise ValueError("a batch localizes by the ground truth; odometry runs singly")
         self.robot = first.robot
@@ -75,7 +72,7 @@ class MujocoBatchBackend(Backend):
         self.substeps = first.substeps
         cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
         self.threads = max(1, min(threads or cpus, n))
-        self._models = [robot.model for robot in self.robots]
+        self._count = n
         self._datas = [mujoco.MjData(first.model) for _ in range(self.threads)]
         self._rollout: Any = rollout.Rollout(nthread=self.threads)
         size = mujoco.mj_stateSize(first.model, _STATE)
@@ -88,16 +85,17 @@ class MujocoBatchBackend(Backend):
 
     @property
     def n(self) -> int:
-        return len(self.robots)
+        return self._count
 
     def reset(self, starts: FloatArray | None) -> FloatArray:
         poses = None if starts is None else as_poses(starts)
         if poses is not None and len(poses) != self.n:
             raise ValueError(f"{len(poses)} starts for a batch of {self.n} robots")
-        for i, robot in enumerate(self.robots):
-            robot.reset_pose(None if poses is None else Pose.from_row(poses[i]))
-            mujoco.mj_getState(robot.model, robot.data, self._state[i], _STATE)
-            self._warm[i] = robot.data.qacc_warmstart
+        single = self.single
+        for i in range(self.n):
+            single.reset_pose(None if poses is None else Pose.from_row(poses[i]))
+            mujoco.mj_getState(single.model, single.data, self._state[i], _STATE)
+            self._warm[i] = single.data.qacc_warmstart
         self._ctrl[:] = 0.0
         self._running[:] = True
         self._steps = 0
@@ -122,7 +120,7 @@ class MujocoBatchBackend(Backend):
         chosen = np.flatnonzero(self._running)
         if len(chosen):
             state, _ = self._rollout.rollout(
-                [self._models[i] for i in chosen], self._datas, self._state[chosen],
+                [self.single.model] * len(chosen), self._datas, self._state[chosen],
                 self._ctrl[chosen], nstep=self.substeps, initial_warmstart=self._warm[chosen],
             )  # fmt: skip
             self._state[chosen] = state[:, -1, :]
@@ -133,11 +131,10 @@ class MujocoBatchBackend(Backend):
         return self._steps * self.dt
 
     def info(self) -> dict[str, Any]:
-        return {**self.robots[0].info(), "batch": self.n, "threads": self.threads}
+        return {**self.single.info(), "batch": self.n, "threads": self.threads}
 
     def close(self) -> None:
         if self._rollout is not None:
             self._rollout.close()
             self._rollout = None
-        for robot in self.robots:
-            robot.close()
+        self.single.close()
