@@ -7,8 +7,10 @@
    second on one core, in both formulations, and the ratio to (1);
 3. MuJoCo in batches (``--engine mujoco-batch``) against the single-robot loop
    (``posectl run``): control steps per second, and the ratio;
-4. a sweep through a 2-worker ``dask.distributed.LocalCluster`` against the same sweep
-   on 2 local processes: wall time of each.
+4. what one chunk costs on each engine: time, peak memory, bytes sent and returned;
+5. a sweep through a 2-worker ``dask.distributed.LocalCluster`` against the same sweep
+   on 2 local processes: wall time of each (the local one includes starting its two
+   worker processes; the cluster's workers are up before the clock starts).
 
     .venv/bin/python benchmarks/sweep_speed.py [--quick]
 
@@ -214,6 +216,32 @@ def mujoco_batch_against_single(cases: tuple[Case, ...]) -> None:
     )
 
 
+def chunk_cost() -> None:
+    """Time, peak memory (tracemalloc) and pickled size of one chunk of each engine."""
+    import pickle
+    import tracemalloc
+
+    from posectl.sweep.chunks import run_chunk
+
+    for backend, engine, runs in (("kinematic", "vector", 20_000), ("mujoco", "mujoco-batch", 128),
+                                  ("mujoco", "runs", 32)):  # fmt: skip
+        base = load_config(overrides={"run": {"backend": backend}})
+        plan = plan_sweep(base, resolve_suite("random:200:0"), grid=["k1=0.2:1.2:100"],
+                          engine=engine, chunk_runs=runs)  # fmt: skip
+        chunk = next(plan.chunks())
+        run_chunk(chunk)  # compiled, cached, warm
+        tracemalloc.start()
+        start = time.perf_counter()
+        result = run_chunk(chunk)
+        elapsed = time.perf_counter() - start
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        sent, back = len(pickle.dumps(chunk)), len(pickle.dumps(result))
+        print(f"chunk of {runs} runs, {engine} engine: {elapsed:.2f} s, peak {peak / 2**20:.1f} MB "
+              f"allocated, task {sent / 1024:.0f} kB out, {back / 1024:.0f} kB back "
+              f"({back / runs:.0f} bytes per run)")  # fmt: skip
+
+
 def dask_against_local(base: Config, suite_name: str, grid: list[str]) -> None:
     """Wall time of one sweep on 2 local processes and through a 2-worker LocalCluster."""
     try:
@@ -252,6 +280,7 @@ def main() -> None:
     engine_speed(load_config(overrides={"run": {"backend": "kinematic"}}), cases, repeats,
                  reference)  # fmt: skip
     mujoco_batch_against_single(resolve_suite("random:16:1" if args.quick else "random:64:1").cases)
+    chunk_cost()
     dask_against_local(
         kinematic, "random:50:0" if args.quick else "random:200:0", ["k1=0.2:1.2:10", "k3=0.5:5:10"]
     )
