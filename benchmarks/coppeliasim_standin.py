@@ -24,7 +24,7 @@ from contextlib import contextmanager
 from posectl import load_config, run
 from posectl.backends.coppeliasim import from_config
 from posectl.config import Config
-from posectl.testing.coppeliasim_standin import Standin, free_port
+from posectl.testing.coppeliasim import Standin, free_port
 
 
 @contextmanager
@@ -38,7 +38,7 @@ def standin(in_thread: bool) -> Iterator[int]:
         return
     port = free_port()
     process = subprocess.Popen(
-        [sys.executable, "-m", "posectl.testing.coppeliasim_standin", "--port", str(port),
+        [sys.executable, "-m", "posectl.testing.coppeliasim", "--port", str(port),
          "--goal", "2,1,90"],
         stdout=subprocess.PIPE, text=True,
     )  # fmt: skip

@@ -17,7 +17,7 @@ from posectl.cases import Case
 from posectl.cli import main
 from posectl.errors import BackendError
 from posectl.geometry import wrap_angle
-from posectl.testing.coppeliasim_standin import Standin
+from posectl.testing.coppeliasim import Standin
 
 SCENE_START = Pose.from_deg(1.0, 2.0, 0.0)  # where the robot stands in the scene
 CASES = (

@@ -27,7 +27,7 @@ from posectl.errors import BackendError
 from posectl.geometry import Pose, wrap_angle
 from posectl.loop import RunResult
 from posectl.run import run
-from posectl.testing.coppeliasim_standin import Standin, free_port
+from posectl.testing.coppeliasim import Standin, free_port
 
 FAST = {"connect_timeout": 0.5, "call_timeout": 1.0}
 

@@ -19,7 +19,7 @@ import pytest
 
 from posectl.cli import main
 from posectl.geometry import Pose
-from posectl.testing.coppeliasim_standin import Standin, free_port
+from posectl.testing.coppeliasim import Standin, free_port
 
 
 @pytest.fixture

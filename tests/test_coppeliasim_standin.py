@@ -18,7 +18,7 @@ from coppeliasim_zmqremoteapi_client import RemoteAPIClient
 
 from posectl.backends.kinematic import integrate_arc
 from posectl.geometry import Pose
-from posectl.testing.coppeliasim_standin import P3DX_MODEL_FILE, Standin
+from posectl.testing.coppeliasim import P3DX_MODEL_FILE, Standin
 
 
 @pytest.fixture

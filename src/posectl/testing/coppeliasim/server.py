@@ -1,0 +1,399 @@
+"""The test double's ZMQ remote API server (protocol 2): requests, clients, stepping."""
+
+from __future__ import annotations
+
+import inspect
+import math
+import socket
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import cbor2
+import zmq
+
+from ...geometry import Pose
+from .constants import CONSTANTS, LUA_LINE, PAUSED, RUNNING, V1_MISMATCH, WRONG_TYPE, StandinError
+from .sim_api import SimApi
+from .world import World
+
+
+@dataclass
+class _Client:
+    level: int = 0  # stepping level (sim.setStepping nests)
+    waiting_step: bool = False  # sent _*wait*_ for sim.step, expects _*executed*_
+
+
+_DIE = object()
+_ORIGIN = Pose(0.0, 0.0, 0.0)
+
+
+class Standin:
+    """A stand-in CoppeliaSim serving the ZMQ remote API on loopback, in a thread.
+
+    Parameters
+    ----------
+    port : int
+        TCP port; 0 picks a free one (read :attr:`port` after :meth:`start`).
+    protocol : int
+        2 (CoppeliaSim 4.6+) or 1 (4.5.1 and earlier: ``{success, ret|error}`` replies,
+        no ``zmqRemoteApi.require``).
+    robot : bool
+        Put a P3DX in the initial scene.
+    robot_pose : Pose
+        Pose of its wheel axle's midpoint (m, m, rad).
+    legacy_names : bool
+        Name the P3DX as scenes from before CoppeliaSim 4.3 do (``Pioneer_p3dx``,
+        ``Pioneer_p3dx_leftMotor``, ...).
+    goal : Pose or None
+        Put a dummy ``/Goal`` at this pose.
+    running : bool
+        Start with the simulation running (it then advances on its own, at
+        ``free_run_rate`` steps per second, while no client holds a stepping level).
+    tilt_deg : (float, float)
+        Roll and pitch of the floor under the robot, degrees.
+    axle_offset : float
+        Position of the wheel axle along the base object's x axis, m.
+    dt, physics_dt : float
+        Simulation step and physics step, s (CoppeliaSim's defaults 0.05 and 0.005).
+    die_after_steps : int or None
+        After that many simulation steps, vanish: the next request gets no reply and
+        the socket closes.
+    user_stop_after_steps : int or None
+        After that many steps, stop the simulation as the user's stop button does
+        (stepping levels are kept: only ``sim.stopSimulation`` resets them).
+    """
+
+    def __init__(
+        self,
+        *,
+        port: int = 0,
+        protocol: int = 2,
+        robot: bool = True,
+        robot_pose: Pose = _ORIGIN,
+        legacy_names: bool = False,
+        goal: Pose | None = None,
+        running: bool = False,
+        tilt_deg: tuple[float, float] = (0.0, 0.0),
+        axle_offset: float = 0.0,
+        dt: float = 0.05,
+        physics_dt: float = 0.005,
+        free_run_rate: float = 20.0,
+        die_after_steps: int | None = None,
+        user_stop_after_steps: int | None = None,
+    ) -> None:
+        if protocol not in (1, 2):
+            raise ValueError(f"protocol must be 1 or 2, got {protocol!r}")
+        self.requested_port = port
+        self.port = port
+        self.protocol = protocol
+        self.lock = threading.RLock()
+        self.world = World(
+            robot=robot, robot_pose=robot_pose, legacy_names=legacy_names, goal=goal,
+            tilt_deg=tilt_deg, axle_offset=axle_offset, dt=dt, physics_dt=physics_dt,
+        )  # fmt: skip
+        self.calls: Counter[str] = Counter()
+        """Requests received, by function name (``_*executed*_`` included)."""
+        self.requests = 0
+        self.stepped_steps = 0  # steps made while the asking client held a stepping level
+        self.clients: dict[str, _Client] = {}
+        self.protocol_violations = 0
+        self.sim_required = False
+        self.die_after_steps = die_after_steps
+        self.user_stop_after_steps = user_stop_after_steps
+        self.free_run_rate = free_run_rate
+        self.on_request: Callable[[str], None] | None = None
+        """Called with each request's function name before it is handled (test hooks)."""
+        self._api = SimApi(self.world, self.calls)
+        self._functions = self._api.functions()
+        self._signatures = {name: inspect.signature(f) for name, f in self._functions.items()}
+        self._thread: threading.Thread | None = None
+        self._closing = threading.Event()
+        self._ready = threading.Event()
+        self._failure: BaseException | None = None
+        self._free_run_since = time.monotonic()
+        if running:
+            self.world.request_start()
+            self.world.pending = None
+            self.world.state = RUNNING
+
+    # -- life -----------------------------------------------------------------------------
+
+    @property
+    def endpoint(self) -> str:
+        return f"tcp://127.0.0.1:{self.port}"
+
+    def start(self) -> Standin:
+        """Bind and serve in a daemon thread; returns once the socket is listening."""
+        self._thread = threading.Thread(target=self._serve, name="coppeliasim-standin", daemon=True)
+        self._thread.start()
+        self._ready.wait(10.0)
+        if self._failure is not None:
+            raise RuntimeError(f"stand-in CoppeliaSim could not start: {self._failure}")
+        return self
+
+    def close(self) -> None:
+        """Stop serving and release the port."""
+        self._closing.set()
+        if self._thread is not None:
+            self._thread.join(10.0)
+
+    @property
+    def alive(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def __enter__(self) -> Standin:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _serve(self) -> None:
+        context = zmq.Context()
+        sock = context.socket(zmq.REP)
+        sock.setsockopt(zmq.LINGER, 0)
+        try:
+            if self.requested_port:
+                sock.bind(f"tcp://127.0.0.1:{self.requested_port}")
+            else:
+                self.port = sock.bind_to_random_port("tcp://127.0.0.1")
+        except zmq.ZMQError as exc:
+            self._failure = exc
+            self._ready.set()
+            sock.close()
+            context.term()
+            return
+        self._ready.set()
+        try:
+            while not self._closing.is_set():
+                if not sock.poll(20):
+                    with self.lock:
+                        self._free_run()
+                    continue
+                raw = sock.recv()
+                with self.lock:
+                    reply = self._handle(raw)
+                if reply is _DIE:
+                    break
+                sock.send(cbor2.dumps(reply))
+        finally:
+            sock.close(linger=0)
+            context.term()
+
+    # -- requests -------------------------------------------------------------------------
+
+    def _handle(self, raw: bytes) -> Any:
+        self.requests += 1
+        w = self.world
+        if self.die_after_steps is not None and w.total_steps >= self.die_after_steps:
+            return _DIE
+        self._free_run()
+        w.tick()
+        request = cbor2.loads(raw)
+        if not isinstance(request, dict):
+            return {"err": "malformed request"}
+        func = str(request.get("func", ""))
+        self.calls[func] += 1
+        if self.on_request is not None:
+            self.on_request(func)
+        args = list(request.get("args") or [])
+        count = request.get("argsL", len(args))
+        args = (args + [None] * count)[:count] if isinstance(count, int) else args
+        if self.protocol == 1:
+            return self._handle_v1(func, args)
+        uuid = request.get("uuid")
+        if not uuid:
+            # A protocol-1 client: what CoppeliaSim 4.6+ answers it.
+            return {"success": False, "error": V1_MISMATCH}
+        client = self.clients.setdefault(str(uuid), _Client())
+        if client.waiting_step:
+            client.waiting_step = False
+            if func != "_*executed*_":
+                self.protocol_violations += 1
+            if w.running:
+                w.advance()
+                if client.level > 0:
+                    self.stepped_steps += 1
+                self._inject_user_stop()
+            return {"ret": []}
+        if func == "_*end*_":
+            self.clients.pop(str(uuid), None)
+            return {}
+        if func == "zmqRemoteApi.require":
+            if args[:1] != ["sim"]:
+                return {"err": f"{LUA_LINE}: module '{args[0] if args else ''}' not found"}
+            self.sim_required = True
+            return {"ret": []}
+        if func == "zmqRemoteApi.info":
+            if args[:1] != ["sim"]:
+                return {"ret": [None]}
+            return {"ret": [self._info()]}
+        if not func.startswith("sim.") or not self.sim_required:
+            return {"err": f"No such function: {func}"}
+        name = func[4:]
+        if name == "setStepping":
+            previous = client.level
+            if args and args[0]:
+                client.level += 1
+            elif client.level > 0:
+                client.level -= 1
+            return {"ret": [previous]}
+        if name == "step":
+            client.waiting_step = True
+            return {"func": "_*wait*_", "args": []}
+        if name == "stopSimulation":
+            for other in self.clients.values():
+                other.level = 0  # the add-on's wrapper does this before stopping
+        return self._call(name, args, lambda ret: {"ret": ret}, lambda err: {"err": err})
+
+    def _call(
+        self, name: str, args: list[Any], ok: Callable[[list[Any]], Any], fail: Callable[[str], Any]
+    ) -> Any:
+        function = self._functions.get(name)
+        if function is None:
+            return fail(f"No such function: sim.{name}")
+        while args and args[-1] is None:  # Lua drops trailing nils: defaults apply
+            args = args[:-1]
+        try:
+            self._signatures[name].bind(*args)
+        except TypeError:  # too few or too many arguments
+            return fail(f"{LUA_LINE}: in sim.{name}: {WRONG_TYPE}")
+        try:
+            return ok(list(function(*args)))
+        except StandinError as exc:
+            return fail(f"{LUA_LINE}: in sim.{name}: {exc}")
+        except Exception as exc:  # a bug here must fail the test, not hang the client
+            return fail(f"stand-in CoppeliaSim failed in sim.{name}: {type(exc).__name__}: {exc}")
+
+    def _handle_v1(self, func: str, args: list[Any]) -> Any:
+        """CoppeliaSim 4.5.1's server: no uuid, no require, ``{success, ret|error}``."""
+        if func == "zmqRemoteApi.info" and args[:1] == ["sim"]:
+            return {"success": True, "ret": [self._info()]}
+        if not func.startswith("sim."):
+            return {"success": False, "error": f"No such function: {func}"}
+        return self._call(
+            func[4:],
+            args,
+            lambda ret: {"success": True, "ret": ret},
+            lambda err: {"success": False, "error": err},
+        )
+
+    def _info(self) -> dict[str, Any]:
+        listing: dict[str, Any] = {name: {"func": {}} for name in self._functions}
+        listing.update({name: {"func": {}} for name in ("setStepping", "step")})
+        listing.update({name: {"const": value} for name, value in CONSTANTS.items()})
+        return listing
+
+    def _inject_user_stop(self) -> None:
+        limit = self.user_stop_after_steps
+        if limit is not None and self.world.total_steps >= limit and self.world.running:
+            self.user_stop_after_steps = None
+            self.world.request_stop()
+
+    def _free_run(self) -> None:
+        """A running simulation that no client steps advances on its own."""
+        now = time.monotonic()
+        w = self.world
+        if not w.running or any(c.level > 0 for c in self.clients.values()):
+            self._free_run_since = now
+            return
+        due = int((now - self._free_run_since) * self.free_run_rate)
+        for _ in range(min(due, 100)):
+            w.advance()
+        if due:
+            self._free_run_since = now
+
+    # -- what tests look at -------------------------------------------------------------
+
+    def user_stop(self) -> None:
+        """Stop the simulation as the stop button does (stepping levels are kept)."""
+        with self.lock:
+            self.world.request_stop()
+
+    def user_pause(self) -> None:
+        """Pause the simulation as the pause button does."""
+        with self.lock:
+            if self.world.state == RUNNING:
+                self.world.state = PAUSED
+
+    def user_resume(self) -> None:
+        """Resume a paused simulation as the start button does."""
+        with self.lock:
+            if self.world.state == PAUSED:
+                self.world.state = RUNNING
+
+    def handle(self, path: str) -> int:
+        """The handle at ``path`` (-1 when there is none)."""
+        with self.lock:
+            return self.world.find(path)
+
+    def robot_pose(self, path: str = "/PioneerP3DX") -> Pose:
+        """The true pose of the robot's wheel axle midpoint (m, m, rad)."""
+        with self.lock:
+            return self.world.robots[self.world.find(path)].pose
+
+    def pose_at_stop(self, path: str = "/PioneerP3DX") -> Pose:
+        """The robot's true pose just before the last stop (which puts it back at its start)."""
+        with self.lock:
+            return self.world.poses_at_stop[self.world.find(path)]
+
+    def motor_targets(self, path: str = "/PioneerP3DX") -> tuple[float, float]:
+        """(right, left) target velocities of the robot's motors, rad/s."""
+        with self.lock:
+            robot = self.world.robots[self.world.find(path)]
+            objects = self.world.objects
+            return (
+                objects[robot.right].joint_target_velocity,
+                objects[robot.left].joint_target_velocity,
+            )
+
+    def model_property(self, path: str = "/PioneerP3DX") -> int:
+        with self.lock:
+            return self.world.objects[self.world.find(path)].model_property
+
+    def object_pose(self, path: str) -> Pose:
+        """The planar pose of any object (x, y of its origin, yaw of its x axis)."""
+        with self.lock:
+            rotation, position = self.world.world(self.world.find(path))
+            return Pose(float(position[0]), float(position[1]),
+                        math.atan2(rotation[1, 0], rotation[0, 0]))  # fmt: skip
+
+    def paths(self) -> list[str]:
+        """Every object's full path, in scene order."""
+        with self.lock:
+            return [self.world.path(o.handle) for o in self.world.scene_order()]
+
+    def stepping_levels(self) -> list[int]:
+        with self.lock:
+            return [c.level for c in self.clients.values()]
+
+    @property
+    def state(self) -> int:
+        with self.lock:
+            return self.world.state
+
+    @property
+    def drawing_count(self) -> int:
+        with self.lock:
+            return len(self.world.drawings)
+
+    @property
+    def script_overrides(self) -> int:
+        with self.lock:
+            return self.world.script_overrides
+
+    @property
+    def total_steps(self) -> int:
+        with self.lock:
+            return self.world.total_steps
+
+
+def free_port() -> int:
+    """A TCP port on loopback that nothing listens on (for the "CoppeliaSim absent" case)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port: int = probe.getsockname()[1]
+    return port
