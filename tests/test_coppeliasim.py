@@ -172,9 +172,16 @@ def test_few_round_trips_per_step_counted_as_the_server_sees_them() -> None:
         with from_config(_config(server)) as backend:
             result = run(_config(server), backend=backend)
             assert backend.remote.round_trips == server.requests  # one count, two sides
-        per_step = result.backend_info["round_trips_per_step"]
-        # step (2) + time (1) + pose (1) + wheels (2) + the path, 10 points per call
-        assert 6.0 <= per_step <= 6.2
+        info = result.backend_info
+        # Requests: step + time + pose + wheels (2) + the path, 10 points per call.
+        assert 5.0 <= info["requests_per_step"] <= 5.2
+        # The server repeats _*wait*_ until the step advanced: one _*executed*_ each.
+        assert info["waits_per_step"] >= 1.0
+        assert info["round_trips_per_step"] == pytest.approx(
+            info["requests_per_step"] + info["waits_per_step"]
+        )
+        executed = server.calls["_*executed*_"]
+        assert executed >= info["waits_per_step"] * info["control_steps"]
 
 
 def test_numpy_values_are_sent_as_plain_numbers() -> None:
@@ -201,16 +208,37 @@ def test_close_matches_find_pre_4_3_names() -> None:
 # -- failures ---------------------------------------------------------------------------
 
 
-def test_nothing_listening_fails_within_the_connect_timeout() -> None:
+def test_nothing_listening_is_said_at_once_not_after_the_connect_timeout() -> None:
     port = free_port()
     began = time.monotonic()
     with pytest.raises(BackendError) as caught:
-        from_config(_config(port, connect_timeout=0.3))
-    assert time.monotonic() - began < 1.5
+        from_config(_config(port, connect_timeout=5.0))
+    assert time.monotonic() - began < 2.0  # refused: no need to wait the 5 s
     message = str(caught.value)
-    assert f"no answer from CoppeliaSim at tcp://127.0.0.1:{port} within 0.3 s" in message
+    assert f"nothing listens at tcp://127.0.0.1:{port} (connection refused)" in message
     assert "start CoppeliaSim 4.6 or later" in message and "\n" not in message
     assert caught.value.reason == "connection-failed"
+
+
+def test_an_unknown_host_is_named_as_such() -> None:
+    with pytest.raises(BackendError) as caught:
+        from_config(_config(23000, host="no.such.host"))
+    assert "cannot find the host 'no.such.host' of CoppeliaSim (name lookup failed" in str(
+        caught.value
+    )
+    assert caught.value.reason == "connection-failed"
+
+
+def test_a_server_that_accepts_but_never_answers_fails_within_the_connect_timeout() -> None:
+    with Standin(stall_after_steps=0) as server:  # silent from the start, like a paused 4.6
+        began = time.monotonic()
+        with pytest.raises(BackendError) as caught:
+            from_config(_config(server, connect_timeout=0.3))
+        assert time.monotonic() - began < 3.0
+        message = str(caught.value)
+        assert "accepts connections but did not answer within" in message
+        assert "CoppeliaSim 4.6 answers nothing while paused" in message
+        server.end_stall()
 
 
 def test_an_old_coppeliasim_speaking_protocol_1_is_named() -> None:
@@ -315,7 +343,7 @@ def test_ctrl_c_waits_for_the_call_in_progress_then_stops_the_wheels() -> None:
         assert backend.remote.usable  # the exchange completed: the same socket zeroed the wheels
         backend.close()
         _check_left_as_found(server)
-        assert server.state == 0 and len(server.clients) == 1
+        assert server.state == 0 and server.clients == {}  # ended (_*end*_), not left idle
 
 
 @pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals")
@@ -326,8 +354,9 @@ def test_a_second_ctrl_c_breaks_the_call_and_a_new_connection_cleans_up() -> Non
         result = run(_config(server), backend=backend)
         assert result.reason == "interrupted" and not backend.remote.usable
         backend.close()
-        _check_left_as_found(server)  # stopSimulation also released the lost client's level
-        assert server.state == 0 and len(server.clients) == 2
+        _check_left_as_found(server)
+        # Both clients ended: the broken one through the new connection (_*end*_).
+        assert server.state == 0 and server.clients == {}
 
 
 # -- placing the robot at a start pose ---------------------------------------------------
@@ -499,7 +528,7 @@ def test_build_scene_loads_the_p3dx_and_creates_a_goal_with_a_heading(
     assert math.atan2(heading.y - goal.y, heading.x - goal.x) == pytest.approx(goal.yaw)
     params = server.world.objects[server.handle("/Goal")].int_params
     assert params == {3003: 1, 3004: 0}  # static, not respondable
-    assert server.state == 0 and len(server.clients) == 1
+    assert server.state == 0 and server.clients == {}
 
 
 def test_build_scene_again_moves_instead_of_adding(empty_scene: Standin) -> None:

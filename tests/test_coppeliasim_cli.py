@@ -77,7 +77,7 @@ def test_scene_then_run_reaches_the_goal_object(
     assert summary["reached"] is True and summary["backend"] == "coppeliasim"
     assert summary["goal"] == pytest.approx({"x": 2.0, "y": 1.0, "yaw_deg": 90.0})
     info = summary["backend_info"]
-    assert info["round_trips_per_step"] < 6.5 and info["stepping"].startswith("synchronous")
+    assert info["requests_per_step"] < 5.5 and info["stepping"].startswith("synchronous")
     assert server.motor_targets() == (0.0, 0.0) and server.drawing_count == 0
     assert server.stepped_steps == summary["steps"]
     assert (tmp_path / "run" / "trace.csv").exists() and (tmp_path / "run" / "plot.png").exists()
@@ -103,13 +103,22 @@ def test_nothing_listening_is_one_line_exit_2(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     port = free_port()
-    status, _, err = _posectl(capsys, *_run(port, tmp_path / "run", "--connect-timeout", "0.3"))
+    status, _, err = _posectl(capsys, *_run(port, tmp_path / "run"))
     assert status == 2
     line = _one_error_line(err)
-    assert f"no answer from CoppeliaSim at tcp://127.0.0.1:{port} within 0.3 s" in line
+    assert f"nothing listens at tcp://127.0.0.1:{port} (connection refused)" in line
     assert "start CoppeliaSim" in line
-    status, _, err = _posectl(capsys, "scene", *_at(port), "--connect-timeout", "0.3")
-    assert status == 2 and "no answer from CoppeliaSim" in _one_error_line(err)
+    status, _, err = _posectl(capsys, "scene", *_at(port))
+    assert status == 2 and "nothing listens at" in _one_error_line(err)
+
+
+def test_an_unknown_host_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    status, _, err = _posectl(capsys, "run", "--backend", "coppeliasim", "--host", "no.such.host",
+                              "--goal", "1,0,0", "--out", str(tmp_path / "run"))  # fmt: skip
+    assert status == 2
+    assert "cannot find the host 'no.such.host' of CoppeliaSim" in _one_error_line(err)
 
 
 def test_an_old_coppeliasim_is_one_line_exit_2(

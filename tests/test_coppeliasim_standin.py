@@ -7,6 +7,7 @@ add-on), so that a stand-in drifting from CoppeliaSim fails here first.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -46,6 +47,42 @@ def _raw(server: Standin, request: dict[str, Any]) -> Any:
         return cbor2.loads(sock.recv())
     finally:
         context.destroy(linger=0)
+
+
+class _Raw:
+    """Requests of one client uuid on a socket of our own, with the decoded replies."""
+
+    def __init__(self, server: Standin, uuid: str) -> None:
+        self.uuid, self.first = uuid, True
+        self.context = zmq.Context()
+        self.sock = self.context.socket(zmq.REQ)
+        self.sock.setsockopt(zmq.LINGER, 0)
+        self.sock.setsockopt(zmq.RCVTIMEO, 5000)
+        self.sock.connect(server.endpoint)
+        self.ask("zmqRemoteApi.require", "sim")
+
+    def ask(self, func: str, *args: Any) -> Any:
+        request: dict[str, Any] = {"func": func, "args": list(args), "uuid": self.uuid}
+        if self.first:
+            request.update(ver=2, lang="python", timeout=60)
+            self.first = False
+        self.sock.send(cbor2.dumps(request))
+        return cbor2.loads(self.sock.recv())
+
+    def __enter__(self) -> _Raw:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.context.destroy(linger=0)
+
+
+def _wait_for(condition: Any, timeout: float = 30.0) -> None:
+    """Poll ``condition`` until it holds (a signal, not a fixed sleep); fail after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError("the condition did not come true")
+        time.sleep(0.01)
 
 
 def _until(sim: Any, state: int) -> None:
@@ -107,16 +144,125 @@ def test_step_is_a_wait_executed_exchange_advancing_exactly_one_step(standin: St
     for _ in range(3):
         sim.step()
     assert sim.getSimulationTime() == pytest.approx(t0 + 3 * 0.05)
-    assert standin.calls["_*executed*_"] == 3
-    # Through a socket of our own: sim.step answers _*wait*_, then _*executed*_ gets ret.
-    first = {"func": "sim.setStepping", "args": [True], "uuid": "raw", "ver": 2}
-    assert _raw(standin, first) == {"ret": [0]}
-    assert _raw(standin, {"func": "sim.step", "args": [], "uuid": "raw"}) == {
-        "func": "_*wait*_",
-        "args": [],
-    }
-    assert _raw(standin, {"func": "_*executed*_", "args": [], "uuid": "raw"}) == {"ret": []}
+    assert standin.calls["_*executed*_"] >= 3  # at least one _*wait*_ per step
+    # Through a socket of our own: sim.step answers _*wait*_, each _*executed*_ gets
+    # _*wait*_ again until the step advanced, then ret. (A step waits for every client
+    # that holds a stepping level: the first one lets go of its level.)
+    assert sim.setStepping(False) == 1
+    with _Raw(standin, "raw") as raw:
+        assert raw.ask("sim.setStepping", True) == {"ret": [0]}
+        assert raw.ask("sim.step") == {"func": "_*wait*_", "args": []}
+        reply = raw.ask("_*executed*_")
+        while reply == {"func": "_*wait*_", "args": []}:
+            reply = raw.ask("_*executed*_")
+        assert reply == {"ret": []}
     assert sim.getSimulationTime() == pytest.approx(t0 + 4 * 0.05)
+
+
+def test_the_wait_is_repeated_until_the_step_advanced() -> None:
+    # The add-on keeps reading its queue for msgQueueTimeout_running (2 ms) once a
+    # message came: every _*executed*_ in that time gets _*wait*_ again.
+    with Standin(queue_window_s=0.5) as server:
+        sim = _client(server).require("sim")
+        sim.setStepping(True)
+        _running(sim)
+        before = server.calls["_*executed*_"]
+        sim.step()
+        assert server.calls["_*executed*_"] - before >= 2
+        assert server.total_steps == 1
+
+
+def test_stepping_levels_are_per_client_and_an_idle_client_is_forgotten() -> None:
+    with Standin(running=True, idle_timeout_s=0.5) as server:
+        holder = _client(server).require("sim")
+        assert holder.setStepping(True) == 0
+        other = _client(server).require("sim")
+        assert other.setStepping(True) == 0  # its own level, not the holder's
+        assert other.setStepping(False) == 1
+        steps = server.total_steps
+        for _ in range(20):  # the holder never steps: the simulation waits for it
+            other.getSimulationTime()
+        assert server.total_steps == steps
+        # Forgotten after its idle time: the simulation runs on by itself.
+        _wait_for(lambda: server.total_steps > steps)
+        assert holder.setStepping(True) == 0  # a forgotten client starts afresh
+
+
+def test_end_forgets_a_client_and_its_stepping_level_at_once() -> None:
+    with Standin(running=True) as server, _Raw(server, "old") as raw:
+        assert raw.ask("sim.setStepping", True) == {"ret": [0]}
+        assert raw.ask("sim.step") == {"func": "_*wait*_", "args": []}
+        assert server.stepping_levels() == [1]
+        # _*end*_ with that uuid, from another socket, in the middle of its sim.step:
+        with _Raw(server, "old") as other:
+            assert other.ask("_*end*_") == {}
+        assert server.stepping_levels() == []
+        steps = server.total_steps
+        _wait_for(lambda: server.total_steps > steps)
+
+
+def test_stop_simulation_resets_the_stepping_of_every_client() -> None:
+    with Standin() as server:
+        first, second = _client(server).require("sim"), _client(server).require("sim")
+        first.setStepping(True)
+        second.setStepping(True)
+        _running(second)
+        second.stopSimulation()
+        _until(second, second.simulation_stopped)
+        assert first.setStepping(True) == 0 and second.setStepping(True) == 0
+
+
+def test_reports_its_version_and_refuses_what_it_is_told_to() -> None:
+    with Standin(version=4_060_005, refuse={"addDrawingObjectItem"}) as server:
+        sim = _client(server).require("sim")
+        assert sim.getInt32Param(sim.intparam_program_full_version) == 4_060_005
+        assert sim.getInt32Param(sim.intparam_program_revision) == 5
+        drawing = sim.addDrawingObject(sim.drawing_linestrip, 3, 0, -1, 100, [1, 0, 0])
+        with pytest.raises(Exception, match="in sim.addDrawingObjectItem: refused"):
+            sim.addDrawingObjectItem(drawing, [0.0, 0.0, 0.0])
+
+
+def test_a_4_6_server_says_nothing_while_paused() -> None:
+    with Standin(version=4_060_018, running=True) as server:
+        client = _client(server)
+        sim = client.require("sim")
+        server.user_pause()
+        client.socket.setsockopt(zmq.RCVTIMEO, 300)
+        with pytest.raises(zmq.Again):
+            sim.getSimulationTime()
+        server.user_resume()
+        client.socket.setsockopt(zmq.RCVTIMEO, 5000)
+        assert "ret" in client._recv()  # the answer comes once it is resumed
+
+
+@pytest.mark.parametrize(("version", "hangs"), [(4_060_005, True), (4_060_010, False)])
+def test_before_4_6_0_rev10_a_step_across_the_stop_button_never_returns(
+    version: int, hangs: bool
+) -> None:
+    wait = {"func": "_*wait*_", "args": []}
+    with Standin(version=version) as server, _Raw(server, "c") as raw:
+        raw.ask("sim.setStepping", True)
+        raw.ask("sim.startSimulation")
+        while raw.ask("sim.getSimulationState") != {"ret": [17]}:
+            pass
+        for _ in range(5):
+            reply = raw.ask("sim.step")
+            while reply == wait:
+                reply = raw.ask("_*executed*_")
+        assert raw.ask("sim.step") == wait
+        server.user_stop()  # the stop button, while the client is inside sim.step
+        replies = [raw.ask("_*executed*_") for _ in range(20)]
+        assert server.state == 0
+        # 4.6.0-rev0..8 wait for the step count the client asked for (6) to come back;
+        # from rev10 the step returns once the step count changed (to 0 by the stop).
+        assert all(r == wait for r in replies) is hangs
+
+
+def test_the_unique_alias_shortcut_finds_a_legacy_motor() -> None:
+    with Standin(legacy_names=True) as server:
+        sim = _client(server).require("sim")
+        motor = sim.getObject("/Pioneer_p3dx_leftMotor")
+        assert sim.getObjectAlias(motor, 2) == "/Pioneer_p3dx/Pioneer_p3dx_leftMotor"
 
 
 def test_step_returns_at_once_when_the_simulation_is_stopped(standin: Standin) -> None:

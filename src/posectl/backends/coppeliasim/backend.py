@@ -114,8 +114,8 @@ class CoppeliaSimBackend(Backend):
         self._last_drawn: tuple[float, float] | None = None
         self._points_drawn = 0
         self._steps = 0
-        self._trips_at_reset = 0
-        self._trips_at_step = 0
+        self._trips_at_reset = self._trips_at_step = 0
+        self._requests_at_reset = self._requests_at_step = 0
         self._closed = False
 
     # -- Backend --------------------------------------------------------------------------
@@ -166,6 +166,7 @@ class CoppeliaSimBackend(Backend):
         self._read_pose()
         self._steps = 0
         self._trips_at_reset = self._trips_at_step = self.remote.round_trips
+        self._requests_at_reset = self._requests_at_step = self.remote.requests
         return self._pose
 
     def localize(self) -> Pose:
@@ -212,6 +213,7 @@ class CoppeliaSimBackend(Backend):
         self._draw()
         self._steps += 1
         self._trips_at_step = self.remote.round_trips
+        self._requests_at_step = self.remote.requests
 
     @property
     def time(self) -> float:
@@ -230,9 +232,12 @@ class CoppeliaSimBackend(Backend):
     def info(self) -> dict[str, Any]:
         steps = self._steps
         trips = self._trips_at_step - self._trips_at_reset
+        requests = self._requests_at_step - self._requests_at_reset
+        version = self.remote.version
         return {
             "endpoint": self.remote.endpoint,
             "protocol": 2,
+            "coppeliasim_version": str(version) if version is not None else None,
             "robot_path": self.settings.robot,
             "left_motor_path": self.settings.left_motor,
             "right_motor_path": self.settings.right_motor,
@@ -258,6 +263,8 @@ class CoppeliaSimBackend(Backend):
             "control_steps": steps,
             "round_trips_total": trips,
             "round_trips_per_step": trips / steps if steps else None,
+            "requests_per_step": requests / steps if steps else None,
+            "waits_per_step": (trips - requests) / steps if steps else None,
             "path_points_drawn": self._points_drawn,
         }
 

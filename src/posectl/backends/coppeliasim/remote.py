@@ -21,20 +21,27 @@ handle as the world frame without saying so.
 
 from __future__ import annotations
 
+import logging
 import math
 import numbers
 import signal
+import socket
 import threading
+import time
 from collections.abc import Mapping, Sequence
 from types import FrameType
 from typing import Any
 
+import cbor2
 import zmq
 from coppeliasim_zmqremoteapi_client import RemoteAPIClient
 
 from ...errors import BackendError
+from .versions import Version
 
 __all__ = ["SIM", "Remote", "RemoteError", "plain"]
+
+log = logging.getLogger(__name__)
 
 
 class SIM:
@@ -65,6 +72,7 @@ class SIM:
     simulation_advancing_lastbeforepause = 19
     simulation_advancing_abouttostop = 21
     simulation_advancing_lastbeforestop = 22
+    intparam_program_full_version = 39
 
 
 SERVER_IDLE_TIMEOUT_S = 60
@@ -146,6 +154,8 @@ class Remote:
         self.connect_timeout = connect_timeout
         self.call_timeout = call_timeout
         self._trips_before = 0  # round trips of earlier clients (see reopen)
+        self.requests = 0  # requests posectl made; the other round trips are _*wait*_ replies
+        self.version: Version | None = None  # the server's, read at connect
         self._broken = ""  # why the socket cannot be used any more, or ""
         self._in_call = False
         self._interrupted = False
@@ -153,12 +163,54 @@ class Remote:
         self._previous_sigint: Any = None
         self._client: Any = None
         self._sim: Any = None
+        self._orphans: list[str] = []  # uuids of broken clients, not yet ended on the server
         self._open(connect_timeout)
         self._install_sigint()
 
     # -- connection ---------------------------------------------------------------------
 
+    def _probe(self, timeout: float) -> None:
+        """Fail at once, naming the cause, when the host is unknown or nothing listens.
+
+        One TCP connection, closed at once (the ZMQ socket would retry in silence, so
+        that both would only show as no answer after ``timeout``)."""
+        try:
+            addresses = socket.getaddrinfo(self.host, self.port, type=socket.SOCK_STREAM)
+        except (socket.gaierror, UnicodeError) as exc:
+            raise BackendError(
+                f"cannot find the host {self.host!r} of CoppeliaSim (name lookup failed: "
+                f"{getattr(exc, 'strerror', None) or exc}); check --host",
+                reason="connection-failed",
+            ) from None
+        family, kind, proto, _, address = addresses[0]
+        try:
+            with socket.socket(family, kind, proto) as probe:
+                probe.settimeout(timeout)
+                probe.connect(address)
+        except ConnectionRefusedError:
+            raise BackendError(
+                f"nothing listens at {self.endpoint} (connection refused): start CoppeliaSim "
+                "4.6 or later (its ZMQ remote API server add-on starts with it, on port 23000 "
+                "by default), or give its --host and --port",
+                reason="connection-failed",
+            ) from None
+        except TimeoutError:
+            raise BackendError(
+                f"no answer from {self.host} within {timeout:g} s when connecting to "
+                f"{self.endpoint} (a firewall, or the machine is off?); check --host and --port",
+                reason="connection-failed",
+            ) from None
+        except OSError as exc:
+            raise BackendError(
+                f"cannot connect to CoppeliaSim at {self.endpoint}: {exc.strerror or exc}; "
+                "check --host and --port",
+                reason="connection-failed",
+            ) from None
+
     def _open(self, timeout: float) -> None:
+        started = time.monotonic()
+        self._probe(timeout)
+        timeout = max(0.001, timeout - (time.monotonic() - started))
         try:
             client = RemoteAPIClient(self.host, self.port)
         except zmq.ZMQError as exc:
@@ -177,12 +229,13 @@ class Remote:
         self._broken = ""
         try:
             self._sim = client.require("sim")
+            self.requests += 2  # zmqRemoteApi.require and zmqRemoteApi.info
         except zmq.Again:
             self._discard("no answer")
             raise BackendError(
-                f"no answer from CoppeliaSim at {self.endpoint} within {timeout:g} s: start "
-                "CoppeliaSim 4.6 or later (its ZMQ remote API server add-on starts with it, "
-                f"on port 23000 by default), or give its --host and --port",
+                f"CoppeliaSim at {self.endpoint} accepts connections but did not answer within "
+                f"{timeout:g} s: is its simulation paused (CoppeliaSim 4.6 answers nothing while "
+                "paused) or is it busy? Resume it; or is another program listening on this port?",
                 reason="connection-failed",
             ) from None
         except KeyError:
@@ -202,13 +255,52 @@ class Remote:
                 reason="connection-failed",
             ) from None
         client.socket.setsockopt(zmq.RCVTIMEO, _millis(self.call_timeout))
+        if self.version is None:
+            self.version = self._read_version()
+
+    def _read_version(self) -> Version | None:
+        """The server's version (``sim.intparam_program_full_version``); a warning for a
+        release with a known defect. None when it cannot be read."""
+        if not self.has("getInt32Param"):
+            return None
+        param = getattr(
+            self._sim, "intparam_program_full_version", SIM.intparam_program_full_version
+        )
+        try:
+            value = self.call("getInt32Param", param)
+        except RemoteError:
+            return None
+        if not isinstance(value, int) or isinstance(value, bool):
+            return None
+        version = Version(value)
+        for warning in version.warnings():
+            log.warning(
+                "posectl: warning: CoppeliaSim %s at %s: %s", version, self.endpoint, warning
+            )
+        return version
+
+    def _end(self, client: Any, uuid: str) -> bool:
+        """Tell the server that client ``uuid`` is gone (``_*end*_``), through ``client``'s
+        socket: it forgets that client at once, with its stepping level, even inside a
+        ``sim.step`` (the message is read before any client's call is resumed)."""
+        try:
+            client.socket.send(cbor2.dumps({"func": "_*end*_", "args": [], "uuid": uuid}))
+            client.socket.recv()
+        except zmq.ZMQError:
+            return False
+        return True
 
     def _discard(self, why: str) -> None:
-        """Close the client's socket and context without waiting (LINGER 0)."""
+        """Close the client's socket and context without waiting (LINGER 0).
+
+        A socket that still works first ends the client on the server (``_*end*_``); a
+        broken one's uuid is kept, to be ended through the next connection."""
         client, self._client, self._sim = self._client, None, None
         self._broken = why
         if client is not None:
             self._trips_before += int(getattr(client, "sendCnt", 0))
+            if why != "closed" and not self._end(client, client.uuid):
+                self._orphans.append(client.uuid)
             client.context.destroy(linger=0)
 
     def reopen(self, timeout: float) -> bool:
@@ -224,7 +316,18 @@ class Remote:
             self._open(timeout)
         except BackendError:
             return False
+        self._end_orphans()
         return True
+
+    def _end_orphans(self) -> None:
+        """End the clients whose sockets broke: otherwise the server keeps their stepping
+        levels, and a simulation posectl attached to waits for them until it forgets them
+        (60 s without a message; 600 s before CoppeliaSim 4.6.0-rev10)."""
+        while self._orphans and self._client is not None:
+            if not self._end(self._client, self._orphans[0]):
+                self._discard("no answer")
+                return
+            self._orphans.pop(0)
 
     @property
     def usable(self) -> bool:
@@ -239,7 +342,16 @@ class Remote:
         return self._trips_before + current
 
     def close(self) -> None:
-        """Release the socket; safe to call more than once."""
+        """End this client on the server (``_*end*_``) and release the socket; safe to call
+        more than once."""
+        if self._client is not None and not self._broken:
+            self._end_orphans()
+            client = self._client
+            if client is not None:
+                client.socket.setsockopt(zmq.RCVTIMEO, _millis(min(self.call_timeout, 2.0)))
+                if self._end(client, client.uuid):
+                    self._trips_before += 1
+                    self._broken = "closed"
         self._discard("closed")
         self._restore_sigint()
 
@@ -274,6 +386,7 @@ class Remote:
                 reason="backend-error",
             ) from None
         sent = [plain(a) for a in args]
+        self.requests += 1
         self._in_call = True
         try:
             return method(*sent)

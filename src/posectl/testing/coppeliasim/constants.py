@@ -34,6 +34,9 @@ CONSTANTS: dict[str, int] = {
     "shapeintparam_static": 3003,
     "shapeintparam_respondable": 3004,
     "colorcomponent_ambient_diffuse": 0,
+    "intparam_program_version": 1,
+    "intparam_program_revision": 30,
+    "intparam_program_full_version": 39,
     "simulation_stopped": 0,
     "simulation_paused": 8,
     "simulation_advancing": 16,
@@ -57,6 +60,12 @@ HALF_TRACK = 0.1655  # m, half the 0.331 m wheel separation
 BASE_HEIGHT = 0.1388  # m, height of the base object's origin above the floor
 MOTOR_MAX_SPEED = 12.3  # rad/s, jointfloatparam_maxvel of the motor joints
 SCRIPT_SPEED = 2.0  # rad/s, the stock Braitenberg script's v0 with no obstacle seen
+
+DEFAULT_VERSION = 4_100_000
+"""The CoppeliaSim the test double is by default: 4.10.0-rev0 (major·10⁶ + minor·10⁴ +
+patch·100 + revision, as ``sim.intparam_program_full_version`` says)."""
+
+REFUSED = "refused by the test server (told to refuse this call)."
 
 LUA_LINE = 1193
 """CoppeliaSim prefixes errors raised in a sim function with the calling Lua line

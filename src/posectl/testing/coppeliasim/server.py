@@ -8,7 +8,7 @@ import socket
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,15 +16,39 @@ import cbor2
 import zmq
 
 from ...geometry import Pose
-from .constants import CONSTANTS, LUA_LINE, PAUSED, RUNNING, V1_MISMATCH, WRONG_TYPE, StandinError
+from .constants import (
+    CONSTANTS,
+    DEFAULT_VERSION,
+    LUA_LINE,
+    PAUSED,
+    REFUSED,
+    RUNNING,
+    STOPPED,
+    V1_MISMATCH,
+    WRONG_TYPE,
+    StandinError,
+)
 from .sim_api import SimApi
 from .world import World
 
 
 @dataclass
 class _Client:
+    """What the server add-on keeps per client uuid (``allClients[uuid]``)."""
+
+    timeout_s: float  # idle time after which the client is forgotten
+    idle_since: float  # monotonic time of the last reply sent to it
     level: int = 0  # stepping level (sim.setStepping nests)
-    waiting_step: bool = False  # sent _*wait*_ for sim.step, expects _*executed*_
+    desired_step: int = 0  # the step the client waits for (``desiredStep``)
+    in_step: bool = False  # inside sim.step: sent _*wait*_, takes the next request as executed
+    step_from: int = 0  # the step count when sim.step began (``cs``)
+    step_running: bool = False  # the simulation was running when sim.step began
+    waits: int = 0  # _*wait*_ replies sent to this client
+
+
+SERVER_DEFAULT_IDLE_S = 600.0
+"""The add-on forgets a client after 10 min without a message, or after the ``timeout`` of
+its first request (honoured from CoppeliaSim 4.6.0-rev10)."""
 
 
 _DIE = object()
@@ -65,6 +89,30 @@ class Standin:
     user_stop_after_steps : int or None
         After that many steps, stop the simulation as the user's stop button does
         (stepping levels are kept: only ``sim.stopSimulation`` resets them).
+    version : int
+        What ``sim.getInt32Param(sim.intparam_program_full_version)`` reports
+        (major·10⁶ + minor·10⁴ + patch·100 + revision: 4090006 is 4.9.0-rev6). It
+        selects the add-on's behaviour of that release: before 4.6.0-rev10 the
+        ``timeout`` a client sends is ignored (600 s) and ``sim.step`` counts the
+        steps a client asked for (``desiredStep + 1``), so after the stop button it
+        waits until the simulation passes the old step count again; before 4.7.0 the
+        server answers nothing while the simulation is paused.
+    silent_while_paused : bool or None
+        Answer nothing while paused (None: as ``version`` says).
+    refuse : collection of str
+        ``sim`` functions (without ``sim.``) answered with an error, as another
+        server, or a scene that forbids them, would (``addDrawingObject``...).
+    idle_timeout_s : float or None
+        Forget every client after this many seconds without a message, whatever it
+        asked for (for tests that cannot wait CoppeliaSim's minute).
+    queue_window_s : float
+        How long the add-on keeps reading its queue once a message came during a
+        simulation step (``msgQueueTimeout_running``, 2 ms): a client in ``sim.step``
+        gets ``_*wait*_`` again after each ``_*executed*_`` until that time is over
+        and the step advances.
+    stall_after_steps : int or None
+        After that many steps, stop reading requests (a CoppeliaSim that hangs)
+        until :meth:`end_stall`.
     """
 
     def __init__(
@@ -84,9 +132,24 @@ class Standin:
         free_run_rate: float = 20.0,
         die_after_steps: int | None = None,
         user_stop_after_steps: int | None = None,
+        version: int = DEFAULT_VERSION,
+        silent_while_paused: bool | None = None,
+        refuse: Collection[str] = (),
+        idle_timeout_s: float | None = None,
+        queue_window_s: float = 0.002,
+        stall_after_steps: int | None = None,
     ) -> None:
         if protocol not in (1, 2):
             raise ValueError(f"protocol must be 1 or 2, got {protocol!r}")
+        self.version = version
+        self.legacy_step = version < 4_060_010
+        self.silent_while_paused = (
+            version < 4_070_000 if silent_while_paused is None else silent_while_paused
+        )
+        self.idle_timeout_s = idle_timeout_s
+        self.queue_window_s = queue_window_s
+        self.stall_after_steps = stall_after_steps
+        self._stall_over = threading.Event()
         self.requested_port = port
         self.port = port
         self.protocol = protocol
@@ -107,6 +170,8 @@ class Standin:
         self.free_run_rate = free_run_rate
         self.on_request: Callable[[str], None] | None = None
         """Called with each request's function name before it is handled (test hooks)."""
+        self.world.version = version
+        self.refuse = frozenset(refuse)
         self._api = SimApi(self.world, self.calls)
         self._functions = self._api.functions()
         self._signatures = {name: inspect.signature(f) for name, f in self._functions.items()}
@@ -115,6 +180,7 @@ class Standin:
         self._ready = threading.Event()
         self._failure: BaseException | None = None
         self._free_run_since = time.monotonic()
+        self._window_since = 0.0  # when the last stepping client asked for the next step
         if running:
             self.world.request_start()
             self.world.pending = None
@@ -169,12 +235,21 @@ class Standin:
         self._ready.set()
         try:
             while not self._closing.is_set():
-                if not sock.poll(20):
-                    with self.lock:
-                        self._free_run()
+                if self._silent():
+                    # The add-on reads its queue only from its script's callbacks; a
+                    # paused 4.6 or a hanging CoppeliaSim calls none: requests wait.
+                    self._closing.wait(0.005)
                     continue
-                raw = sock.recv()
+                if not sock.poll(5):
+                    with self.lock:
+                        self._forget_idle()
+                        self._free_run()
+                        self._advance_if_ready()
+                    continue
                 with self.lock:
+                    if self._silent():  # paused (or stalled) while the request came
+                        continue
+                    raw = sock.recv()
                     reply = self._handle(raw)
                 if reply is _DIE:
                     break
@@ -190,6 +265,7 @@ class Standin:
         w = self.world
         if self.die_after_steps is not None and w.total_steps >= self.die_after_steps:
             return _DIE
+        self._forget_idle()
         self._free_run()
         w.tick()
         request = cbor2.loads(raw)
@@ -208,20 +284,16 @@ class Standin:
         if not uuid:
             # A protocol-1 client: what CoppeliaSim 4.6+ answers it.
             return {"success": False, "error": V1_MISMATCH}
-        client = self.clients.setdefault(str(uuid), _Client())
-        if client.waiting_step:
-            client.waiting_step = False
-            if func != "_*executed*_":
-                self.protocol_violations += 1
-            if w.running:
-                w.advance()
-                if client.level > 0:
-                    self.stepped_steps += 1
-                self._inject_user_stop()
-            return {"ret": []}
         if func == "_*end*_":
+            # Read before any client's coroutine is resumed: it ends a client even
+            # inside sim.step, and its stepping level goes with it.
             self.clients.pop(str(uuid), None)
             return {}
+        client = self._client(str(uuid), request)
+        if client.in_step:
+            if func != "_*executed*_":
+                self.protocol_violations += 1
+            return self._step_reply(client)
         if func == "zmqRemoteApi.require":
             if args[:1] != ["sim"]:
                 return {"err": f"{LUA_LINE}: module '{args[0] if args else ''}' not found"}
@@ -237,17 +309,106 @@ class Standin:
         if name == "setStepping":
             previous = client.level
             if args and args[0]:
+                if client.level == 0:
+                    client.desired_step = w.steps
                 client.level += 1
             elif client.level > 0:
                 client.level -= 1
             return {"ret": [previous]}
         if name == "step":
-            client.waiting_step = True
-            return {"func": "_*wait*_", "args": []}
+            return self._begin_step(client)
         if name == "stopSimulation":
             for other in self.clients.values():
-                other.level = 0  # the add-on's wrapper does this before stopping
+                # The add-on's wrapper, before the stop itself:
+                other.level = 0
+                other.desired_step = w.steps + 10
         return self._call(name, args, lambda ret: {"ret": ret}, lambda err: {"err": err})
+
+    def _client(self, uuid: str, request: dict[str, Any]) -> _Client:
+        client = self.clients.get(uuid)
+        if client is not None:
+            client.idle_since = time.monotonic()
+        else:
+            timeout = SERVER_DEFAULT_IDLE_S
+            asked = request.get("timeout")
+            if not self.legacy_step and isinstance(asked, int | float):
+                timeout = float(asked)
+            if self.idle_timeout_s is not None:
+                timeout = self.idle_timeout_s
+            client = _Client(timeout, time.monotonic(), desired_step=self.world.steps)
+            self.clients[uuid] = client
+        return client
+
+    def _begin_step(self, client: _Client) -> Any:
+        """``sim.step`` from a client, as the add-on's ``sim.step`` begins it."""
+        w = self.world
+        if self.legacy_step:
+            # 4.6.0-rev0..rev8: the wait lasts while desiredStep > currentStep.
+            if w.state == STOPPED:
+                return {"ret": []}
+            if client.level > 0:
+                client.desired_step += 1
+            if client.desired_step <= w.steps:
+                return {"ret": []}
+        else:
+            client.step_running = w.state not in (STOPPED, PAUSED)
+            if client.step_running and client.level > 0:
+                client.desired_step = w.steps + 1
+        client.step_from = w.steps
+        client.in_step = True
+        self._window_since = time.monotonic()
+        return self._wait(client)
+
+    def _step_reply(self, client: _Client) -> Any:
+        """The next request of a client inside ``sim.step`` (its ``_*executed*_``): the
+        reply of ``sim.step`` once the step advanced, ``_*wait*_`` again until then."""
+        w = self.world
+        self._advance_if_ready()
+        if self.legacy_step:
+            done = client.desired_step <= w.steps
+        else:
+            done = not client.step_running or w.steps != client.step_from
+        if not done:
+            return self._wait(client)
+        client.in_step = False
+        return {"ret": []}
+
+    def _wait(self, client: _Client) -> Any:
+        client.waits += 1
+        return {"func": "_*wait*_", "args": []}
+
+    def _advance_if_ready(self) -> None:
+        """One simulation step, once every client holding a stepping level asked for it
+        and the add-on's queue window is over (``sysCall_actuation``)."""
+        w = self.world
+        stepping = [c for c in self.clients.values() if c.level > 0]
+        if not w.running or not stepping:
+            return
+        if any(c.desired_step <= w.steps for c in stepping):
+            return
+        if time.monotonic() - self._window_since < self.queue_window_s:
+            return
+        w.advance()
+        self.stepped_steps += 1
+        self._inject_user_stop()
+
+    def _forget_idle(self) -> None:
+        now = time.monotonic()
+        for uuid, client in list(self.clients.items()):
+            if now - client.idle_since > client.timeout_s:
+                del self.clients[uuid]
+
+    def _silent(self) -> bool:
+        if self.silent_while_paused and self.world.state == PAUSED:
+            return True
+        limit = self.stall_after_steps
+        return (
+            limit is not None and self.world.total_steps >= limit and not self._stall_over.is_set()
+        )
+
+    def end_stall(self) -> None:
+        """Answer again after ``stall_after_steps`` (the hanging CoppeliaSim recovers)."""
+        self._stall_over.set()
 
     def _call(
         self, name: str, args: list[Any], ok: Callable[[list[Any]], Any], fail: Callable[[str], Any]
@@ -255,6 +416,8 @@ class Standin:
         function = self._functions.get(name)
         if function is None:
             return fail(f"No such function: sim.{name}")
+        if name in self.refuse:
+            return fail(f"{LUA_LINE}: in sim.{name}: {REFUSED}")
         while args and args[-1] is None:  # Lua drops trailing nils: defaults apply
             args = args[:-1]
         try:

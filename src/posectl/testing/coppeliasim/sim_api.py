@@ -264,6 +264,17 @@ class SimApi:
         self.w.get(handle).model_property = _int(prop)
         return ()
 
+    def f_getInt32Param(self, param: Any) -> tuple[Any, ...]:
+        version = self.w.version
+        values = {
+            C["intparam_program_full_version"]: version,
+            C["intparam_program_version"]: version // 100,
+            C["intparam_program_revision"]: version % 100,
+        }
+        if param not in values:
+            raise StandinError(INVALID_ARGUMENT)
+        return (values[param],)
+
     def f_getStringParam(self, param: Any) -> tuple[Any, ...]:
         if param == C["stringparam_modeldefaultdir"]:
             return (MODELS_DIR,)

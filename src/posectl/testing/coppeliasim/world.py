@@ -17,6 +17,7 @@ from ...backends.kinematic import integrate_arc
 from ...geometry import Pose
 from .constants import (
     BASE_HEIGHT,
+    DEFAULT_VERSION,
     DUMMY,
     HALF_TRACK,
     JOINT,
@@ -99,6 +100,7 @@ class World:
         dt: float,
         physics_dt: float,
     ) -> None:
+        self.version = DEFAULT_VERSION  # sim.intparam_program_full_version
         self.objects: dict[int, SceneObject] = {}
         self.robots: dict[int, SimRobot] = {}
         self.drawings: dict[int, Drawing] = {}

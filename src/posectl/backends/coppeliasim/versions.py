@@ -1,0 +1,72 @@
+"""CoppeliaSim's releases as the ZMQ remote API server add-on behaves in each, and the
+one-line warnings for those with a defect that a pose-control run meets.
+
+Read from CoppeliaRobotics/zmqRemoteApi, ``addOns/ZMQ remote API server.lua`` (before
+4.6.0-rev10: ``simAddOnZMQ remote API server.lua``), at the tags
+``coppeliasim-v4.6.0-rev0`` to ``coppeliasim-v4.10.0-rev0`` and HEAD.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["SUPPORTED", "Version"]
+
+SUPPORTED = "4.6.0 to 4.10 (ZMQ remote API protocol 2); 4.7.0 or later recommended"
+
+STEP_COUNT_FIXED = 4_060_010
+"""4.6.0-rev10 rewrote ``sim.step``: before, it waited until the step count reached the
+client's own count (``desiredStep + 1``), which the stop button does not reset, and the
+``timeout`` a client sends was ignored (a vanished client held its stepping level 600 s)."""
+
+PAUSE_ANSWERED = 4_070_000
+"""4.7.0-rev0 added ``sysCall_suspended``: before, the add-on read no request while the
+simulation was paused."""
+
+
+@dataclass(frozen=True, order=True)
+class Version:
+    """A CoppeliaSim release as ``sim.intparam_program_full_version`` gives it.
+
+    Attributes
+    ----------
+    full : int
+        major·10⁶ + minor·10⁴ + patch·100 + revision (4060005 is 4.6.0-rev5).
+    """
+
+    full: int
+
+    @property
+    def revision(self) -> int:
+        return self.full % 100
+
+    def __str__(self) -> str:
+        f = self.full
+        return f"{f // 1_000_000}.{f // 10_000 % 100}.{f // 100 % 100}-rev{self.revision}"
+
+    @property
+    def answers_while_paused(self) -> bool:
+        """False for 4.6: no reply at all while the simulation is paused."""
+        return self.full >= PAUSE_ANSWERED
+
+    def warnings(self, call_timeout_s: float = 10.0) -> list[str]:
+        """One line for each known defect of this release that a run meets."""
+        found = []
+        if self.full < 4_060_000:
+            found.append(
+                "older than 4.6.0, which posectl does not support (ZMQ remote API protocol 2 "
+                "needs 4.6.0 or later)"
+            )
+        elif self.full < STEP_COUNT_FIXED:
+            found.append(
+                "pressing stop during a run hangs posectl (this release's sim.step then waits "
+                "for the old step count; Ctrl-C twice ends it), and a client that vanished "
+                "holds the simulation for 10 min; upgrade to 4.6.0-rev10 or later, best 4.7+"
+            )
+        if 4_060_000 <= self.full < PAUSE_ANSWERED:
+            found.append(
+                "it answers nothing while the simulation is paused, so a pause longer than the "
+                f"call timeout ({call_timeout_s:g} s) ends the run as a lost connection; 4.7.0 "
+                "or later holds the run while paused"
+            )
+        return found
