@@ -218,7 +218,7 @@ def test_reports_its_version_and_refuses_what_it_is_told_to() -> None:
         assert sim.getInt32Param(sim.intparam_program_full_version) == 4_060_005
         assert sim.getInt32Param(sim.intparam_program_revision) == 5
         drawing = sim.addDrawingObject(sim.drawing_linestrip, 3, 0, -1, 100, [1, 0, 0])
-        with pytest.raises(Exception, match="in sim.addDrawingObjectItem: refused"):
+        with pytest.raises(Exception, match=r"in sim\.addDrawingObjectItem: refused"):
             sim.addDrawingObjectItem(drawing, [0.0, 0.0, 0.0])
 
 
