@@ -22,6 +22,7 @@ from posectl import load_config
 from posectl.backends.coppeliasim import build_scene, from_config
 from posectl.backends.coppeliasim.objects import close_matches, place_robot
 from posectl.backends.coppeliasim.remote import Remote, plain
+from posectl.backends.coppeliasim.versions import Version
 from posectl.config import Config
 from posectl.errors import BackendError
 from posectl.geometry import Pose, wrap_angle
@@ -37,6 +38,15 @@ def _config(server: Standin | int, goal_object: str = "/Goal", **settings: Any) 
     coppeliasim = {"host": "127.0.0.1", "port": port, "goal_object": goal_object, **FAST}
     coppeliasim.update(settings)
     return load_config(overrides={"run": {"backend": "coppeliasim"}, "coppeliasim": coppeliasim})
+
+
+def _wait_for(condition: Any, timeout: float = 30.0) -> None:
+    """Poll ``condition`` until it holds (a signal, not a fixed sleep); fail after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError("the condition did not come true")
+        time.sleep(0.01)
 
 
 @contextlib.contextmanager
@@ -337,6 +347,73 @@ def _interrupt_during(
                         time.sleep(0.001)
 
     server.on_request = hook
+
+
+def test_an_attached_run_that_lost_its_connection_leaves_the_simulation_running() -> None:
+    # A lost connection leaves the client's stepping level on the server (kept per
+    # uuid); closing ends that client through a new connection, so the simulation
+    # that posectl attached to advances again at once, not after the idle minute.
+    with Standin(running=True, goal=Pose(2, 0, 0)) as server:
+        backend = from_config(_config(server, call_timeout=0.3))
+        backend.reset(None)
+        server.stall_after_steps = server.total_steps + 3  # CoppeliaSim hangs a while
+        with pytest.raises(BackendError) as caught:
+            for _ in range(100):
+                backend.command(1.0, 1.0)
+                backend.step()
+        assert caught.value.reason == "connection-lost"
+        server.end_stall()  # it recovers
+        backend.close()
+        assert server.state == 17 and server.stepping_levels() == []
+        steps = server.total_steps
+        _wait_for(lambda: server.total_steps > steps)  # running on by itself
+
+
+def test_an_attached_run_ends_its_client_at_close() -> None:
+    with Standin(running=True, goal=Pose(0.5, 0, 0)) as server:
+        result = run(_config(server))
+        assert result.reached and server.clients == {}  # no level, no idle client left
+        steps = server.total_steps
+        _wait_for(lambda: server.total_steps > steps)
+
+
+@pytest.mark.parametrize(
+    ("version", "warned"),
+    [
+        (4_060_005, ["pressing stop during a run hangs posectl", "answers nothing while"]),
+        (4_060_018, ["answers nothing while the simulation is paused"]),
+        (4_070_000, []),
+        (4_100_000, []),
+    ],
+)
+def test_the_version_is_read_and_a_defective_release_warned_in_one_line(
+    version: int, warned: list[str], caplog: pytest.LogCaptureFixture
+) -> None:
+    with Standin(version=version, goal=Pose(1, 0, 0)) as server:
+        with caplog.at_level("WARNING"), from_config(_config(server)) as backend:
+            info = backend.info()
+        lines = [r.getMessage() for r in caplog.records]
+        assert len(lines) == len(warned)
+        for line, words in zip(lines, warned, strict=True):
+            assert words in line and "\n" not in line
+            assert line.startswith(f"posectl: warning: CoppeliaSim {Version(version)} at ")
+        assert info["coppeliasim_version"] == str(Version(version))
+
+
+def test_on_4_6_a_pause_ends_the_run_as_a_lost_connection_that_says_so() -> None:
+    with Standin(version=4_060_018, goal=Pose(2, 0, 0)) as server:
+        backend = from_config(_config(server, call_timeout=0.3))
+        backend.reset(None)
+        server.user_pause()
+        with pytest.raises(BackendError) as caught:
+            for _ in range(100):
+                backend.command(1.0, 1.0)
+                backend.step()
+        assert caught.value.reason == "connection-lost"
+        assert "CoppeliaSim 4.6.0-rev18 answers nothing while paused" in str(caught.value)
+        server.user_resume()
+        backend.close()
+        assert server.state == 0 and server.clients == {}
 
 
 @pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals")

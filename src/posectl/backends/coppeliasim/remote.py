@@ -392,9 +392,12 @@ class Remote:
             return method(*sent)
         except zmq.Again:
             self._discard("no answer")
+            why = "was CoppeliaSim closed?"
+            if self.version is not None and not self.version.answers_while_paused:
+                why = f"CoppeliaSim {self.version} answers nothing while paused: paused, or closed?"
             raise BackendError(
                 f"lost the connection to CoppeliaSim at {self.endpoint}: no answer to sim.{func} "
-                f"within {self.call_timeout:g} s (was CoppeliaSim closed?)",
+                f"within {self.call_timeout:g} s ({why})",
                 reason="connection-lost",
             ) from None
         except zmq.ZMQError as exc:
