@@ -148,7 +148,9 @@ def test_coppeliasim_dying_mid_run_still_writes_the_results(
         args = _run(server, out, "--goal-object", "/Goal", "--config", _fast_config(tmp_path))
         status, _, err = _posectl(capsys, *args)
     assert status == 2
-    line = _one_error_line(err)
+    warning, error = err.strip().splitlines()  # it cannot be made safe: said so
+    assert warning.startswith("posectl: warning: CoppeliaSim at ") and "does not answer" in warning
+    line = _one_error_line(error)
     assert "lost the connection to CoppeliaSim" in line and f"results written to {out}" in line
     summary = _summary(out)
     assert summary["reason"] == "connection-lost" and summary["reached"] is False
@@ -240,3 +242,79 @@ def test_bad_coppeliasim_options_are_refused_before_connecting(
     assert status == 2 and "--port" in _one_error_line(err)
     status, _, err = _posectl(capsys, "scene", "--connect-timeout", "0")
     assert status == 2 and "--connect-timeout" in _one_error_line(err)
+
+
+# -- what the real server does that a run must survive -----------------------------------
+
+
+def _warnings(err: str) -> list[str]:
+    assert "Traceback" not in err
+    return [line for line in err.splitlines() if line.startswith("posectl: warning: ")]
+
+
+@pytest.mark.parametrize("refused", ["addDrawingObjectItem", "addDrawingObject"])
+def test_a_refused_drawing_call_is_one_warning_and_the_run_reaches_its_goal(
+    refused: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with Standin(goal=Pose.from_deg(1.5, 0.5, 45), refuse={refused}) as server:
+        status, _, err = _posectl(capsys, *_run(server, tmp_path / "run", "--goal-object", "/Goal"))
+        assert status == 0, err
+        (line,) = _warnings(err)
+        assert "the travelled path is not drawn in the scene" in line
+        assert f"refused sim.{refused}" in line and "the run goes on" in line
+        summary = _summary(tmp_path / "run")
+        assert summary["reached"] is True
+        assert summary["backend_info"]["path_drawing"].startswith("not drawn: ")
+        assert server.drawing_count == 0 and server.state == 0
+
+
+def test_a_release_with_a_known_defect_is_warned_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with Standin(version=4_060_005, goal=Pose.from_deg(1, 0, 0)) as server:
+        status, _, err = _posectl(capsys, *_run(server, tmp_path / "run", "--goal-object", "/Goal"))
+        assert status == 0, err
+        first, second = _warnings(err)
+        assert first.startswith("posectl: warning: CoppeliaSim 4.6.0-rev5 at tcp://127.0.0.1:")
+        assert "pressing stop during a run hangs posectl" in first
+        assert "upgrade to 4.6.0-rev10 or later" in first
+        assert "answers nothing while the simulation is paused" in second
+        assert _summary(tmp_path / "run")["backend_info"]["coppeliasim_version"] == "4.6.0-rev5"
+
+
+def test_scene_refuses_to_load_a_second_p3dx_beside_a_legacy_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with Standin(legacy_names=True) as server:
+        before = server.paths()
+        status, _, err = _posectl(capsys, "scene", *_at(server), "--goal", "2,1,90")
+        assert status == 2
+        line = _one_error_line(err)
+        assert "a Pioneer P3DX from before CoppeliaSim 4.3 at /Pioneer_p3dx" in line
+        assert "--robot /Pioneer_p3dx --left-motor /Pioneer_p3dx_leftMotor" in line
+        assert "or remove it from the scene" in line
+        assert server.paths() == before  # one robot, nothing added
+        # Given its paths (a config file), scene moves that robot and adds the goal.
+        config = tmp_path / "legacy.toml"
+        config.write_text(
+            '[coppeliasim]\nrobot = "/Pioneer_p3dx"\nleft_motor = "/Pioneer_p3dx_leftMotor"\n'
+            'right_motor = "/Pioneer_p3dx_rightMotor"\n'
+        )
+        status, out, err = _posectl(
+            capsys, "scene", *_at(server), "--goal", "2,1,90", "--config", str(config)
+        )
+        assert status == 0, err
+        assert "robot /Pioneer_p3dx: moved" in out
+        assert [p for p in server.paths() if p not in before] == ["/Goal", "/Goal/GoalHeading"]
+
+
+def test_scene_without_the_goals_colour_and_arrow_is_one_warning(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    with Standin(robot=False, refuse={"setShapeColor"}) as server:
+        status, out, err = _posectl(capsys, "scene", *_at(server), "--goal", "2,1,90")
+        assert status == 0, err
+        (line,) = _warnings(err)
+        assert "the goal /Goal is there, but its colour or heading arrow is not" in line
+        assert "goal /Goal: created" in out
+        assert server.handle("/Goal") >= 0 and server.handle("/Goal/GoalHeading") == -1

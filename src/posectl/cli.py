@@ -406,8 +406,9 @@ cli.add_command(bench_command())
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``posectl`` console command; returns the exit status."""
     try:
-        status = cli.main(args=list(argv) if argv is not None else None, prog_name="posectl",
-                          standalone_mode=False)  # fmt: skip
+        with console.library_warnings():
+            status = cli.main(args=list(argv) if argv is not None else None,
+                              prog_name="posectl", standalone_mode=False)  # fmt: skip
     except click.exceptions.UsageError as exc:
         console.err.print(f"posectl: error: {exc.format_message()}", markup=False)
         return EXIT_USAGE

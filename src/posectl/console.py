@@ -3,13 +3,16 @@ display that ``--quiet`` silences. Shared by every command so they print alike."
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import time
+from collections.abc import Iterator
 from typing import Any, Self
 
 from rich.console import Console
 from rich.progress import Progress, ProgressColumn
 
-__all__ = ["ProgressLine", "err", "out"]
+__all__ = ["ProgressLine", "err", "library_warnings", "out"]
 
 # soft_wrap: a line is never cut or broken by rich (paths, commands to copy); the
 # terminal wraps it if it must. Tables still lay out to the width.
@@ -18,6 +21,27 @@ out = Console(highlight=False, soft_wrap=True)
 
 err = Console(stderr=True, highlight=False, soft_wrap=True)
 """Errors, warnings, notes and progress (stderr), so stdout stays clean for pipes."""
+
+
+class _Lines(logging.Handler):
+    def emit(self, record: logging.LogRecord) -> None:
+        err.print(record.getMessage(), markup=False, highlight=False)
+
+
+@contextlib.contextmanager
+def library_warnings() -> Iterator[None]:
+    """While a command runs, the library's warnings (``posectl.*`` loggers, written as
+    ``posectl: warning: ...``) are lines on stderr like the command's own."""
+    logger = logging.getLogger("posectl")
+    handler = _Lines(logging.WARNING)
+    propagate = logger.propagate
+    logger.addHandler(handler)
+    logger.propagate = False
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = propagate
 
 
 class ProgressLine:

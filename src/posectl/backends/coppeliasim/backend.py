@@ -30,7 +30,7 @@ from ...geometry import Pose
 from ...robot import DiffDriveRobot
 from ..base import Backend, RunEnded
 from .objects import Geometry, find_object, measure_geometry, place_robot, planar_pose
-from .remote import SIM, Remote
+from .remote import SIM, Remote, RemoteError
 
 if TYPE_CHECKING:
     from ...config import CoppeliaSimSettings
@@ -113,6 +113,7 @@ class CoppeliaSimBackend(Backend):
         self._path: list[float] = []
         self._last_drawn: tuple[float, float] | None = None
         self._points_drawn = 0
+        self._drawing_failed = ""  # why the path is not drawn (a warning said so), or ""
         self._steps = 0
         self._trips_at_reset = self._trips_at_step = 0
         self._requests_at_reset = self._requests_at_step = 0
@@ -266,6 +267,9 @@ class CoppeliaSimBackend(Backend):
             "requests_per_step": requests / steps if steps else None,
             "waits_per_step": (trips - requests) / steps if steps else None,
             "path_points_drawn": self._points_drawn,
+            "path_drawing": f"not drawn: {self._drawing_failed}"
+            if self._drawing_failed
+            else "drawn",
         }
 
     def close(self) -> None:
@@ -278,14 +282,14 @@ class CoppeliaSimBackend(Backend):
         try:
             if not self.remote.reopen(min(self.settings.connect_timeout, 2.0)):
                 log.warning(
-                    "posectl: CoppeliaSim at %s does not answer: could not zero the wheels, "
-                    "remove the drawn path or restore the scene",
+                    "posectl: warning: CoppeliaSim at %s does not answer: could not zero the "
+                    "wheels, remove the drawn path or restore the scene",
                     self.remote.endpoint,
                 )
                 return
             self._restore()
         except BackendError as exc:
-            log.warning("posectl: while leaving CoppeliaSim: %s", exc)
+            log.warning("posectl: warning: while leaving CoppeliaSim: %s", exc)
         finally:
             self.remote.close()
 
@@ -294,7 +298,7 @@ class CoppeliaSimBackend(Backend):
     def _restore(self) -> None:
         self.command(0.0, 0.0)
         if self._drawing is not None:
-            self.remote.call("removeDrawingObject", self._drawing)
+            self._cosmetic("removeDrawingObject", self._drawing)
             self._drawing = None
         if self._started:
             state = int(self.remote.call("getSimulationState"))
@@ -375,17 +379,34 @@ class CoppeliaSimBackend(Backend):
         ax, ay, az = self._axle
         self._floor_z = m[11] + m[8] * ax + m[9] * ay + m[10] * az - self.robot.wheel_radius
 
+    def _cosmetic(self, func: str, *args: Any, after_refusal: bool = False) -> Any:
+        """A call that only decorates the scene (the drawn path): refused, it gives one
+        warning and the drawing stops; the run goes on. A lost connection still ends it.
+        ``after_refusal``: try it even after a refusal (to remove what was drawn)."""
+        if self._drawing_failed and not after_refusal:
+            return None
+        try:
+            return self.remote.call(func, *args)
+        except RemoteError as exc:
+            if not self._drawing_failed:
+                self._drawing_failed = str(exc)
+                log.warning(
+                    "posectl: warning: the travelled path is not drawn in the scene (%s); the "
+                    "run goes on without it", exc,
+                )  # fmt: skip
+            self._drawing, self._path = None, []
+            return None
+
     def _create_drawing(self) -> None:
-        if not self.remote.has("addDrawingObject"):
+        if not self.remote.has("addDrawingObject") or self._drawing_failed:
             return
         if self._drawing is not None:  # the path of an earlier run on this backend
-            self.remote.call("removeDrawingObject", self._drawing)
-        self._drawing = int(
-            self.remote.call(
-                "addDrawingObject", SIM.drawing_linestrip | SIM.drawing_cyclic, 3.0, 0.0,
-                SIM.handle_world, 20000, [1.0, 0.5, 0.0],
-            )
+            self._cosmetic("removeDrawingObject", self._drawing)
+        handle = self._cosmetic(
+            "addDrawingObject", SIM.drawing_linestrip | SIM.drawing_cyclic, 3.0, 0.0,
+            SIM.handle_world, 20000, [1.0, 0.5, 0.0],
         )  # fmt: skip
+        self._drawing = int(handle) if isinstance(handle, int) else None
         self._path, self._last_drawn = [], None
 
     def _draw(self) -> None:
@@ -398,10 +419,13 @@ class CoppeliaSimBackend(Backend):
         self._last_drawn = here
         self._path += [here[0], here[1], self._floor_z + 0.005]
         if len(self._path) >= 3 * _DRAW_BATCH:
-            self.remote.call(
-                "addDrawingObjectItem", self._drawing | SIM.handleflag_addmultiple, self._path
-            )
-            self._points_drawn += len(self._path) // 3
+            points = len(self._path) // 3
+            drawing = self._drawing
+            self._cosmetic("addDrawingObjectItem", drawing | SIM.handleflag_addmultiple, self._path)
+            if self._drawing is None:  # refused: remove what was drawn, if that works
+                self._cosmetic("removeDrawingObject", drawing, after_refusal=True)
+                return
+            self._points_drawn += points
             self._path = []
 
     def _max_velocity(self) -> float | None:

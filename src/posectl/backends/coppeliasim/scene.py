@@ -7,6 +7,8 @@ used to set up one case after another.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -21,6 +23,8 @@ if TYPE_CHECKING:
 
 __all__ = ["P3DX_MODEL", "SceneReport", "build_scene"]
 
+log = logging.getLogger(__name__)
+
 P3DX_MODEL = "/robots/mobile/pioneer p3dx.ttm"
 """The model file, relative to CoppeliaSim's model folder (``stringparam_modeldefaultdir``)."""
 
@@ -30,6 +34,8 @@ _GOAL_ARROW = (0.20, 0.04, 0.012)  # m: ...and an arrow along its x axis, the he
 _GOAL_COLOR = [0.1, 0.8, 0.2]
 _ARROW_COLOR = [0.9, 0.1, 0.1]
 _ROOT_ALIAS = re.compile(r"^/([A-Za-z0-9_]+)$")
+LEGACY_P3DX = "/Pioneer_p3dx"
+"""The P3DX of scenes saved before CoppeliaSim 4.3 (the unique-alias path finds it anywhere)."""
 
 
 @dataclass(frozen=True)
@@ -111,6 +117,17 @@ def build_scene(settings: CoppeliaSimSettings, start: Pose, goal: Pose) -> Scene
                     "path of one alias, like /PioneerP3DX",
                     reason="missing-object",
                 )
+            legacy = remote.call("getObject", LEGACY_P3DX, {"noError": True})
+            if isinstance(legacy, int) and legacy >= 0:
+                raise BackendError(
+                    f"the scene holds a Pioneer P3DX from before CoppeliaSim 4.3 at "
+                    f"{remote.call('getObjectAlias', legacy, 2)}, and posectl scene would load a "
+                    f"second one: use it (posectl run --robot {LEGACY_P3DX} --left-motor "
+                    f"{LEGACY_P3DX}_leftMotor --right-motor {LEGACY_P3DX}_rightMotor; for posectl "
+                    "scene the same paths as robot, left_motor, right_motor in [coppeliasim] of "
+                    "--config), or remove it from the scene",
+                    reason="legacy-robot",
+                )
             robot = _load_p3dx(remote)
             if remote.call("getObjectAlias", robot, -1) != robot_alias.group(1):
                 remote.call("setObjectAlias", robot, robot_alias.group(1))
@@ -177,25 +194,37 @@ def _neutralise(remote: Remote, robot: int) -> bool:
 
 
 def _create_goal(remote: Remote, alias: str, goal: Pose) -> int:
-    """A flat green disc with a red arrow along its x axis (static, not respondable)."""
-    disc = _static_shape(remote, SIM.primitiveshape_cylinder, _GOAL_DISC, _GOAL_COLOR)
+    """A flat green disc with a red arrow along its x axis (static, not respondable).
+
+    The disc is the goal; its colour and the arrow only show it: refused, they give one
+    warning and the goal stays."""
+    disc = _static_shape(remote, SIM.primitiveshape_cylinder, _GOAL_DISC)
     remote.call("setObjectAlias", disc, alias)
     remote.call("setObjectPosition", disc, [goal.x, goal.y, _GOAL_DISC[2] / 2], SIM.handle_world)
     remote.call("setObjectOrientation", disc, [0.0, 0.0, goal.yaw], SIM.handle_world)
-    arrow = _static_shape(remote, SIM.primitiveshape_cuboid, _GOAL_ARROW, _ARROW_COLOR)
-    remote.call("setObjectAlias", arrow, alias + "Heading")
-    remote.call("setObjectPosition", arrow, [_GOAL_ARROW[0] / 2, 0.0, _GOAL_DISC[2] / 2], disc)
-    remote.call("setObjectOrientation", arrow, [0.0, 0.0, 0.0], disc)
-    remote.call("setObjectParent", arrow, disc, True)
+    arrow: int | None = None
+    try:
+        remote.call("setShapeColor", disc, None, SIM.colorcomponent_ambient_diffuse, _GOAL_COLOR)
+        arrow = _static_shape(remote, SIM.primitiveshape_cuboid, _GOAL_ARROW)
+        remote.call("setObjectAlias", arrow, alias + "Heading")
+        remote.call("setObjectPosition", arrow, [_GOAL_ARROW[0] / 2, 0.0, _GOAL_DISC[2] / 2], disc)
+        remote.call("setObjectOrientation", arrow, [0.0, 0.0, 0.0], disc)
+        remote.call("setShapeColor", arrow, None, SIM.colorcomponent_ambient_diffuse, _ARROW_COLOR)
+        remote.call("setObjectParent", arrow, disc, True)
+    except RemoteError as exc:
+        log.warning(
+            "posectl: warning: the goal /%s is there, but its colour or heading arrow is not (%s)",
+            alias, exc,
+        )  # fmt: skip
+        if arrow is not None:
+            with contextlib.suppress(RemoteError):
+                remote.call("removeObjects", [arrow])
     return disc
 
 
-def _static_shape(
-    remote: Remote, kind: int, size: tuple[float, float, float], color: list[float]
-) -> int:
+def _static_shape(remote: Remote, kind: int, size: tuple[float, float, float]) -> int:
     shape = int(remote.call("createPrimitiveShape", kind, list(size), 0))
     # Static and not respondable: the robot drives onto the goal, it does not push it.
     remote.call("setObjectInt32Param", shape, SIM.shapeintparam_static, 1)
     remote.call("setObjectInt32Param", shape, SIM.shapeintparam_respondable, 0)
-    remote.call("setShapeColor", shape, None, SIM.colorcomponent_ambient_diffuse, color)
     return shape
