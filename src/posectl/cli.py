@@ -24,6 +24,7 @@ from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from . import __version__, console
+from .cli_doctor import doctor_command
 from .config import Config, RunSettings, load_config, parse_pose_text, setting_of
 from .console import ProgressLine
 from .control.controller import ControlStep
@@ -401,6 +402,7 @@ cli.add_command(animate_command)
 from .bench.command import bench_command  # noqa: E402 - it builds on the options above
 
 cli.add_command(bench_command())
+cli.add_command(doctor_command)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
