@@ -1,9 +1,14 @@
-"""Control steps per second of the CoppeliaSim backend against the stand-in CoppeliaSim.
+"""Control steps per second and round trips per step of the CoppeliaSim backend against
+the CoppeliaSim test double (posectl.testing.coppeliasim).
 
-The stand-in runs in its own process (as CoppeliaSim does), so client and server
+The test double runs in its own process (as CoppeliaSim does), so client and server
 do not share an interpreter lock; ``--thread`` runs it in a thread of this process
 instead. Two figures: the backend alone (command, step, localize: the remote calls
 of one control step) and whole closed-loop runs (controller and trace included).
+Both with the server's queue window of 2 ms, as CoppeliaSim's add-on reads its queue
+(``_*wait*_`` repeated after every ``_*executed*_`` until the step advances), and, in
+the same run for the ratio, with no window (one ``_*wait*_`` per step, the least any
+server can do).
 
     .venv/bin/python benchmarks/coppeliasim_standin.py [--steps 2000] [--thread]
 
@@ -28,18 +33,18 @@ from posectl.testing.coppeliasim import Standin, free_port
 
 
 @contextmanager
-def standin(in_thread: bool) -> Iterator[int]:
-    """A stand-in CoppeliaSim with a /Goal at (2 m, 1 m, 90°); yields its port."""
+def standin(in_thread: bool, window_ms: float) -> Iterator[int]:
+    """A test double of CoppeliaSim with a /Goal at (2 m, 1 m, 90°); yields its port."""
     if in_thread:
         from posectl.geometry import Pose
 
-        with Standin(goal=Pose.from_deg(2, 1, 90)) as server:
+        with Standin(goal=Pose.from_deg(2, 1, 90), queue_window_s=window_ms / 1000) as server:
             yield server.port
         return
     port = free_port()
     process = subprocess.Popen(
         [sys.executable, "-m", "posectl.testing.coppeliasim", "--port", str(port),
-         "--goal", "2,1,90"],
+         "--goal", "2,1,90", "--queue-window-ms", str(window_ms)],
         stdout=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
@@ -60,8 +65,8 @@ def _config(port: int, goal_object: str = "/Goal") -> Config:
     )
 
 
-def backend_alone(port: int, steps: int) -> tuple[float, float]:
-    """(control steps per second, round trips per step) of command + step + localize."""
+def backend_alone(port: int, steps: int) -> tuple[float, dict[str, float]]:
+    """(control steps per second, backend info) of command + step + localize."""
     with from_config(_config(port)) as backend:
         backend.reset(None)
         began = time.perf_counter()
@@ -70,8 +75,8 @@ def backend_alone(port: int, steps: int) -> tuple[float, float]:
             backend.command(2.0 + 1e-3 * (i % 7), 2.0)
             backend.step()
         elapsed = time.perf_counter() - began
-        per_step = backend.info()["round_trips_per_step"]
-    return steps / elapsed, float(per_step)
+        info = backend.info()
+    return steps / elapsed, info
 
 
 def whole_runs(port: int, repeats: int) -> list[float]:
@@ -88,18 +93,27 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="control steps of the first figure")
     parser.add_argument("--repeats", type=int, default=5, help="whole runs of the second figure")
-    parser.add_argument("--thread", action="store_true", help="stand-in in this process")
+    parser.add_argument("--thread", action="store_true", help="test double in this process")
     options = parser.parse_args()
     where = "a thread of this process" if options.thread else "its own process"
-    with standin(options.thread) as port:
-        rate, trips = backend_alone(port, options.steps)
-        runs = whole_runs(port, options.repeats)
-    print(f"stand-in CoppeliaSim in {where}, loopback TCP, dt 0.05 s")
-    print(f"backend alone: {rate:8.0f} control steps/s, {trips:.2f} round trips/step "
-          f"({rate * trips:.0f} round trips/s, {1e6 / (rate * trips):.0f} µs each)")  # fmt: skip
-    print(f"whole runs:    {statistics.median(runs):8.0f} control steps/s "
-          f"(median of {len(runs)}; {min(runs):.0f}-{max(runs):.0f})")  # fmt: skip
-    print(f"simulated time runs {rate * 0.05:.0f}x faster than real time on the stand-in")
+    print(f"CoppeliaSim test double in {where}, loopback TCP, dt 0.05 s")
+    rates = {}
+    for window_ms in (2.0, 0.0):
+        with standin(options.thread, window_ms) as port:
+            rate, info = backend_alone(port, options.steps)
+            runs = whole_runs(port, options.repeats)
+        rates[window_ms] = rate
+        trips = float(info["round_trips_per_step"])
+        print(f"queue window {window_ms:g} ms:")
+        print(f"  backend alone: {rate:6.0f} control steps/s; per step {trips:.2f} round trips "
+              f"= {info['requests_per_step']:.2f} requests + {info['waits_per_step']:.2f} "
+              f"_*executed*_ answers to _*wait*_ ({1e6 / (rate * trips):.0f} µs each)")  # fmt: skip
+        print(f"  whole runs:    {statistics.median(runs):6.0f} control steps/s "
+              f"(median of {len(runs)}; {min(runs):.0f}-{max(runs):.0f})")  # fmt: skip
+    print(
+        f"the 2 ms window costs {rates[0.0] / rates[2.0]:.2f}x in control steps/s; "
+        f"simulated time still runs {rates[2.0] * 0.05:.0f}x faster than real time"
+    )
     return 0
 
 

@@ -9,6 +9,7 @@ import time
 from types import FrameType
 
 from ...geometry import Pose
+from .constants import DEFAULT_VERSION
 from .server import Standin
 
 
@@ -27,6 +28,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--user-stop-after-steps", type=int, metavar="N", help="press stop after N steps"
     )
+    parser.add_argument(
+        "--coppeliasim-version", type=int, default=DEFAULT_VERSION, metavar="FULL",
+        help="the release to behave as, e.g. 4060005 for 4.6.0-rev5 (default %(default)s)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--queue-window-ms", type=float, default=2.0, metavar="MS",
+        help="how long the add-on reads its queue per step (default 2 ms, as CoppeliaSim's)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--refuse", action="append", default=[], metavar="NAME",
+        help="answer sim.NAME with an error (repeatable), e.g. addDrawingObjectItem",
+    )  # fmt: skip
     options = parser.parse_args(argv)
     goal = Pose.from_deg(*map(float, options.goal.split(","))) if options.goal else None
     standin = Standin(
@@ -34,6 +47,8 @@ def main(argv: list[str] | None = None) -> int:
         legacy_names=options.legacy_names, goal=goal, running=options.running,
         die_after_steps=options.die_after_steps,
         user_stop_after_steps=options.user_stop_after_steps,
+        version=options.coppeliasim_version, queue_window_s=options.queue_window_ms / 1000.0,
+        refuse=options.refuse,
     ).start()  # fmt: skip
     print(f"stand-in CoppeliaSim listening on {standin.endpoint}", flush=True)
 

@@ -180,7 +180,10 @@ class Standin:
         self._ready = threading.Event()
         self._failure: BaseException | None = None
         self._free_run_since = time.monotonic()
-        self._window_since = 0.0  # when the last stepping client asked for the next step
+        # The add-on's queue window: it reads requests for queue_window_s from the first
+        # one that comes in a simulation step, then lets the step advance if no client
+        # holding a stepping level still wants this step (handleQueue in sysCall_actuation).
+        self._window_since: float | None = None
         if running:
             self.world.request_start()
             self.world.pending = None
@@ -268,6 +271,7 @@ class Standin:
         self._forget_idle()
         self._free_run()
         w.tick()
+        self._open_window()
         request = cbor2.loads(raw)
         if not isinstance(request, dict):
             return {"err": "malformed request"}
@@ -356,7 +360,6 @@ class Standin:
                 client.desired_step = w.steps + 1
         client.step_from = w.steps
         client.in_step = True
-        self._window_since = time.monotonic()
         return self._wait(client)
 
     def _step_reply(self, client: _Client) -> Any:
@@ -386,11 +389,25 @@ class Standin:
             return
         if any(c.desired_step <= w.steps for c in stepping):
             return
-        if time.monotonic() - self._window_since < self.queue_window_s:
+        since = self._window_since
+        if since is not None and time.monotonic() - since < self.queue_window_s:
             return
+        self._window_since = None
         w.advance()
         self.stepped_steps += 1
         self._inject_user_stop()
+
+    def _open_window(self) -> None:
+        """A request came: it opens a queue window, or, the window being over, first lets
+        the step advance (if every stepping client wants it) and opens the next one."""
+        now = time.monotonic()
+        since = self._window_since
+        if since is not None and now - since >= self.queue_window_s:
+            self._advance_if_ready()
+            if self._window_since is not None:
+                self._window_since = now
+        elif since is None:
+            self._window_since = now
 
     def _forget_idle(self) -> None:
         now = time.monotonic()
