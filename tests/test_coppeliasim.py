@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import zmq
 from coppeliasim_zmqremoteapi_client import RemoteAPIClient
 
 from posectl import load_config
@@ -640,3 +641,34 @@ def test_scene_then_run_reaches_the_goal_object(empty_scene: Standin) -> None:
     assert result.reached and result.goal.distance_to(goal) < 1e-9
     assert _truth_error(server, goal)[0] <= 0.03
     _check_left_as_found(server, model_property=512)  # as posectl scene left it
+
+
+def test_on_4_6_0_rev5_the_stop_button_during_a_step_ends_the_run_instead_of_hanging() -> None:
+    with Standin(version=4_060_005, goal=Pose.from_deg(2, 1, 90)) as server:
+
+        def hook(func: str) -> None:
+            if func == "sim.step" and server.world.total_steps == 10:
+                server.user_stop()  # pressed while this step is under way
+
+        server.on_request = hook
+        began = time.monotonic()
+        result = run(_config(server, call_timeout=0.5))
+        assert result.reason == "simulation-stopped" and result.steps == 10
+        assert "the step in progress did not return: CoppeliaSim 4.6.0-rev5" in result.detail
+        assert time.monotonic() - began < 20.0
+        _check_left_as_found(server)
+        assert server.clients == {}
+
+
+def test_a_simulation_held_by_another_client_ends_the_run_with_a_clear_error() -> None:
+    with Standin(running=True, goal=Pose(2, 0, 0)) as server:
+        other = RemoteAPIClient("127.0.0.1", server.port)
+        other.socket.setsockopt(zmq.LINGER, 0)
+        try:
+            other.require("sim").setStepping(True)  # and never steps
+            result = run(_config(server, call_timeout=0.5))
+            assert result.reason == "simulation-held"
+            assert "another client holds a stepping level without stepping" in result.detail
+            assert server.stepping_levels() == [1]  # the other client's, none of posectl's
+        finally:
+            other.context.destroy(linger=0)

@@ -4,8 +4,11 @@ named on each broken one, exit 0 / 1 / 2, and the scene left as found."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
 import pytest
+import zmq
+from coppeliasim_zmqremoteapi_client import RemoteAPIClient
 
 from posectl.cli import main
 from posectl.geometry import Pose
@@ -119,3 +122,21 @@ def test_a_running_simulation_is_stepped_but_not_driven(capsys: pytest.CaptureFi
         assert _line(lines, "stepping").startswith("✓ ")
         assert _line(lines, "wheel test").startswith("– wheel test: the simulation is running")
         assert server.state == 17 and server.clients == {} and server.model_property() == base
+
+
+def test_a_simulation_held_by_another_client_fails_the_stepping_check(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with Standin(running=True) as server:
+        other = RemoteAPIClient("127.0.0.1", server.port)
+        other.socket.setsockopt(zmq.LINGER, 0)
+        try:
+            other.require("sim").setStepping(True)  # and never steps
+            config = tmp_path / "fast.toml"
+            config.write_text("[coppeliasim]\ncall_timeout = 0.5\n")
+            status, lines = _doctor(capsys, server.port, "--config", str(config))
+            assert status == 1
+            line = _line(lines, "stepping")
+            assert line.startswith("✗ ") and "another client holds a stepping level" in line
+        finally:
+            other.context.destroy(linger=0)

@@ -186,7 +186,8 @@ class CoppeliaSimBackend(Backend):
         """
         before = self._sim_time
         for _ in range(100):
-            self.remote.call("step")
+            if not self.remote.step():
+                self._held()
             now = float(self.remote.call("getSimulationTime"))
             if now > before:
                 break
@@ -318,6 +319,26 @@ class CoppeliaSimBackend(Backend):
             # has just stopped: CoppeliaSim has restored the placed pose, not this one.
             self.remote.call("setObjectPose", self._base, self._home, SIM.handle_world)
             self._home = None
+
+    def _held(self) -> None:
+        """``sim.step`` did not return within the call timeout although CoppeliaSim kept
+        answering; the remote ended this client (and its stepping level) to get out."""
+        self._stepping = False
+        state = int(self.remote.call("getSimulationState"))
+        if state in _STOPPING:
+            # CoppeliaSim 4.6.0-rev0..8 after the stop button: sim.step never returns.
+            raise RunEnded(
+                "simulation-stopped",
+                f"the simulation was stopped in CoppeliaSim at t = {self.time:.2f} s (the step "
+                f"in progress did not return: CoppeliaSim {self.remote.version})",
+            )
+        raise BackendError(
+            f"the simulation of CoppeliaSim at {self.remote.endpoint} did not advance within "
+            f"{self.settings.call_timeout:g} s of sim.step although CoppeliaSim answers: another "
+            "client holds a stepping level without stepping; close it (or CoppeliaSim forgets "
+            "it after a minute without messages)",
+            reason="simulation-held",
+        )
 
     def _running_error(self) -> BackendError:
         return BackendError(

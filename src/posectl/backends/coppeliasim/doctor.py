@@ -224,7 +224,13 @@ def _stepping(remote: Remote) -> Check:
     dt = float(remote.call("getSimulationTimeStep"))
     t0 = float(remote.call("getSimulationTime"))
     for _ in range(STEPPING_STEPS):
-        remote.call("step")
+        if not remote.step():
+            return Check(
+                FAIL, "stepping",
+                f"sim.step did not return within {remote.call_timeout:g} s although CoppeliaSim "
+                "answers: another client holds a stepping level without stepping; close it (or "
+                "CoppeliaSim forgets it after a minute without messages)",
+            )  # fmt: skip
     advanced = (float(remote.call("getSimulationTime")) - t0) / dt
     name = "stepping"
     if abs(advanced - STEPPING_STEPS) > 0.01:
@@ -248,7 +254,8 @@ def _wheels(remote: Remote, base: int, left: int, right: int) -> Check:
     remote.call("setJointTargetVelocity", right, commanded[0])
     remote.call("setJointTargetVelocity", left, commanded[1])
     for _ in range(max(1, round(WHEEL_TEST_S / dt))):
-        remote.call("step")
+        if not remote.step():
+            return Check(FAIL, "wheel test", "sim.step did not return (see the stepping check)")
     measured = (
         float(remote.call("getJointVelocity", right)),
         float(remote.call("getJointVelocity", left)),

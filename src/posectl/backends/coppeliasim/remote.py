@@ -28,7 +28,7 @@ import signal
 import socket
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import FrameType
 from typing import Any
 
@@ -386,10 +386,57 @@ class Remote:
                 reason="backend-error",
             ) from None
         sent = [plain(a) for a in args]
+        return self._exchange(func, lambda: method(*sent))
+
+    def step(self) -> bool:
+        """``sim.step``, with the ``_*wait*_`` / ``_*executed*_`` exchange driven here and
+        bounded: True once the step returned.
+
+        False when the server went on answering ``_*wait*_`` for ``call_timeout`` without
+        the step returning: the simulation is held (another client that holds a stepping
+        level does not step, or, before CoppeliaSim 4.6.0-rev10, the stop button was
+        pressed during the step, which that release's ``sim.step`` never returns from).
+        The exchange is then abandoned by ending this client on the server
+        (``_*end*_``, read before the step is resumed): the connection stays usable,
+        as a new client without a stepping level.
+
+        Raises as :meth:`call` does.
+        """
+        if self._broken or self._sim is None or not self.has("step"):
+            self.call("step")  # raises the error that says why
+        return bool(self._exchange("step", self._bounded_step))
+
+    def _bounded_step(self) -> bool:
+        client = self._client
+        client._send({"func": "sim.step", "args": []})
+        deadline = time.monotonic() + self.call_timeout
+        reply = client._recv()
+        while isinstance(reply, dict) and reply.get("func") in ("_*wait*_", "_*repeat*_"):
+            if reply["func"] == "_*repeat*_":  # the server was busy: ask again
+                client._send({"func": "sim.step", "args": []})
+            elif time.monotonic() > deadline:
+                client.socket.send(
+                    cbor2.dumps({"func": "_*end*_", "args": [], "uuid": client.uuid})
+                )
+                client.socket.recv()
+                self._trips_before += 1
+                return False
+            else:
+                client._send({"func": "_*executed*_", "args": []})
+            reply = client._recv()
+        if isinstance(reply, dict) and "err" in reply:
+            raise Exception(reply["err"])  # as the client's own call raises it
+        if not isinstance(reply, dict) or "ret" not in reply:
+            raise KeyError("ret")
+        return True
+
+    def _exchange(self, func: str, action: Callable[[], Any]) -> Any:
+        """Run one call's exchange (``action``), counting it and turning its failures into
+        one-line errors; Ctrl-C is held until the exchange is complete."""
         self.requests += 1
         self._in_call = True
         try:
-            return method(*sent)
+            return action()
         except zmq.Again:
             self._discard("no answer")
             why = "was CoppeliaSim closed?"

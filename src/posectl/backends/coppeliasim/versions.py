@@ -59,9 +59,10 @@ class Version:
             )
         elif self.full < STEP_COUNT_FIXED:
             found.append(
-                "pressing stop during a run hangs posectl (this release's sim.step then waits "
-                "for the old step count; Ctrl-C twice ends it), and a client that vanished "
-                "holds the simulation for 10 min; upgrade to 4.6.0-rev10 or later, best 4.7+"
+                "pressing stop during a run hangs posectl's step (this release's sim.step then "
+                f"waits for the old step count) until the call timeout ({call_timeout_s:g} s) "
+                "ends it, and a client that vanished holds the simulation for 10 min; upgrade "
+                "to 4.6.0-rev10 or later, best 4.7+"
             )
         if 4_060_000 <= self.full < PAUSE_ANSWERED:
             found.append(
