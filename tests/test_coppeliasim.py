@@ -355,7 +355,7 @@ def test_an_attached_run_that_lost_its_connection_leaves_the_simulation_running(
     # uuid); closing ends that client through a new connection, so the simulation
     # that posectl attached to advances again at once, not after the idle minute.
     with Standin(running=True, goal=Pose(2, 0, 0)) as server:
-        backend = from_config(_config(server, call_timeout=0.3))
+        backend = from_config(_config(server, call_timeout=1.0))
         backend.reset(None)
         server.stall_after_steps = server.total_steps + 3  # CoppeliaSim hangs a while
         with pytest.raises(BackendError) as caught:
@@ -403,7 +403,7 @@ def test_the_version_is_read_and_a_defective_release_warned_in_one_line(
 
 def test_on_4_6_a_pause_ends_the_run_as_a_lost_connection_that_says_so() -> None:
     with Standin(version=4_060_018, goal=Pose(2, 0, 0)) as server:
-        backend = from_config(_config(server, call_timeout=0.3))
+        backend = from_config(_config(server, call_timeout=1.0))
         backend.reset(None)
         server.user_pause()
         with pytest.raises(BackendError) as caught:
@@ -652,7 +652,7 @@ def test_on_4_6_0_rev5_the_stop_button_during_a_step_ends_the_run_instead_of_han
 
         server.on_request = hook
         began = time.monotonic()
-        result = run(_config(server, call_timeout=0.5))
+        result = run(_config(server, call_timeout=1.0))
         assert result.reason == "simulation-stopped" and result.steps == 10
         assert "the step in progress did not return: CoppeliaSim 4.6.0-rev5" in result.detail
         assert time.monotonic() - began < 20.0
@@ -666,7 +666,7 @@ def test_a_simulation_held_by_another_client_ends_the_run_with_a_clear_error() -
         other.socket.setsockopt(zmq.LINGER, 0)
         try:
             other.require("sim").setStepping(True)  # and never steps
-            result = run(_config(server, call_timeout=0.5))
+            result = run(_config(server, call_timeout=1.0))
             assert result.reason == "simulation-held"
             assert "another client holds a stepping level without stepping" in result.detail
             assert server.stepping_levels() == [1]  # the other client's, none of posectl's

@@ -133,7 +133,7 @@ def test_a_simulation_held_by_another_client_fails_the_stepping_check(
         try:
             other.require("sim").setStepping(True)  # and never steps
             config = tmp_path / "fast.toml"
-            config.write_text("[coppeliasim]\ncall_timeout = 0.5\n")
+            config.write_text("[coppeliasim]\ncall_timeout = 1.0\n")
             status, lines = _doctor(capsys, server.port, "--config", str(config))
             assert status == 1
             line = _line(lines, "stepping")

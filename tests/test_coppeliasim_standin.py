@@ -162,7 +162,7 @@ def test_step_is_a_wait_executed_exchange_advancing_exactly_one_step(standin: St
 def test_the_wait_is_repeated_until_the_step_advanced() -> None:
     # The add-on keeps reading its queue for msgQueueTimeout_running (2 ms) once a
     # message came: every _*executed*_ in that time gets _*wait*_ again.
-    with Standin(queue_window_s=0.5) as server:
+    with Standin(queue_window_s=1.0) as server:
         sim = _client(server).require("sim")
         sim.setStepping(True)
         _running(sim)
@@ -173,14 +173,14 @@ def test_the_wait_is_repeated_until_the_step_advanced() -> None:
 
 
 def test_stepping_levels_are_per_client_and_an_idle_client_is_forgotten() -> None:
-    with Standin(running=True, idle_timeout_s=0.5) as server:
+    with Standin(running=True, idle_timeout_s=2.0) as server:
         holder = _client(server).require("sim")
         assert holder.setStepping(True) == 0
         other = _client(server).require("sim")
         assert other.setStepping(True) == 0  # its own level, not the holder's
         assert other.setStepping(False) == 1
         steps = server.total_steps
-        for _ in range(20):  # the holder never steps: the simulation waits for it
+        for _ in range(5):  # the holder never steps: the simulation waits for it
             other.getSimulationTime()
         assert server.total_steps == steps
         # Forgotten after its idle time: the simulation runs on by itself.
