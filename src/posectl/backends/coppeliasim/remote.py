@@ -175,7 +175,11 @@ class Remote:
         One TCP connection, closed at once (the ZMQ socket would retry in silence, so
         that both would only show as no answer after ``timeout``)."""
         try:
-            addresses = socket.getaddrinfo(self.host, self.port, type=socket.SOCK_STREAM)
+            # IPv4, as the client's ZMQ socket connects (ZMQ_IPV6 is off): a "localhost"
+            # that resolves to ::1 first must not be probed there.
+            addresses = socket.getaddrinfo(
+                self.host, self.port, family=socket.AF_INET, type=socket.SOCK_STREAM
+            )
         except (socket.gaierror, UnicodeError) as exc:
             raise BackendError(
                 f"cannot find the host {self.host!r} of CoppeliaSim (name lookup failed: "
