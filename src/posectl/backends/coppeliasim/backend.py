@@ -1,12 +1,13 @@
 """The Pioneer P3DX in a running CoppeliaSim, as a :class:`~posectl.backends.base.Backend`.
 
 One control step is one simulation step, paced by ``sim.step()`` in stepping
-mode (CoppeliaSim waits for the client), never by sleeping. Per step, the remote
-calls are: ``sim.step`` (two round trips: the request, then ``_*executed*_`` after
-the server's ``_*wait*_``), ``sim.getSimulationTime`` (which also tells that the
-simulation stopped or paused), ``sim.getObjectMatrix`` of the base (the whole
-pose in one call) and ``sim.setJointTargetVelocity`` for each wheel; the travelled
-path is sent to a drawing object ten points at a time.
+mode (CoppeliaSim waits for the client), never by sleeping. Per step, the requests
+are: ``sim.step`` (answered ``_*wait*_`` until the step advanced, each ``_*wait*_``
+one more round trip: the real add-on repeats it for its 2 ms queue window),
+``sim.getSimulationTime`` (which also tells that the simulation stopped or paused),
+``sim.getObjectMatrix`` of the base (the whole pose in one call) and
+``sim.setJointTargetVelocity`` for each wheel; the travelled path is sent to a
+drawing object ten points at a time (decoration: refused, it is one warning).
 
 The robot starts where it stands, or, given a start pose (``[coppeliasim]
 place_robot``), is placed there first with the simulation stopped.
