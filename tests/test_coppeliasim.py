@@ -27,8 +27,8 @@ from posectl.backends.coppeliasim.versions import Version
 from posectl.config import Config
 from posectl.errors import BackendError
 from posectl.geometry import Pose, wrap_angle
+from posectl.jobs import run
 from posectl.loop import RunResult
-from posectl.run import run
 from posectl.testing.coppeliasim import Standin, free_port
 
 FAST = {"connect_timeout": 0.5, "call_timeout": 1.0}
@@ -163,7 +163,7 @@ def test_heading_is_robust_to_a_tilted_body() -> None:
     start = Pose(0.3, -0.2, 1.0)
     server = Standin(robot_pose=start, tilt_deg=(4.0, 3.0), goal=Pose(1, 0, 0))
     with server, from_config(_config(server)) as backend:
-        seen = backend.reset(None)
+        seen = backend.reset_pose(None)
         assert (seen.x, seen.y, seen.yaw) == pytest.approx((0.3, -0.2, 1.0), abs=1e-9)
         # The Euler angle gamma would be off by about 0.2 degrees here.
         gamma = backend.remote.call("getObjectOrientation", server.handle("/PioneerP3DX"), -1)[2]
@@ -200,8 +200,8 @@ def test_numpy_values_are_sent_as_plain_numbers() -> None:
     assert type(plain(np.float32(0.5))) is float
     assert plain((np.float64(1.0), [np.int32(2)], True, None)) == [1.0, [2], True, None]
     with Standin(goal=Pose(1, 0, 0)) as server, from_config(_config(server)) as backend:
-        backend.reset(None)
-        backend.command(np.float64(1.5), np.float32(-1.5))
+        backend.reset_pose(None)
+        backend.command_wheels(np.float64(1.5), np.float32(-1.5))
         assert server.motor_targets() == (1.5, -1.5)
 
 
@@ -360,7 +360,7 @@ def test_an_attached_run_that_lost_its_connection_leaves_the_simulation_running(
         server.stall_after_steps = server.total_steps + 3  # CoppeliaSim hangs a while
         with pytest.raises(BackendError) as caught:
             for _ in range(100):
-                backend.command(1.0, 1.0)
+                backend.command_wheels(1.0, 1.0)
                 backend.step()
         assert caught.value.reason == "connection-lost"
         server.end_stall()  # it recovers
@@ -408,7 +408,7 @@ def test_on_4_6_a_pause_ends_the_run_as_a_lost_connection_that_says_so() -> None
         server.user_pause()
         with pytest.raises(BackendError) as caught:
             for _ in range(100):
-                backend.command(1.0, 1.0)
+                backend.command_wheels(1.0, 1.0)
                 backend.step()
         assert caught.value.reason == "connection-lost"
         assert "CoppeliaSim 4.6.0-rev18 answers nothing while paused" in str(caught.value)
@@ -539,7 +539,7 @@ def test_placing_while_the_simulation_runs_is_refused_in_one_line() -> None:
         assert caught.value.reason == "simulation-running"
         refused = pytest.raises(BackendError, match="cannot be placed while the simulation")
         with from_config(_config(server)) as backend, refused:  # what reset(start) says too
-            backend.reset(Pose(1.0, 0.0, 0.0))
+            backend.reset_pose(Pose(1.0, 0.0, 0.0))
         assert server.robot_pose().distance_to(home) < 1e-12  # untouched
         assert server.state == 17
 

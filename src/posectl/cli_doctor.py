@@ -9,37 +9,18 @@ from typing import Any
 import click
 
 from . import console
-from .config import load_config, setting_of
+from .options import CONFIG_OPTIONS, build_config, options_of
 
-__all__ = ["doctor_command"]
+__all__ = ["DOCTOR_OPTIONS", "doctor_command"]
 
 EXIT_ALL_PASSED, EXIT_SOME_FAILED = 0, 1
 
-_OPTIONS = (
-    ("--host", "host", str),
-    ("--port", "port", int),
-    ("--robot", "robot", str),
-    ("--left-motor", "left_motor", str),
-    ("--right-motor", "right_motor", str),
-    ("--goal-object", "goal_object", str),
-    ("--connect-timeout", "connect_timeout", float),
-)
-
-
-def _with_options(command: Any) -> Any:
-    for flag, key, kind in reversed(_OPTIONS):
-        setting = setting_of("coppeliasim", key)
-        command = click.option(
-            flag, key, type=kind, default=None, help=f"{setting.help} ([coppeliasim] {key})."
-        )(command)
-    return click.option(
-        "--config", "config_file", type=click.Path(path_type=Path), default=None,
-        help="TOML file holding these settings; the options given here override it.",
-    )(command)  # fmt: skip
+DOCTOR_OPTIONS = tuple(o for o in CONFIG_OPTIONS if o.section == "coppeliasim")
+"""The options of ``posectl doctor``: where CoppeliaSim is, the paths to check."""
 
 
 @click.command("doctor")
-@_with_options
+@options_of(DOCTOR_OPTIONS)
 def doctor_command(config_file: Path | None, **values: Any) -> int:
     """Check a running CoppeliaSim and its scene for posectl, one line per check (✓ passed,
     ✗ failed, with what to do, – not run): protocol and version, robot and motor paths, R
@@ -51,8 +32,7 @@ def doctor_command(config_file: Path | None, **values: Any) -> int:
     """
     from .backends.coppeliasim.doctor import diagnose
 
-    overrides = {key: value for key, value in values.items() if value is not None}
-    config = load_config(config_file, {"coppeliasim": overrides})
+    config = build_config(config_file, values)
     failed = False
     for check in diagnose(config.coppeliasim):
         console.out.print(check.line(), markup=False)
