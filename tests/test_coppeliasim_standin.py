@@ -432,3 +432,11 @@ def test_drawing_objects(standin: Standin) -> None:
     assert len(standin.world.drawings[handle].items) == 3
     sim.removeDrawingObject(handle)
     assert standin.drawing_count == 0
+
+
+@pytest.mark.parametrize(("version", "idle_s"), [(4_060_008, 600.0), (4_060_010, 60.0)])
+def test_the_idle_time_a_client_asks_for_is_honoured_from_4_6_0_rev10(
+    version: int, idle_s: float
+) -> None:
+    with Standin(version=version) as server, _Raw(server, "c"):  # it asks for 60 s
+        assert server.clients["c"].timeout_s == idle_s
