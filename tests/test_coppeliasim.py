@@ -16,18 +16,20 @@ from typing import Any
 
 import numpy as np
 import pytest
+import zmq
 from coppeliasim_zmqremoteapi_client import RemoteAPIClient
 
 from posectl import load_config
 from posectl.backends.coppeliasim import build_scene, from_config
 from posectl.backends.coppeliasim.objects import close_matches, place_robot
 from posectl.backends.coppeliasim.remote import Remote, plain
+from posectl.backends.coppeliasim.versions import Version
 from posectl.config import Config
 from posectl.errors import BackendError
 from posectl.geometry import Pose, wrap_angle
 from posectl.jobs import run
 from posectl.loop import RunResult
-from posectl.testing.coppeliasim_standin import Standin, free_port
+from posectl.testing.coppeliasim import Standin, free_port
 
 FAST = {"connect_timeout": 0.5, "call_timeout": 1.0}
 
@@ -37,6 +39,15 @@ def _config(server: Standin | int, goal_object: str = "/Goal", **settings: Any) 
     coppeliasim = {"host": "127.0.0.1", "port": port, "goal_object": goal_object, **FAST}
     coppeliasim.update(settings)
     return load_config(overrides={"run": {"backend": "coppeliasim"}, "coppeliasim": coppeliasim})
+
+
+def _wait_for(condition: Any, timeout: float = 30.0) -> None:
+    """Poll ``condition`` until it holds (a signal, not a fixed sleep); fail after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError("the condition did not come true")
+        time.sleep(0.01)
 
 
 @contextlib.contextmanager
@@ -172,9 +183,16 @@ def test_few_round_trips_per_step_counted_as_the_server_sees_them() -> None:
         with from_config(_config(server)) as backend:
             result = run(_config(server), backend=backend)
             assert backend.remote.round_trips == server.requests  # one count, two sides
-        per_step = result.backend_info["round_trips_per_step"]
-        # step (2) + time (1) + pose (1) + wheels (2) + the path, 10 points per call
-        assert 6.0 <= per_step <= 6.2
+        info = result.backend_info
+        # Requests: step + time + pose + wheels (2) + the path, 10 points per call.
+        assert 5.0 <= info["requests_per_step"] <= 5.2
+        # The server repeats _*wait*_ until the step advanced: one _*executed*_ each.
+        assert info["waits_per_step"] >= 1.0
+        assert info["round_trips_per_step"] == pytest.approx(
+            info["requests_per_step"] + info["waits_per_step"]
+        )
+        executed = server.calls["_*executed*_"]
+        assert executed >= info["waits_per_step"] * info["control_steps"]
 
 
 def test_numpy_values_are_sent_as_plain_numbers() -> None:
@@ -201,16 +219,37 @@ def test_close_matches_find_pre_4_3_names() -> None:
 # -- failures ---------------------------------------------------------------------------
 
 
-def test_nothing_listening_fails_within_the_connect_timeout() -> None:
+def test_nothing_listening_is_said_at_once_not_after_the_connect_timeout() -> None:
     port = free_port()
     began = time.monotonic()
     with pytest.raises(BackendError) as caught:
-        from_config(_config(port, connect_timeout=0.3))
-    assert time.monotonic() - began < 1.5
+        from_config(_config(port, connect_timeout=5.0))
+    assert time.monotonic() - began < 2.0  # refused: no need to wait the 5 s
     message = str(caught.value)
-    assert f"no answer from CoppeliaSim at tcp://127.0.0.1:{port} within 0.3 s" in message
+    assert f"nothing listens at tcp://127.0.0.1:{port} (connection refused)" in message
     assert "start CoppeliaSim 4.6 or later" in message and "\n" not in message
     assert caught.value.reason == "connection-failed"
+
+
+def test_an_unknown_host_is_named_as_such() -> None:
+    with pytest.raises(BackendError) as caught:
+        from_config(_config(23000, host="no.such.host"))
+    assert "cannot find the host 'no.such.host' of CoppeliaSim (name lookup failed" in str(
+        caught.value
+    )
+    assert caught.value.reason == "connection-failed"
+
+
+def test_a_server_that_accepts_but_never_answers_fails_within_the_connect_timeout() -> None:
+    with Standin(stall_after_steps=0) as server:  # silent from the start, like a paused 4.6
+        began = time.monotonic()
+        with pytest.raises(BackendError) as caught:
+            from_config(_config(server, connect_timeout=0.3))
+        assert time.monotonic() - began < 3.0
+        message = str(caught.value)
+        assert "accepts connections but did not answer within" in message
+        assert "CoppeliaSim 4.6 answers nothing while paused" in message
+        server.end_stall()
 
 
 def test_an_old_coppeliasim_speaking_protocol_1_is_named() -> None:
@@ -311,6 +350,73 @@ def _interrupt_during(
     server.on_request = hook
 
 
+def test_an_attached_run_that_lost_its_connection_leaves_the_simulation_running() -> None:
+    # A lost connection leaves the client's stepping level on the server (kept per
+    # uuid); closing ends that client through a new connection, so the simulation
+    # that posectl attached to advances again at once, not after the idle minute.
+    with Standin(running=True, goal=Pose(2, 0, 0)) as server:
+        backend = from_config(_config(server, call_timeout=1.0))
+        backend.reset(None)
+        server.stall_after_steps = server.total_steps + 3  # CoppeliaSim hangs a while
+        with pytest.raises(BackendError) as caught:
+            for _ in range(100):
+                backend.command_wheels(1.0, 1.0)
+                backend.step()
+        assert caught.value.reason == "connection-lost"
+        server.end_stall()  # it recovers
+        backend.close()
+        assert server.state == 17 and server.stepping_levels() == []
+        steps = server.total_steps
+        _wait_for(lambda: server.total_steps > steps)  # running on by itself
+
+
+def test_an_attached_run_ends_its_client_at_close() -> None:
+    with Standin(running=True, goal=Pose(0.5, 0, 0)) as server:
+        result = run(_config(server))
+        assert result.reached and server.clients == {}  # no level, no idle client left
+        steps = server.total_steps
+        _wait_for(lambda: server.total_steps > steps)
+
+
+@pytest.mark.parametrize(
+    ("version", "warned"),
+    [
+        (4_060_005, ["pressing stop during a run hangs posectl", "answers nothing while"]),
+        (4_060_018, ["answers nothing while the simulation is paused"]),
+        (4_070_000, []),
+        (4_100_000, []),
+    ],
+)
+def test_the_version_is_read_and_a_defective_release_warned_in_one_line(
+    version: int, warned: list[str], caplog: pytest.LogCaptureFixture
+) -> None:
+    with Standin(version=version, goal=Pose(1, 0, 0)) as server:
+        with caplog.at_level("WARNING"), from_config(_config(server)) as backend:
+            info = backend.info()
+        lines = [r.getMessage() for r in caplog.records]
+        assert len(lines) == len(warned)
+        for line, words in zip(lines, warned, strict=True):
+            assert words in line and "\n" not in line
+            assert line.startswith(f"posectl: warning: CoppeliaSim {Version(version)} at ")
+        assert info["coppeliasim_version"] == str(Version(version))
+
+
+def test_on_4_6_a_pause_ends_the_run_as_a_lost_connection_that_says_so() -> None:
+    with Standin(version=4_060_018, goal=Pose(2, 0, 0)) as server:
+        backend = from_config(_config(server, call_timeout=1.0))
+        backend.reset(None)
+        server.user_pause()
+        with pytest.raises(BackendError) as caught:
+            for _ in range(100):
+                backend.command_wheels(1.0, 1.0)
+                backend.step()
+        assert caught.value.reason == "connection-lost"
+        assert "CoppeliaSim 4.6.0-rev18 answers nothing while paused" in str(caught.value)
+        server.user_resume()
+        backend.close()
+        assert server.state == 0 and server.clients == {}
+
+
 @pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals")
 def test_ctrl_c_waits_for_the_call_in_progress_then_stops_the_wheels() -> None:
     with Standin(goal=Pose.from_deg(2, 1, 90)) as server:
@@ -321,7 +427,7 @@ def test_ctrl_c_waits_for_the_call_in_progress_then_stops_the_wheels() -> None:
         assert backend.remote.usable  # the exchange completed: the same socket zeroed the wheels
         backend.close()
         _check_left_as_found(server)
-        assert server.state == 0 and len(server.clients) == 1
+        assert server.state == 0 and server.clients == {}  # ended (_*end*_), not left idle
 
 
 @pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals")
@@ -332,8 +438,9 @@ def test_a_second_ctrl_c_breaks_the_call_and_a_new_connection_cleans_up() -> Non
         result = run(_config(server), backend=backend)
         assert result.reason == "interrupted" and not backend.remote.usable
         backend.close()
-        _check_left_as_found(server)  # stopSimulation also released the lost client's level
-        assert server.state == 0 and len(server.clients) == 2
+        _check_left_as_found(server)
+        # Both clients ended: the broken one through the new connection (_*end*_).
+        assert server.state == 0 and server.clients == {}
 
 
 # -- placing the robot at a start pose ---------------------------------------------------
@@ -505,7 +612,7 @@ def test_build_scene_loads_the_p3dx_and_creates_a_goal_with_a_heading(
     assert math.atan2(heading.y - goal.y, heading.x - goal.x) == pytest.approx(goal.yaw)
     params = server.world.objects[server.handle("/Goal")].int_params
     assert params == {3003: 1, 3004: 0}  # static, not respondable
-    assert server.state == 0 and len(server.clients) == 1
+    assert server.state == 0 and server.clients == {}
 
 
 def test_build_scene_again_moves_instead_of_adding(empty_scene: Standin) -> None:
@@ -534,3 +641,34 @@ def test_scene_then_run_reaches_the_goal_object(empty_scene: Standin) -> None:
     assert result.reached and result.goal.distance_to(goal) < 1e-9
     assert _truth_error(server, goal)[0] <= 0.03
     _check_left_as_found(server, model_property=512)  # as posectl scene left it
+
+
+def test_on_4_6_0_rev5_the_stop_button_during_a_step_ends_the_run_instead_of_hanging() -> None:
+    with Standin(version=4_060_005, goal=Pose.from_deg(2, 1, 90)) as server:
+
+        def hook(func: str) -> None:
+            if func == "sim.step" and server.world.total_steps == 10:
+                server.user_stop()  # pressed while this step is under way
+
+        server.on_request = hook
+        began = time.monotonic()
+        result = run(_config(server, call_timeout=1.0))
+        assert result.reason == "simulation-stopped" and result.steps == 10
+        assert "the step in progress did not return: CoppeliaSim 4.6.0-rev5" in result.detail
+        assert time.monotonic() - began < 20.0
+        _check_left_as_found(server)
+        assert server.clients == {}
+
+
+def test_a_simulation_held_by_another_client_ends_the_run_with_a_clear_error() -> None:
+    with Standin(running=True, goal=Pose(2, 0, 0)) as server:
+        other = RemoteAPIClient("127.0.0.1", server.port)
+        other.socket.setsockopt(zmq.LINGER, 0)
+        try:
+            other.require("sim").setStepping(True)  # and never steps
+            result = run(_config(server, call_timeout=1.0))
+            assert result.reason == "simulation-held"
+            assert "another client holds a stepping level without stepping" in result.detail
+            assert server.stepping_levels() == [1]  # the other client's, none of posectl's
+        finally:
+            other.context.destroy(linger=0)
