@@ -78,7 +78,11 @@ class MujocoBatchBackend(Backend):
         size = mujoco.mj_stateSize(first.model, _STATE)
         self._state = np.zeros((n, size))
         self._warm = np.zeros((n, first.model.nv))
-        self._ctrl = np.zeros((n, 1, first.model.nu))
+        # The wheel targets held over the decimation's physics steps, one row per step
+        # (whole, as rollout reads them without its checks).
+        self._ctrl = np.zeros((n, self.substeps, first.model.nu))
+        self._out = np.zeros((n, self.substeps, size))  # rollout's output, reused
+        self._models = [first.model] * n
         self._qpos = 1 + first._free_qpos  # the state starts with the time
         self._running = np.ones(n, dtype=bool)
         self._steps = 0
@@ -111,19 +115,27 @@ class MujocoBatchBackend(Backend):
 
     def command(self, wheels: FloatArray) -> None:
         # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
-        self._ctrl[:, 0, :] = wheels
+        self._ctrl[:] = np.asarray(wheels, dtype=float)[:, None, :]
 
     def retire(self, ended: NDArray[np.bool_]) -> None:
         self._running &= ~np.asarray(ended, dtype=bool)
 
     def step(self) -> None:
         chosen = np.flatnonzero(self._running)
-        if len(chosen):
-            state, _ = self._rollout.rollout(
-                [self.single.model] * len(chosen), self._datas, self._state[chosen],
-                self._ctrl[chosen], nstep=self.substeps, initial_warmstart=self._warm[chosen],
+        if len(chosen) == self.n:  # all running: no copies in or out
+            self._rollout.rollout(
+                self._models, self._datas, self._state, self._ctrl, nstep=self.substeps,
+                initial_warmstart=self._warm, state=self._out, skip_checks=True,
             )  # fmt: skip
-            self._state[chosen] = state[:, -1, :]
+            self._state[:] = self._out[:, -1, :]
+        elif len(chosen):
+            out = self._out[: len(chosen)]
+            self._rollout.rollout(
+                self._models[: len(chosen)], self._datas, self._state[chosen],
+                self._ctrl[chosen], nstep=self.substeps, initial_warmstart=self._warm[chosen],
+                state=out, skip_checks=True,
+            )  # fmt: skip
+            self._state[chosen] = out[:, -1, :]
         self._steps += 1
 
     @property
