@@ -103,23 +103,24 @@ def python_loop(case: Case, config: Config, max_steps: int) -> int:
 
 
 def best_of(repeats: int, job: Callable[[], int]) -> tuple[float, int]:
-    """(best wall time, work units) over ``repeats`` calls of ``job``."""
+    """(best CPU time of this process, work units) over ``repeats`` calls of ``job``: CPU
+    time, as other work on the machine stretches the wall clock."""
     best, units = math.inf, 0
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = time.process_time()
         units = job()
-        best = min(best, time.perf_counter() - start)
+        best = min(best, time.process_time() - start)
     return best, units
 
 
 def python_reference(config: Config, cases: tuple[Case, ...], repeats: int) -> float:
-    """Steps per second of :func:`python_loop` over ``cases``."""
+    """Steps per CPU second of :func:`python_loop` over ``cases`` (one core)."""
     limit = round(config.run.time_limit / config.kinematic.dt)
     seconds, steps = best_of(repeats, lambda: sum(python_loop(c, config, limit) for c in cases))
     rate = steps / seconds
     print(
         f"plain-Python loop (PythonRobotics style)   {rate:12,.0f} steps/s  ({steps} steps; "
-        "wall time)"
+        "1 core, CPU time)"
     )
     return rate
 
@@ -196,23 +197,30 @@ def mujoco_batch_against_single(cases: tuple[Case, ...]) -> None:
     from posectl.sweep.groups import poses_of
 
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
-    start = time.perf_counter()
+    cpu, wall = time.process_time(), time.perf_counter()
     single_steps = sum(run(case_config(base, case)).steps for case in cases)
-    single = single_steps / (time.perf_counter() - start)
+    single_cpu = single_steps / (time.process_time() - cpu)
+    single_wall = single_steps / (time.perf_counter() - wall)
     starts, goals = poses_of(cases)
-    start = time.perf_counter()
     backend = MujocoBatchBackend(len(cases), from_config(base))
+    cpu, wall = time.process_time(), time.perf_counter()
     try:
         batch = drive_batch(backend, make_controller(base, backend.robot), goals, starts=starts,
                             time_limit=base.run.time_limit, progress=make_progress(base),
                             record=True)  # fmt: skip
     finally:
         backend.close()
-    rate = float(batch.steps.sum()) / (time.perf_counter() - start)
-    print(f"MuJoCo single-robot loop (posectl run)    {single:12,.0f} control steps/s")
+    steps = float(batch.steps.sum())
+    batch_cpu = steps / (time.process_time() - cpu)
+    batch_wall = steps / (time.perf_counter() - wall)
     print(
-        f"MuJoCo batch of {len(cases)} ({backend.threads} threads)       {rate:12,.0f} control "
-        f"steps/s ({rate / single:.2f}x; traces kept, as the sweep keeps them)"
+        f"MuJoCo single-robot loop (posectl run)    {single_wall:12,.0f} control steps/s "
+        f"({single_cpu:,.0f} per CPU second)"
+    )
+    print(
+        f"MuJoCo batch of {len(cases)} ({backend.threads} threads)       {batch_wall:12,.0f} control "
+        f"steps/s ({batch_wall / single_wall:.2f}x; {batch_cpu:,.0f} per CPU second, "
+        f"{batch_cpu / single_cpu:.2f}x per core; traces kept, as the sweep keeps them)"
     )
 
 
