@@ -25,6 +25,7 @@ from posectl.views.animate import (
     write_animation,
 )
 from posectl.views.drawing import REGIME_COLORS
+from posectl.views.gif import gif_durations_ms
 
 FRAME_SHAPE = (540, 960, 3)
 
@@ -89,10 +90,10 @@ def test_bad_speed_or_fps_is_refused(speed: float, fps: int) -> None:
 
 
 def test_gif_delays_are_whole_centiseconds_that_do_not_drift() -> None:
-    durations = animate._gif_durations_ms(90, 30, hold_s=0.0)
+    durations = gif_durations_ms(90, 30, hold_s=0.0)
     assert all(d % 10 == 0 for d in durations)
     assert sum(durations[:30]) == 1000 and sum(durations) == 3000
-    held = animate._gif_durations_ms(3, 20, hold_s=HOLD_S)
+    held = gif_durations_ms(3, 20, hold_s=HOLD_S)
     assert held == [50, 50, 50 + round(HOLD_S * 1000)]
 
 
