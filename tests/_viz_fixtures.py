@@ -15,7 +15,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.axis import Axis
 from matplotlib.colors import to_rgb
+from matplotlib.figure import Figure
+from matplotlib.text import Text
 from numpy.typing import NDArray
 
 from posectl.config import load_config
@@ -57,3 +60,52 @@ def nearest_in_patch(
     patch = image[row - radius : row + radius + 1, column - radius : column + radius + 1, :3]
     target = np.array(to_rgb(colour)) * 255.0
     return float(np.min(np.linalg.norm(patch.astype(float) - target, axis=-1)))
+
+
+def drawn_texts(figure: Figure) -> list[Text]:
+    """The visible, non-empty texts of a figure as the last draw placed them, tick
+    labels only for the ticks the axis draws."""
+    renderer = figure.canvas.get_renderer()  # type: ignore[attr-defined]
+    tick_labels: set[int] = set()
+    drawn_ticks: set[int] = set()
+    for axis in figure.findobj(Axis):
+        for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+            tick_labels.update({id(tick.label1), id(tick.label2)})
+        if not (axis.get_visible() and axis.axes.axison and axis.axes.get_visible()):
+            continue  # a twin's shared axis, an axes turned off: no tick is drawn
+        # The ticks inside the view, the ones Axis.draw draws (private, but the only
+        # way to tell them apart from the spare ticks an axis keeps).
+        for tick in axis._update_ticks():
+            drawn_ticks.update({id(tick.label1), id(tick.label2)})
+    texts = []
+    for text in figure.findobj(Text):
+        if id(text) in tick_labels and id(text) not in drawn_ticks:
+            continue
+        if not text.get_text().strip() or not _shown(text):
+            continue
+        box = text.get_window_extent(renderer)
+        if box.width > 0 and box.height > 0:
+            texts.append(text)
+    return texts
+
+
+def _shown(text: Text) -> bool:
+    """True when ``text`` and the axes holding it are visible."""
+    return bool(text.get_visible() and (text.axes is None or text.axes.get_visible()))
+
+
+def overlapping_texts(figure: Figure, *, margin_px: float = 0.0) -> list[tuple[str, str]]:
+    """Pairs of drawn texts whose boxes intersect (by more than ``margin_px`` pixels
+    both ways); the figure must have been drawn."""
+    renderer = figure.canvas.get_renderer()  # type: ignore[attr-defined]
+    texts = drawn_texts(figure)
+    boxes = [text.get_window_extent(renderer) for text in texts]
+    pairs = []
+    for i in range(len(texts)):
+        for j in range(i + 1, len(texts)):
+            a, b = boxes[i], boxes[j]
+            width = min(a.x1, b.x1) - max(a.x0, b.x0)
+            height = min(a.y1, b.y1) - max(a.y0, b.y0)
+            if width > margin_px and height > margin_px:
+                pairs.append((texts[i].get_text(), texts[j].get_text()))
+    return pairs

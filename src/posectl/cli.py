@@ -21,7 +21,6 @@ from typing import Any
 
 import click
 from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from . import __version__, console
 from .config import Config, RunSettings, load_config, parse_pose_text, setting_of
@@ -303,8 +302,11 @@ class _Progress(ProgressLine):
 
 
 def _print_summary(summary: dict[str, Any], out: Path) -> None:
+    from .record.outcome import GoalCheck
+
     control = summary["config"]["control"]
     reached = summary["reached"]
+    check = GoalCheck.of(summary)
     head = "[green]reached the goal[/]" if reached else f"[red]not reached: {summary['reason']}[/]"
     console.out.print(
         f"posectl: {head} in {summary['time_s']:.2f} s ({summary['steps']} steps) on "
@@ -312,27 +314,23 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
     )
     if summary.get("detail") and not reached:
         console.out.print(f"  {summary['detail']}", markup=False)
-    table = Table(show_header=False, box=None, pad_edge=False)
+    rows = [("goal check", check.rule())]
     for name in ("start", "goal", "final"):
         pose = summary[name]
         x, y, yaw = (round(pose[k], d) + 0.0 for k, d in (("x", 3), ("y", 3), ("yaw_deg", 1)))
-        table.add_row(name, f"x {x:.3f} m  y {y:.3f} m  yaw {yaw:.1f}°")  # + 0.0: no "-0.0"
-    table.add_row(
-        "position error",
-        f"{summary['position_error_m'] * 1000:.1f} mm (e_tol {control['e_tol'] * 1000:g} mm, "
-        f"{control['tolerance']} square)",
-    )
-    table.add_row(
-        "heading error", f"{summary['heading_error_deg']:.2f}° (yaw_tol {control['yaw_tol']:g}°)"
-    )
-    table.add_row("path length", f"{summary['path_length_m']:.3f} m")
-    table.add_row(
-        "max wheel speed",
-        f"{summary['max_wheel_speed_rad_s']:.2f} rad/s (phi_norm {control['phi_norm']:g} rad/s)",
-    )
-    console.out.print(table)
-    # Its own line, plain and never cut: a path may be long or hold [brackets].
-    console.out.print(f"results          {out}", markup=False)
+        rows.append((name, f"x {x:.3f} m  y {y:.3f} m  yaw {yaw:.1f}°"))  # + 0.0: no "-0.0"
+    largest = summary["max_wheel_speed_rad_s"]
+    wheels = f"{largest:.2f} rad/s (phi_norm {control['phi_norm']:g} rad/s)"
+    rows += [
+        ("position error", check.position_text(summary["position_error_m"], reached)),
+        ("heading error", check.heading_text(summary["heading_error_deg"])),
+        ("path length", f"{summary['path_length_m']:.3f} m"),
+        ("max wheel speed", wheels),
+        ("results", str(out)),  # plain and never cut: a path may be long or hold [brackets]
+    ]
+    # Plain lines, not a table: no padding after the last word, nothing cut or wrapped.
+    for name, value in rows:
+        console.out.print(f"{name:<16} {value}", markup=False)
 
 
 @cli.command("scene")

@@ -25,7 +25,7 @@ class ProgressLine:
     Parameters
     ----------
     quiet : bool
-        Show nothing (``--quiet``).
+        Show nothing (``--quiet``); nothing is shown either when stderr is not a terminal.
     *columns : ProgressColumn or str
         The display's columns.
     total : float
@@ -37,7 +37,10 @@ class ProgressLine:
     def __init__(
         self, quiet: bool, *columns: ProgressColumn | str, total: float, **fields: Any
     ) -> None:
-        self.progress = None if quiet else Progress(*columns, console=err, transient=True)
+        # Only on a terminal: into a pipe or a log the line is never seen, and rich would
+        # leave an empty line behind where the transient display was.
+        shown = not quiet and err.is_terminal
+        self.progress = Progress(*columns, console=err, transient=True) if shown else None
         self._task = self.progress.add_task("", total=total, **fields) if self.progress else None
 
     @property

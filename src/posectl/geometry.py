@@ -64,7 +64,7 @@ class Pose:
 
     def as_dict(self) -> dict[str, float]:
         """``{x, y, yaw_deg}``: metres and degrees, as written in summaries."""
-        return {"x": self.x, "y": self.y, "yaw_deg": self.yaw_deg}
+        return {"x": _zero(self.x), "y": _zero(self.y), "yaw_deg": _zero(self.yaw_deg)}
 
     def distance_to(self, other: Pose) -> float:
         """Euclidean distance between the two positions, metres."""
@@ -72,3 +72,9 @@ class Pose:
 
     def __str__(self) -> str:
         return f"({self.x:.3f} m, {self.y:.3f} m, {self.yaw_deg:.1f}°)"
+
+
+def _zero(value: float) -> float:
+    """``value``, with float noise about zero (a yaw of -3.9e-32 degrees from a
+    quaternion, -0.0) written as 0: 1e-12 m or degrees is far below any meaning."""
+    return 0.0 if abs(value) < 1e-12 else value

@@ -97,7 +97,8 @@ class Trace:
             reader = csv.reader(stream)
             header = next(reader)
             if tuple(header[: len(CORE_COLUMNS)]) != CORE_COLUMNS:
-                raise ValueError(f"{path}: not a posectl trace (unexpected header)")
+                # The caller names the file: this says only what is wrong in it.
+                raise ValueError(f"unexpected header; expected {', '.join(CORE_COLUMNS[:4])}, …")
             trace = cls(header[len(CORE_COLUMNS) :])
             mode_index = header.index("mode")
             for row in reader:

@@ -1,0 +1,110 @@
+"""How a run's goal was judged, in words: what the summary, the figure and the
+animation say next to the errors, so that a reached run never reads as a failure.
+
+The goal check is the handout's square and a heading tolerance: reached when
+|e_x| <= e_tol and |e_y| <= e_tol and |e_gamma| <= yaw_tol. A square admits more
+than e_tol of Euclidean distance: up to sqrt(2) e_tol at its corner, and with the
+latched tolerance (once inside, held to e_tol + hysteresis) up to
+sqrt(2) (e_tol + hysteresis). A position error of 23 mm with e_tol 20 mm is inside.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ..config import ControlSettings
+
+__all__ = ["GoalCheck", "millimetres"]
+
+
+def millimetres(metres: float) -> str:
+    """A length for people: ``23.1 mm`` below a metre, ``1.25 m`` from one up."""
+    return f"{metres * 1000:.1f} mm" if abs(metres) < 1.0 else f"{metres:.2f} m"
+
+
+@dataclass(frozen=True)
+class GoalCheck:
+    """The goal check a run was judged by (from its configuration).
+
+    Attributes
+    ----------
+    e_tol_m : float
+        Half-width of the tolerance square, metres.
+    yaw_tol_deg : float
+        Heading tolerance, degrees.
+    tolerance : str
+        ``square`` (the handout's, each step) or ``latched``.
+    hysteresis_m : float
+        Band past e_tol that a latched square holds once inside, metres.
+    """
+
+    e_tol_m: float
+    yaw_tol_deg: float
+    tolerance: str
+    hysteresis_m: float
+
+    @classmethod
+    def of(cls, summary: Mapping[str, Any]) -> GoalCheck:
+        """The check of a ``summary.json`` content (the defaults where it has none)."""
+        defaults = ControlSettings()
+        config = summary.get("config")
+        control = config.get("control") if isinstance(config, Mapping) else None
+        control = control if isinstance(control, Mapping) else {}
+
+        def number(key: str) -> float:
+            try:
+                return float(control[key])
+            except (KeyError, TypeError, ValueError):
+                return float(getattr(defaults, key))
+
+        tolerance = control.get("tolerance")
+        return cls(
+            e_tol_m=number("e_tol"),
+            yaw_tol_deg=number("yaw_tol"),
+            tolerance=tolerance if tolerance in ("square", "latched") else defaults.tolerance,
+            hysteresis_m=number("hysteresis"),
+        )
+
+    @property
+    def held_m(self) -> float:
+        """Half-width of the square a robot inside is held to, metres."""
+        return self.e_tol_m + (self.hysteresis_m if self.tolerance == "latched" else 0.0)
+
+    @property
+    def position_bound_m(self) -> float:
+        """The farthest a reached robot can be from the goal, metres: the square's corner."""
+        return math.sqrt(2.0) * self.held_m
+
+    def rule(self) -> str:
+        """The check in one line, with its numbers."""
+        e_tol = f"{self.e_tol_m * 1000:g} mm"
+        latched = ""
+        if self.tolerance == "latched" and self.hysteresis_m > 0:
+            latched = f", latched ≤ {self.held_m * 1000:g} mm once inside"
+        return (
+            f"inside the e_tol square (|e_x|, |e_y| ≤ {e_tol}{latched}) and within yaw_tol "
+            f"(|e_γ| ≤ {self.yaw_tol_deg:g}°)"
+        )
+
+    def bound_formula(self) -> str:
+        """``√2·e_tol`` or ``√2·(e_tol + hysteresis)``."""
+        if self.tolerance == "latched" and self.hysteresis_m > 0:
+            return "√2·(e_tol + hysteresis)"
+        return "√2·e_tol"
+
+    def position_text(self, error_m: float, reached: bool) -> str:
+        """The position error with the bound it was held to."""
+        text = (
+            f"{millimetres(error_m)} (bound {millimetres(self.position_bound_m)} = "
+            f"{self.bound_formula()}: the square's corner)"
+        )
+        if reached and error_m > self.position_bound_m * (1 + 1e-9):
+            text += "; judged on the localized pose, which drifted from the truth"
+        return text
+
+    def heading_text(self, error_deg: float) -> str:
+        """The heading error with its bound."""
+        return f"{error_deg:.2f}° (bound yaw_tol {self.yaw_tol_deg:g}°)"
