@@ -83,7 +83,7 @@ def drawn_texts(figure: Figure) -> list[Text]:
             continue
         if not text.get_text().strip() or not _shown(text):
             continue
-        box = text.get_window_extent(renderer)
+        box = Text.get_window_extent(text, renderer)
         if box.width > 0 and box.height > 0:
             texts.append(text)
     return texts
@@ -99,7 +99,7 @@ def overlapping_texts(figure: Figure, *, margin_px: float = 0.0) -> list[tuple[s
     both ways); the figure must have been drawn."""
     renderer = figure.canvas.get_renderer()  # type: ignore[attr-defined]
     texts = drawn_texts(figure)
-    boxes = [text.get_window_extent(renderer) for text in texts]
+    boxes = [Text.get_window_extent(text, renderer) for text in texts]
     pairs = []
     for i in range(len(texts)):
         for j in range(i + 1, len(texts)):
@@ -109,3 +109,16 @@ def overlapping_texts(figure: Figure, *, margin_px: float = 0.0) -> list[tuple[s
             if width > margin_px and height > margin_px:
                 pairs.append((texts[i].get_text(), texts[j].get_text()))
     return pairs
+
+
+def texts_outside(figure: Figure) -> list[str]:
+    """Drawn texts that do not fit inside the figure (cut at its edge)."""
+    renderer = figure.canvas.get_renderer()  # type: ignore[attr-defined]
+    frame = figure.bbox
+    outside = []
+    for text in drawn_texts(figure):
+        box = Text.get_window_extent(text, renderer)
+        inside = frame.x0 - 0.5 <= box.x0 and box.x1 <= frame.x1 + 0.5
+        if not (inside and frame.y0 - 0.5 <= box.y0 and box.y1 <= frame.y1 + 0.5):
+            outside.append(text.get_text())
+    return outside

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -13,13 +14,26 @@ matplotlib.use("Agg")  # files only
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
+from matplotlib.colors import to_rgb
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
+from ..views.labels import freeze_layout, place_labels
 from .execute import BenchResult, CaseResult
 from .report import setting_file_names
 
-__all__ = ["HISTOGRAMS", "LABELLED_CASES", "plot_histograms", "plot_paths", "write_figures"]
+__all__ = [
+    "HISTOGRAMS",
+    "LABELLED_CASES",
+    "paths_figure",
+    "plot_histograms",
+    "plot_paths",
+    "write_figures",
+]
 
 HISTOGRAMS = (
     ("time_to_goal_s", "time to goal [s]", 1.0),
@@ -31,56 +45,87 @@ HISTOGRAMS = (
 
 _LINE_STYLES = ("-", "--", ":", "-.")
 
+_ARROWS_PER_IN = 4.0  # the start headings' quiver scale: a unit arrow is 1/4 inch
+
 LABELLED_CASES = 20
 """Suites of at most this many cases get their case names written at the starts."""
 
 
 def plot_paths(results: Sequence[CaseResult], title: str, path: Path) -> None:
-    """Draw every path of ``results`` on one figure and write it to ``path`` (PNG).
+    """Write :func:`paths_figure` to ``path`` (PNG)."""
+    paths_figure(results, title).savefig(path, dpi=110)
+
+
+def paths_figure(results: Sequence[CaseResult], title: str) -> Figure:
+    """Every path of ``results`` on one figure (an Agg canvas of its own).
 
     Each path is shifted so that its goal is at (0, 0): suites whose goals lie far
     apart (``random``, goals up to 1 km from the origin) still share one readable
     frame. Runs that did not reach their goal are drawn in red.
     """
-    figure, ax = plt.subplots(figsize=(9, 8), layout="constrained")
-    try:
-        palette = plt.get_cmap("tab20")
-        colors = [palette(i % 20) if r.metrics.reached else "red" for i, r in enumerate(results)]
-        goals = np.array([(r.goal.x, r.goal.y) for r in results]).reshape(-1, 2)
-        starts = np.array([(r.start.x, r.start.y, r.start.yaw) for r in results]).reshape(-1, 3)
-        starts[:, :2] -= goals
-        # One collection per kind of mark: a suite of hundreds of runs draws in a
-        # fraction of a second.
-        ax.add_collection(LineCollection(
-            [r.path - goal for r, goal in zip(results, goals, strict=True)], colors=colors,
-            linewidths=[1.0 if r.metrics.reached else 1.6 for r in results], alpha=0.8,
-            zorder=2,
-        ))  # fmt: skip
-        ax.scatter(starts[:, 0], starts[:, 1], s=12, c=colors, zorder=3)
-        yaw = starts[:, 2]
-        ax.quiver(starts[:, 0], starts[:, 1], np.cos(yaw), np.sin(yaw), color=colors,
-                  angles="xy", scale_units="inches", scale=4.0, width=0.003, zorder=3)  # fmt: skip
-        if len(results) <= LABELLED_CASES:
-            names: dict[tuple[float, float], list[str]] = {}
-            for result, (x, y, _) in zip(results, starts, strict=True):
-                names.setdefault((round(x, 2), round(y, 2)), []).append(result.case.name)
-            for (x, y), at_start in names.items():
-                # Cases that start at the same point share one label.
-                ax.annotate(", ".join(at_start), (x, y), fontsize=7, xytext=(3, 3),
-                            textcoords="offset points")  # fmt: skip
-        ax.autoscale_view()
-        ax.plot(0.0, 0.0, marker="*", markersize=14, color="black", zorder=4,
-                label="goal (every path shifted to it)")  # fmt: skip
-        ax.plot([], [], color="red", label="not reached")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel("x - x_goal [m]")
-        ax.set_ylabel("y - y_goal [m]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-        ax.set_title(title, fontsize=10)
-        figure.savefig(path, dpi=110)
-    finally:
-        plt.close(figure)
+    figure = Figure(figsize=(9, 8), layout="constrained")
+    FigureCanvasAgg(figure)
+    ax = figure.add_subplot()
+    palette = colormaps["tab20"]
+    colors = [palette(i % 20) if r.metrics.reached else "red" for i, r in enumerate(results)]
+    goals = np.array([(r.goal.x, r.goal.y) for r in results]).reshape(-1, 2)
+    starts = np.array([(r.start.x, r.start.y, r.start.yaw) for r in results]).reshape(-1, 3)
+    starts[:, :2] -= goals
+    # One collection per kind of mark: a suite of hundreds of runs draws in a
+    # fraction of a second.
+    ax.add_collection(LineCollection(
+        [r.path - goal for r, goal in zip(results, goals, strict=True)], colors=colors,
+        linewidths=[1.0 if r.metrics.reached else 1.6 for r in results], alpha=0.8,
+        zorder=2,
+    ))  # fmt: skip
+    ax.scatter(starts[:, 0], starts[:, 1], s=12, c=colors, zorder=3)
+    yaw = starts[:, 2]
+    ax.quiver(starts[:, 0], starts[:, 1], np.cos(yaw), np.sin(yaw), color=colors,
+              angles="xy", scale_units="inches", scale=_ARROWS_PER_IN, width=0.003,
+              zorder=3)  # fmt: skip
+    ax.autoscale_view()
+    ax.plot(0.0, 0.0, marker="*", markersize=14, color="black", zorder=4,
+            label="goal (every path shifted to it)")  # fmt: skip
+    ax.plot([], [], color="red", label="not reached")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x - x_goal [m]")
+    ax.set_ylabel("y - y_goal [m]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title, fontsize=10)
+    if len(results) <= LABELLED_CASES:
+        _label_starts(figure, ax, results, starts, colors)
+    return figure
+
+
+def _label_starts(
+    figure: Figure, ax: Axes, results: Sequence[CaseResult], starts: NDArray[np.float64],
+    colors: list[Any],
+) -> None:  # fmt: skip
+    """Case names at the starts, placed apart (many cases start at the goal or near
+    it); cases that start at the same point share one label."""
+    names: dict[tuple[float, float], list[str]] = {}
+    shades: dict[tuple[float, float], Any] = {}
+    for result, (x, y, _), color in zip(results, starts, colors, strict=True):
+        key = (round(float(x), 2), round(float(y), 2))
+        names.setdefault(key, []).append(result.case.name)
+        shades.setdefault(key, color)
+    # The start dots and heading arrows as drawn (quiver: 1 / _ARROWS_PER_IN inches long).
+    marks = [(float(x), float(y), math.cos(yaw) / _ARROWS_PER_IN, math.sin(yaw) / _ARROWS_PER_IN)
+             for x, y, yaw in starts]  # fmt: skip
+    # The goal's star, 14 points across: four arms of 7 points.
+    arm = 7 / 72
+    marks += [
+        (0.0, 0.0, arm, 0.0),
+        (0.0, 0.0, -arm, 0.0),
+        (0.0, 0.0, 0.0, arm),
+        (0.0, 0.0, 0.0, -arm),
+    ]
+    freeze_layout(figure)
+    # Darker than the path colours, so that light ones (tab20's pastels) stay readable.
+    text_colors = [tuple(0.6 * c for c in to_rgb(shades[key])) for key in names]
+    place_labels(ax, list(names), [", ".join(group) for group in names.values()],
+                 colors=text_colors, fontsize=7, marks=marks)  # fmt: skip
 
 
 def _histogram(ax: Axes, bench: BenchResult, metric: str, label: str, scale: float) -> None:

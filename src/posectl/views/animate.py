@@ -30,6 +30,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from ..errors import ConfigError
+from ..record.outcome import GoalCheck, millimetres
 from ..record.trace import Trace
 from .gif import GifStream, Palette, gif_durations_ms
 from .scene import FIGSIZE_IN, FrameState, RunScene, SceneSpec, pose_label, world_extent
@@ -198,14 +199,18 @@ def scene_spec(trace: Trace, summary: dict[str, Any]) -> SceneSpec:
 
 
 def result_line(summary: dict[str, Any]) -> str:
-    """The run's outcome in two short lines, for the last frame."""
+    """The run's outcome in two short lines, for the last frame: the errors left and
+    the bounds the goal check held them to."""
     reason = str(summary.get("reason", "?"))
     time_s = float(summary.get("time_s") or 0.0)
     error = float(summary.get("position_error_m") or 0.0)
-    distance = f"{error * 1000:.1f} mm" if error < 1.0 else f"{error:.2f} m"
     heading = float(summary.get("heading_error_deg") or 0.0)
+    check = GoalCheck.of(summary)
     verb = f"reached in {time_s:.2f} s" if summary.get("reached") else f"{reason} at {time_s:.2f} s"
-    return f"{verb}, {distance} and {heading:.2f}°\nfrom the goal"
+    return (
+        f"{verb}: {millimetres(error)} and {heading:.2f}°\n"
+        f"from the goal (bounds {millimetres(check.position_bound_m)}, {check.yaw_tol_deg:g}°)"
+    )
 
 
 def frame_state(

@@ -26,9 +26,12 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
+from matplotlib.ticker import SymmetricalLogLocator
 from numpy.typing import NDArray
 
+from ..record.outcome import GoalCheck, millimetres
 from ..record.trace import Trace
 from ..robot import P3DX, DiffDriveRobot
 from .drawing import REGIME_COLORS, draw_robot, regime_spans, tolerance_square
@@ -153,10 +156,12 @@ def _goal_zoom(
     inset.set_title(f"goal zoom ±{half * 1000:.0f} mm", fontsize=7, pad=2)
     square = tolerance_square(gx, gy, e_tol)
     inset.add_patch(Polygon(square, closed=True, facecolor="tab:red", alpha=0.15,
-                            edgecolor="tab:red", linewidth=1.0))  # fmt: skip
+                            edgecolor="tab:red", linewidth=1.0,
+                            label="e_tol square"))  # fmt: skip
     if trace.has("x_true"):
-        inset.plot(trace["x"], trace["y"], color="tab:gray", linewidth=0.8, alpha=0.8)
-    inset.plot(x, y, color="tab:blue", linewidth=1.2)
+        inset.plot(trace["x"], trace["y"], color="tab:gray", linewidth=0.8, alpha=0.8,
+                   label="localized")  # fmt: skip
+    inset.plot(x, y, color="tab:blue", linewidth=1.2, label="path")
     length = 0.7 * half
     inset.annotate("", xy=(gx + length * math.cos(gyaw), gy + length * math.sin(gyaw)),
                    xytext=(gx, gy), arrowprops={"arrowstyle": "->", "color": "tab:red",
@@ -167,6 +172,19 @@ def _goal_zoom(
     heading_x = [x[-1], x[-1] + length * math.cos(yaw[-1])]
     heading_y = [y[-1], y[-1] + length * math.sin(yaw[-1])]
     inset.plot(heading_x, heading_y, color=end_color, linewidth=1.5)
+    # The marks stand for what they mark: the goal's + and dashed heading, the
+    # final position's dot and its heading line; only what the zoom shows.
+    handles, _ = inset.get_legend_handles_labels()
+    near = np.maximum(np.abs(x - gx), np.abs(y - gy)) <= half
+    if not np.any(near):
+        handles = [h for h in handles if h.get_label() == "e_tol square"]
+    handles.append(Line2D([], [], color="tab:red", linestyle="--", marker="+", markersize=7,
+                          label="goal, heading"))  # fmt: skip
+    if near[-1]:
+        handles.append(Line2D([], [], color=end_color, linewidth=1.5, marker="o", markersize=4,
+                              label="final, heading"))  # fmt: skip
+    inset.legend(handles=handles, loc="best", fontsize=6, framealpha=0.85, handlelength=1.6,
+                 borderpad=0.3, labelspacing=0.25)  # fmt: skip
 
 
 def _fit_limits(
@@ -207,6 +225,7 @@ def _path_panel(ax: Axes, trace: Trace, summary: dict[str, Any], robot: DiffDriv
             label=f"e_tol {e_tol * 1000:g} mm")  # fmt: skip
     ax.plot([], [], color="tab:green", linewidth=6, alpha=0.5, label="start")
     ax.plot([], [], color="tab:red", linestyle="--", label="goal")
+    ax.plot([], [], color="tab:blue", linewidth=6, alpha=0.5, label="end")
     if outlines:
         ax.plot([], [], color="tab:blue", alpha=0.4, label="robot on the way (time)")
     _fit_limits(ax, x, y, goal, robot)
@@ -226,14 +245,32 @@ def _path_panel(ax: Axes, trace: Trace, summary: dict[str, Any], robot: DiffDriv
 def _symlog(ax: Axes, band: float, values: Array) -> None:
     """Linear inside +-band, logarithmic outside; limits that hold ``values`` and the
     band with room to spare (a one-signed error does not get an empty mirror half)."""
-    ax.set_yscale("symlog", linthresh=band, linscale=1.0)
     finite = values[np.isfinite(values)]
     low = min(float(finite.min()) if finite.size else 0.0, -band)
     high = max(float(finite.max()) if finite.size else 0.0, band)
     # Padding of a factor 2 on the log side, a band's width on the linear side.
-    ax.set_ylim(
-        low * 2.0 if low < -band else -2.0 * band, high * 2.0 if high > band else 2.0 * band
-    )
+    bottom = low * 2.0 if low < -band else -2.0 * band
+    top = high * 2.0 if high > band else 2.0 * band
+    # The linear band (2 linscale decades high) keeps a third of the height when many
+    # decades are shown, so that its three tick labels (-band, 0, band) stay apart.
+    decades = math.log10(max(-bottom, band) / band) + math.log10(max(top, band) / band)
+    ax.set_yscale("symlog", linthresh=band, linscale=max(1.0, 0.25 * decades))
+    ax.set_ylim(bottom, top)
+    # Fewer decades ticked when one per decade would not leave 14 points per label
+    # (8-point labels: a power of ten with its exponent is 11 points tall).
+    ax.tick_params(axis="y", labelsize=8)
+    figure = ax.get_figure()
+    assert isinstance(figure, Figure)
+    height_pt = ax.get_position().height * figure.get_size_inches()[1] * 72
+    locator = ax.yaxis.get_major_locator()
+    assert isinstance(locator, SymmetricalLogLocator)
+    locator.set_params(numticks=max(3, int(height_pt // 14)))
+
+
+def _symlog_note(ax: Axes, band: str) -> None:
+    """Say on the panel how to read its axis."""
+    ax.set_title(f"symlog axis: linear inside {band}, logarithmic outside", fontsize=7.5,
+                 loc="right", color="0.35")  # fmt: skip
 
 
 def _position_panel(ax: Axes, trace: Trace, summary: dict[str, Any]) -> None:
@@ -247,6 +284,7 @@ def _position_panel(ax: Axes, trace: Trace, summary: dict[str, Any]) -> None:
     ax.plot(t, distance, color="black", linewidth=1.0, label="distance")
     _symlog(ax, e_tol, np.concatenate([trace["e_x"], trace["e_y"], distance]))
     ax.set_ylabel("[m] (symlog)")
+    _symlog_note(ax, "±e_tol")
     ax.legend(loc="upper right", fontsize=7, ncol=3)
 
 
@@ -259,6 +297,7 @@ def _heading_panel(ax: Axes, trace: Trace, summary: dict[str, Any]) -> None:
     ax.plot(t, e_yaw, color="tab:purple", label=r"$e_\gamma$")
     _symlog(ax, yaw_tol, e_yaw)
     ax.set_ylabel("[°] (symlog)")
+    _symlog_note(ax, "±yaw_tol")
     ax.legend(loc="upper right", fontsize=7, ncol=3)
 
 
@@ -345,12 +384,14 @@ def _title(summary: dict[str, Any]) -> str:
             return "?"
 
     reason = summary.get("reason", "?")
+    check = GoalCheck.of(summary)
     return (
         f"posectl · {summary.get('backend', '?')} · formulation {summary.get('formulation', '?')}"
         f" · {pose('start')} → {pose('goal')} · {reason} in "
         f"{float(summary.get('time_s') or 0.0):.2f} s · position error "
-        f"{float(summary.get('position_error_m') or 0.0) * 1000:.1f} mm · heading error "
-        f"{float(summary.get('heading_error_deg') or 0.0):.2f}°"
+        f"{millimetres(float(summary.get('position_error_m') or 0.0))} "
+        f"(bound {millimetres(check.position_bound_m)}) · heading error "
+        f"{float(summary.get('heading_error_deg') or 0.0):.2f}° (bound {check.yaw_tol_deg:g}°)"
     )
 
 

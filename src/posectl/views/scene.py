@@ -205,7 +205,7 @@ class RunScene:
         self.drawing_background = False
         """True while :meth:`draw_background` draws (draw_event handlers must wait)."""
         self.world = figure.add_axes(_WORLD_BOX)
-        self.readout_ax = figure.add_axes((0.615, 0.585, 0.38, 0.34))
+        self.readout_ax = figure.add_axes((0.615, 0.595, 0.38, 0.34))
         self.wheels_ax = figure.add_axes((0.665, 0.405, 0.31, 0.10))
         self.zoom = figure.add_axes((0.665, 0.05, 0.19, 0.265))
         self.legend_ax = figure.add_axes((0.86, 0.05, 0.135, 0.265))
@@ -273,9 +273,11 @@ class RunScene:
             r"$\dot\varphi_{L}$ sent",
             "",  # the run's outcome, on the last frame, across the whole width
         )
+        # One more slot than rows: the outcome takes two lines.
+        slots = len(labels) + 1
         self._values: list[Text] = []
         for row, label in enumerate(labels):
-            y = 1.0 - row / len(labels)
+            y = 1.0 - row / slots
             ax.text(0.0, y, label, fontsize=9.5, va="top", ha="left", color="0.25")
             value = ax.text(0.25 if label else 0.0, y, "", family=_MONO, fontsize=9.5,
                             va="top", ha="left")  # fmt: skip
@@ -294,7 +296,8 @@ class RunScene:
         title = "wheel speeds [rad/s]: bar sent, ○ before normalization"
         if spec.measured:
             title = "wheel speeds [rad/s]\nbar sent, ○ before normalization, red | measured"
-        ax.set_title(title, fontsize=8, loc="left", pad=10, linespacing=1.1)
+        # pad: room for the phi_norm label above the axes.
+        ax.set_title(title, fontsize=8, loc="left", pad=14, linespacing=1.1)
         ax.axvline(0.0, color="0.3", linewidth=0.8)
         for sign in (1, -1):
             ax.axvline(sign * spec.phi_norm, color="red", linestyle="--", linewidth=1.0)
@@ -342,11 +345,14 @@ class RunScene:
             Line2D([], [], color=REGIME_COLORS[name], linewidth=6, label=name)
             for name in ("translate", "rotate", "reached")
         ] + [
-            Line2D([], [], color=_GOAL_COLOR, linestyle="--", label="goal"),
+            Line2D([], [], color=_GOAL_COLOR, linestyle="--", marker="+", markersize=8,
+                   label="goal, heading"),
             Rectangle((0, 0), 1, 1, color=_GOAL_COLOR, alpha=0.35,
                       label=f"e_tol {self.spec.e_tol * 1000:g} mm"),
             Line2D([], [], color=_TRAIL_COLOR, linewidth=1.8, label="trail"),
             Line2D([], [], color="0.55", linestyle=":", label="start"),
+            Line2D([], [], color="0.3", linewidth=2.0, marker="o", markersize=5,
+                   label="robot, heading"),
         ]  # fmt: skip
         ax.legend(handles=handles, loc="center left", fontsize=7.5, frameon=False,
                   title="robot colour = regime", title_fontsize=7.5)  # fmt: skip
