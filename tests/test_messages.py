@@ -1,5 +1,5 @@
 """What a run prints: the goal check and the bounds the errors were held to, plain
-lines (no trailing spaces), nothing on stderr, errors said once, zeros as 0."""
+lines (no trailing spaces), no empty line on stderr, errors said once, zeros as 0."""
 
 from __future__ import annotations
 
@@ -53,14 +53,17 @@ def test_the_latched_square_states_its_wider_hold(
     assert f"bound {math.sqrt(2) * 25:.1f} mm = √2·(e_tol + hysteresis)" in out
 
 
-def test_summary_lines_end_in_no_space_and_stderr_stays_empty(tmp_path: Path) -> None:
+def test_summary_lines_end_in_no_space_and_stderr_holds_no_empty_line(tmp_path: Path) -> None:
     # A real process with pipes, as in a script or CI log.
     result = subprocess.run(
         [sys.executable, "-m", "posectl.cli", "run", "--backend", "kinematic", "--out",
          str(tmp_path / "r")], capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
-    assert result.stderr == ""
+    # Off a terminal the progress is plain lines, and nothing else: no empty line.
+    progress = result.stderr.splitlines()
+    assert progress and all(line.startswith("posectl: kinematic t ") for line in progress)
+    assert [line for line in progress if line != line.rstrip()] == []
     lines = result.stdout.splitlines()
     assert len(lines) >= 10
     assert [line for line in lines if line != line.rstrip()] == []

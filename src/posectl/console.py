@@ -30,7 +30,7 @@ class ProgressLine:
     Parameters
     ----------
     quiet : bool
-        Show nothing (``--quiet``); nothing is shown either when stderr is not a terminal.
+        Show nothing (``--quiet``).
     *columns : ProgressColumn or str
         The display's columns.
     total : float
@@ -42,10 +42,7 @@ class ProgressLine:
     def __init__(
         self, quiet: bool, *columns: ProgressColumn | str, total: float, **fields: Any
     ) -> None:
-        # Only on a terminal: into a pipe or a log the line is never seen, and rich would
-        # leave an empty line behind where the transient display was.
-        shown = not quiet and err.is_terminal
-        self.progress = Progress(*columns, console=err, transient=True) if shown else None
+        self.progress = None if quiet else Progress(*columns, console=err, transient=True)
         self._task = self.progress.add_task("", total=total, **fields) if self.progress else None
         self._plain = not quiet and not err.is_terminal
         self._printed_at: float | None = None
@@ -76,10 +73,12 @@ class ProgressLine:
                     err.print(self.describe(), markup=False, highlight=False)
 
     def __enter__(self) -> Self:
-        if self.progress is not None:
+        # The live display only on a terminal: elsewhere rich would leave an empty line
+        # behind where the transient display was.
+        if self.progress is not None and not self._plain:
             self.progress.start()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self.progress is not None:
+        if self.progress is not None and not self._plain:
             self.progress.stop()
