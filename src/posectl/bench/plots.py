@@ -20,6 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
 from ..views.labels import freeze_layout, place_labels
@@ -151,6 +152,7 @@ def _histogram(ax: Axes, bench: BenchResult, metric: str, label: str, scale: flo
         ax.legend(fontsize=7)
     ax.set_xlabel(label)
     ax.set_ylabel("runs")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts: no 2.5 runs
     ax.grid(True, alpha=0.3)
 
 

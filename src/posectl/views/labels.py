@@ -29,6 +29,9 @@ _RINGS_PT = (4.0, 9.0, 16.0, 25.0, 36.0, 50.0, 66.0, 85.0)
 _DIRECTIONS = (45, 135, -45, -135, 0, 180, 90, -90)
 """Candidate directions, degrees: the corners first (a label beside its point)."""
 
+_GAP_PX = 6.0
+"""Least gap between two labels, pixels: apart enough not to read as one."""
+
 HA = Literal["left", "center", "right"]
 VA = Literal["bottom", "center", "top"]
 
@@ -94,15 +97,16 @@ def place_labels(
     assert isinstance(figure, Figure)
     renderer = figure.canvas.get_renderer()  # type: ignore[attr-defined]
     frame = ax.get_window_extent(renderer)
-    taken = _taken(figure)
+    taken = _taken(figure)  # texts: kept _GAP_PX apart
+    covered: list[Bbox] = []  # marks: not covered
     dpi = figure.dpi
     drawn = marks if marks is not None else [(x, y, 0.0, 0.0) for x, y in points]
     for mx, my, dx, dy in drawn:
         x, y = ax.transData.transform((mx, my))
         for step in (0.0, 0.25, 0.5, 0.75, 1.0):  # boxes along the arrow
             cx, cy = x + step * dx * dpi, y + step * dy * dpi
-            taken.append(Bbox.from_extents(cx - marks_px, cy - marks_px, cx + marks_px,
-                                           cy + marks_px))  # fmt: skip
+            covered.append(Bbox.from_extents(cx - marks_px, cy - marks_px, cx + marks_px,
+                                             cy + marks_px))  # fmt: skip
     placed = []
     for index, (point, label) in enumerate(zip(points, labels, strict=True)):
         color = colors[index] if colors is not None else "black"
@@ -111,7 +115,7 @@ def place_labels(
         candidates = [(radius, angle) for radius in _RINGS_PT for angle in _DIRECTIONS]
         # The first free position; the nearest one when none is free.
         radius, angle = next(
-            (c for c in candidates if _free(_box(probe, *c, renderer), frame, taken)),
+            (c for c in candidates if _free(_box(probe, *c, renderer), frame, taken, covered)),
             candidates[0],
         )
         probe.remove()
@@ -146,6 +150,9 @@ def _box(note: Annotation, radius: float, angle: float, renderer: RendererBase) 
     return Text.get_window_extent(note, renderer)
 
 
-def _free(box: Bbox, frame: Bbox, taken: list[Bbox]) -> bool:
+def _free(box: Bbox, frame: Bbox, taken: list[Bbox], covered: list[Bbox]) -> bool:
     inside = frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 <= box.y1 <= frame.y1
-    return inside and not any(box.overlaps(other) for other in taken)
+    clear = box.padded(_GAP_PX)  # apart, not touching
+    if not inside or any(box.overlaps(mark) for mark in covered):
+        return False
+    return not any(clear.overlaps(other) for other in taken)
