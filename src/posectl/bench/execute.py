@@ -140,6 +140,13 @@ class BenchResult:
         """The results of the setting labelled ``label``, in case order."""
         return [result for result in self.results if result.setting == label]
 
+    def _repr_html_(self) -> str:
+        """How a notebook shows the bench: every setting's numbers side by side and the
+        histograms (:func:`posectl.bench.report.bench_html`)."""
+        from .report import bench_html
+
+        return bench_html(self)
+
 
 ProgressCallback = Callable[[CaseResult, int, int], None]
 """Called with (the result just finished, results done, results in all)."""

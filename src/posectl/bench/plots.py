@@ -8,11 +8,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only
-
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.axes import Axes
@@ -30,6 +25,7 @@ from .report import setting_file_names
 __all__ = [
     "HISTOGRAMS",
     "LABELLED_CASES",
+    "histograms_figure",
     "paths_figure",
     "plot_histograms",
     "plot_paths",
@@ -157,16 +153,21 @@ def _histogram(ax: Axes, bench: BenchResult, metric: str, label: str, scale: flo
 
 
 def plot_histograms(bench: BenchResult, path: Path) -> None:
+    """Write :func:`histograms_figure` to ``path`` (PNG)."""
+    histograms_figure(bench).savefig(path, dpi=110)
+
+
+def histograms_figure(bench: BenchResult) -> Figure:
     """Histograms of :data:`HISTOGRAMS`, one panel each, every setting overlaid on the
-    same bins; written to ``path`` (PNG). Times count reached runs only."""
-    figure, axes = plt.subplots(2, 2, figsize=(11, 7.5), layout="constrained")
-    try:
-        for ax, (metric, label, scale) in zip(axes.flat, HISTOGRAMS, strict=True):
-            _histogram(ax, bench, metric, label, scale)
-        figure.suptitle(f"posectl bench · {bench.suite.name}", fontsize=11)
-        figure.savefig(path, dpi=110)
-    finally:
-        plt.close(figure)
+    same bins (an Agg canvas of its own). Times count reached runs only."""
+    figure = Figure(figsize=(11, 7.5), layout="constrained")
+    FigureCanvasAgg(figure)
+    for ax, (metric, label, scale) in zip(
+        figure.subplots(2, 2).flat, HISTOGRAMS, strict=True
+    ):  # fmt: skip
+        _histogram(ax, bench, metric, label, scale)
+    figure.suptitle(f"posectl bench · {bench.suite.name}", fontsize=11)
+    return figure
 
 
 def write_figures(out_dir: Path, bench: BenchResult) -> list[Path]:

@@ -29,7 +29,7 @@ from typing import Any
 from .. import __version__
 from ..geometry import Pose
 from ..record.files import _json_safe, prepare_out_dir
-from .aggregate import SettingAggregate
+from .aggregate import SettingAggregate, aggregate_bench
 from .execute import BenchResult, safe_name
 from .metrics import METRICS, CaseMetrics, Metric
 from .settings import BenchSetting, differences
@@ -41,6 +41,7 @@ __all__ = [
     "CASES_JSON",
     "REPORT_MD",
     "aggregate_records",
+    "bench_html",
     "case_records",
     "external_notes",
     "markdown_report",
@@ -308,3 +309,27 @@ def write_bench(
     report.write_text(markdown_report(bench, aggregates, figures))
     written.append(report)
     return written
+
+
+def bench_html(bench: BenchResult) -> str:
+    """A bench in a notebook: each setting's reached count, median and p90 of every
+    metric side by side, and the histograms figure."""
+    from ..views.notebook import figure_png, html_block, html_table
+    from .plots import histograms_figure
+
+    aggregates = aggregate_bench(bench)
+    tables = [setting_rows(a) for a in aggregates]
+    header = ["metric", *(f"{a.label}: median (p90)" for a in aggregates)]
+    rows = [
+        [name, *(f"{t[i][1]} ({t[i][2]})" if t[i][2] else t[i][1] for t in tables)]
+        for i, (name, *_) in enumerate(tables[0])
+    ] if tables else []  # fmt: skip
+    reached = sum(a.reached for a in aggregates)
+    headline = (
+        f"posectl bench: {bench.suite.name}, {reached}/{len(bench.results)} runs reached "
+        f"({len(bench.suite.cases)} cases × {len(bench.settings)} settings on "
+        f"{', '.join(_backends(bench))})"
+    )
+    pngs = [figure_png(histograms_figure(bench))] if bench.results else []
+    return html_block(headline, [html_table(rows, header)], pngs,
+                      ok=reached == len(bench.results))  # fmt: skip

@@ -1,0 +1,63 @@
+"""Results show themselves in a notebook: Jupyter calls ``_repr_html_``, which must give
+HTML with the key numbers and the figure as a PNG that opens."""
+
+from __future__ import annotations
+
+import base64
+import io
+import re
+from pathlib import Path
+
+import pytest
+from _viz_fixtures import SavedRun, saved_run
+from PIL import Image
+
+from posectl.bench import parse_settings, resolve_suite, run_bench
+from posectl.config import load_config
+from posectl.views.notebook import NOTEBOOK_DPI, run_html
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _pngs(html: str) -> list[Image.Image]:
+    """The images embedded in ``html``, opened (so they are real PNGs)."""
+    images = []
+    for data in re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', html):
+        raw = base64.b64decode(data)
+        assert raw.startswith(PNG_MAGIC)
+        image = Image.open(io.BytesIO(raw))
+        image.load()
+        images.append(image)
+    return images
+
+
+@pytest.fixture(scope="module")
+def reached(tmp_path_factory: pytest.TempPathFactory) -> SavedRun:
+    return saved_run(tmp_path_factory.mktemp("nb"), (-1.0, 0.5, 30.0))
+
+
+def test_a_run_shows_its_numbers_and_its_figure(reached: SavedRun) -> None:
+    html = run_html(reached.trace, reached.summary)
+    assert html.startswith('<div class="posectl">') and html.endswith("</div>")
+    assert "reached the goal in" in html and "goal check" in html
+    assert "bound 42.4 mm = √2·(e_tol + hysteresis)" in html
+    (figure,) = _pngs(html)
+    assert figure.size == (14 * NOTEBOOK_DPI, round(8.5 * NOTEBOOK_DPI))
+
+
+def test_user_text_is_escaped(reached: SavedRun) -> None:
+    summary = dict(reached.summary, reached=False, reason="error", detail="<script>x</script>")
+    html = run_html(reached.trace, summary)
+    assert "<script>" not in html and "&lt;script&gt;x&lt;/script&gt;" in html
+    assert "not reached: error" in html
+
+
+def test_a_bench_shows_its_settings_side_by_side(tmp_path: Path) -> None:
+    config = load_config(overrides={"run": {"backend": "kinematic"}})
+    bench = run_bench(resolve_suite("reference"), parse_settings(["pinv", "ik"], config), jobs=1)
+    html = bench._repr_html_()
+    assert "28/28 runs reached" in html
+    assert "pinv: median (p90)" in html and "ik: median (p90)" in html
+    assert "time to goal [s]" in html
+    (histograms,) = _pngs(html)
+    assert histograms.size == (11 * NOTEBOOK_DPI, round(7.5 * NOTEBOOK_DPI))
