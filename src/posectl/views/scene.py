@@ -343,7 +343,7 @@ class RunScene:
         ax.set_axis_off()
         handles = [
             Line2D([], [], color=REGIME_COLORS[name], linewidth=6, label=name)
-            for name in ("translate", "rotate", "reached")
+            for name in ("translate", "rotate", "reached", "stop")
         ] + [
             Line2D([], [], color=_GOAL_COLOR, linestyle="--", marker="+", markersize=8,
                    label="goal, heading"),
@@ -355,7 +355,8 @@ class RunScene:
                    label="robot, heading"),
         ]  # fmt: skip
         ax.legend(handles=handles, loc="center left", fontsize=7.5, frameon=False,
-                  title="robot colour = regime", title_fontsize=7.5)  # fmt: skip
+                  title="robot colour = regime", title_fontsize=7.5,
+                  labelspacing=0.35)  # fmt: skip
 
     # -- frames ------------------------------------------------------------------
     def update(self, state: FrameState) -> None:
