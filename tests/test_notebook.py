@@ -6,6 +6,7 @@ from __future__ import annotations
 import base64
 import io
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -46,7 +47,7 @@ def test_a_run_shows_its_numbers_and_its_figure(reached: SavedRun) -> None:
 
 
 def test_user_text_is_escaped(reached: SavedRun) -> None:
-    summary = dict(reached.summary, reached=False, reason="error", detail="<script>x</script>")
+    summary = replace(reached.summary, reached=False, reason="error", detail="<script>x</script>")
     html = run_html(reached.trace, summary)
     assert "<script>" not in html and "&lt;script&gt;x&lt;/script&gt;" in html
     assert "not reached: error" in html
@@ -61,3 +62,27 @@ def test_a_bench_shows_its_settings_side_by_side(tmp_path: Path) -> None:
     assert "time to goal [s]" in html
     (histograms,) = _pngs(html)
     assert histograms.size == (11 * NOTEBOOK_DPI, round(7.5 * NOTEBOOK_DPI))
+
+
+def test_what_run_returns_shows_itself_with_its_own_settings() -> None:
+    from posectl import run
+
+    config = load_config(
+        overrides={
+            "run": {"backend": "kinematic", "goal": [1, 1, 45]},
+            "control": {"e_tol": 0.05, "tolerance": "square"},
+        }
+    )
+    html = run(config)._repr_html_()
+    # The bound of this run's own square (e_tol 50 mm), not the default one.
+    assert "bound 70.7 mm = √2·e_tol" in html and "|e_x|, |e_y| ≤ 50 mm" in html
+    assert "reached the goal in" in html
+    assert len(_pngs(html)) == 1
+
+
+def test_a_run_folder_job_shows_itself(tmp_path: Path) -> None:
+    from posectl.jobs import run_to_folder
+
+    job = run_to_folder(load_config(overrides={"run": {"backend": "kinematic"}}), tmp_path / "r")
+    html = job._repr_html_()
+    assert "reached the goal in" in html and len(_pngs(html)) == 1

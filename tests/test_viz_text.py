@@ -14,9 +14,10 @@ from matplotlib.figure import Figure
 from posectl.bench import parse_settings, resolve_suite, run_bench
 from posectl.bench.plots import paths_figure
 from posectl.config import load_config
-from posectl.record.files import load_run, write_run
-from posectl.record.summary import make_summary
-from posectl.run import run
+from posectl.jobs import run, run_to_folder, summary_of
+from posectl.record.files import load_run
+from posectl.record.summary import RunSummary
+from posectl.record.trace import Trace
 from posectl.views.animate import plan_frames, render_frames, run_scene, scene_spec
 from posectl.views.plot import make_figure
 
@@ -28,9 +29,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, SavedRun]:
     """The default MuJoCo run (the one the README shows), a kinematic turn on the spot,
     and a timeout far from the goal."""
     folder = tmp_path_factory.mktemp("mujoco")
-    config = load_config()
-    result = run(config)
-    write_run(folder, make_summary(result, config), result.trace)
+    run_to_folder(load_config(), folder)
     files = load_run(folder)
     return {
         "mujoco": SavedRun(folder, files.trace, files.summary),
@@ -77,10 +76,9 @@ def test_the_detector_sees_an_overlap() -> None:
     assert ("over", "under") in overlapping_texts(figure)
 
 
-def _one_run() -> tuple[object, dict[str, object]]:
-    config = KINEMATIC
-    result = run(config)
-    return result.trace, make_summary(result, config)
+def _one_run() -> tuple[Trace, RunSummary]:
+    result = run(KINEMATIC)
+    return result.trace, summary_of(result, KINEMATIC)
 
 
 def test_bench_paths_labels_are_placed_apart() -> None:

@@ -15,11 +15,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-from posectl import load_config, run
+from posectl import load_config
 from posectl.bench import parse_settings, resolve_suite, run_bench
 from posectl.bench.plots import write_figures
-from posectl.record.files import load_run, write_run
-from posectl.record.summary import make_summary
+from posectl.jobs import run_to_folder
+from posectl.record.files import load_run
 from posectl.views.animate import write_animation
 from posectl.views.plot import make_figure
 
@@ -38,22 +38,21 @@ BENCH_SETTINGS = ("bearing", "heading")
 def run_pictures(out: Path) -> dict[str, float | bool | str]:
     """Write run.gif, run.png and run.json of the default run into ``out``; return the
     run's numbers."""
-    config = load_config()
-    result = run(config)
     with tempfile.TemporaryDirectory() as scratch:
         folder = Path(scratch)
-        write_run(folder, make_summary(result, config), result.trace, plot=False)
+        run_to_folder(load_config(), folder)
         saved = load_run(folder)
         write_animation(saved.trace, saved.summary, folder, fmt="gif")
         shutil.copyfile(folder / "animation.gif", out / "run.gif")
 
     make_figure(saved.trace, saved.summary).savefig(out / "run.png", dpi=PLOT_DPI)
+    summary = saved.summary
     numbers: dict[str, float | bool | str] = {
-        "backend": saved.summary["backend"],
-        "reached": saved.summary["reached"],
-        "time_s": round(saved.summary["time_s"], 3),
-        "position_error_m": round(saved.summary["position_error_m"], 5),
-        "heading_error_deg": round(saved.summary["heading_error_deg"], 3),
+        "backend": summary.backend,
+        "reached": summary.reached,
+        "time_s": round(summary.time_s, 3),
+        "position_error_m": round(summary.position_error_m, 5),
+        "heading_error_deg": round(summary.heading_error_deg, 3),
     }
     (out / "run.json").write_text(json.dumps(numbers, indent=2) + "\n")
     size = sum((out / name).stat().st_size for name in README_PICTURES)

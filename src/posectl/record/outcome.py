@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..config import ControlSettings
+from .summary import RunSummary
 
 __all__ = ["GoalCheck", "millimetres"]
 
@@ -47,10 +48,11 @@ class GoalCheck:
     hysteresis_m: float
 
     @classmethod
-    def of(cls, summary: Mapping[str, Any]) -> GoalCheck:
-        """The check of a ``summary.json`` content (the defaults where it has none)."""
+    def of(cls, summary: RunSummary | Mapping[str, Any]) -> GoalCheck:
+        """The check of a run's summary, or of a ``summary.json`` content (the defaults
+        where it has none)."""
         defaults = ControlSettings()
-        config = summary.get("config")
+        config = summary.get("config") if isinstance(summary, Mapping) else summary.config
         control = config.get("control") if isinstance(config, Mapping) else None
         control = control if isinstance(control, Mapping) else {}
 

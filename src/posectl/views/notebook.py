@@ -10,13 +10,13 @@ from __future__ import annotations
 import base64
 import html
 import io
-import math
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Sequence
 
 from matplotlib.figure import Figure
 
+from ..geometry import Pose
 from ..record.outcome import GoalCheck
+from ..record.summary import RunSummary
 from ..record.trace import Trace
 from .scene import pose_label
 
@@ -63,42 +63,35 @@ def html_block(
     )
 
 
-def _pose(summary: Mapping[str, Any], key: str) -> str:
-    pose = summary.get(key) or {}
-    try:
-        return pose_label(float(pose["x"]), float(pose["y"]), float(pose["yaw_deg"]))
-    except (KeyError, TypeError, ValueError):
-        return "?"
-
-
-def run_rows(summary: Mapping[str, Any]) -> tuple[str, list[tuple[str, str]]]:
+def run_rows(summary: RunSummary) -> tuple[str, list[tuple[str, str]]]:
     """The headline and the key numbers of a run, in the command line's words."""
-    reached = bool(summary.get("reached"))
-    time_s = float(summary.get("time_s") or 0.0)
-    where = f"on {summary.get('backend', '?')}, formulation {summary.get('formulation', '?')}"
-    if reached:
-        headline = f"reached the goal in {time_s:.2f} s ({summary.get('steps', '?')} steps) {where}"
+    where = f"on {summary.backend}, formulation {summary.formulation}"
+    if summary.reached:
+        headline = f"reached the goal in {summary.time_s:.2f} s ({summary.steps} steps) {where}"
     else:
-        headline = f"not reached: {summary.get('reason', '?')} at {time_s:.2f} s {where}"
+        headline = f"not reached: {summary.reason} at {summary.time_s:.2f} s {where}"
     check = GoalCheck.of(summary)
-    position = float(summary.get("position_error_m") or math.nan)
+
+    def pose(p: Pose) -> str:
+        return pose_label(p.x, p.y, p.yaw_deg)
+
     rows = [
-        ("start → goal", f"{_pose(summary, 'start')} → {_pose(summary, 'goal')}"),
+        ("start → goal", f"{pose(summary.start)} → {pose(summary.goal)}"),
         ("goal check", check.rule()),
-        ("position error", check.position_text(position, reached)),
-        ("heading error", check.heading_text(float(summary.get("heading_error_deg") or 0.0))),
-        ("path length", f"{float(summary.get('path_length_m') or 0.0):.3f} m"),
-        ("max wheel speed", f"{float(summary.get('max_wheel_speed_rad_s') or 0.0):.2f} rad/s"),
+        ("position error", check.position_text(summary.position_error_m, summary.reached)),
+        ("heading error", check.heading_text(summary.heading_error_deg)),
+        ("path length", f"{summary.path_length_m:.3f} m"),
+        ("max wheel speed", f"{summary.max_wheel_speed_rad_s:.2f} rad/s"),
     ]
-    if summary.get("detail") and not reached:
-        rows.insert(0, ("detail", str(summary["detail"])))
+    if summary.detail and not summary.reached:
+        rows.insert(0, ("detail", summary.detail))
     return headline, rows
 
 
-def run_html(trace: Trace, summary: Mapping[str, Any]) -> str:
+def run_html(trace: Trace, summary: RunSummary) -> str:
     """A run in a notebook: the headline, the key numbers and its figure (plot.png's)."""
     from .plot import make_figure
 
     headline, rows = run_rows(summary)
-    pngs = [figure_png(make_figure(trace, dict(summary)))] if len(trace) else []
-    return html_block(headline, [html_table(rows)], pngs, ok=bool(summary.get("reached")))
+    pngs = [figure_png(make_figure(trace, summary))] if len(trace) else []
+    return html_block(headline, [html_table(rows)], pngs, ok=summary.reached)
