@@ -12,13 +12,38 @@ import math
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
-from .execute import BenchResult, CaseResult
-from .metrics import METRICS
+from .metrics import METRICS, CaseResult
+from .settings import BenchSetting
+from .suites import Suite
 
-__all__ = ["SettingAggregate", "Stat", "aggregate", "aggregate_bench"]
+__all__ = ["BenchRecord", "SettingAggregate", "Stat", "aggregate", "aggregate_bench"]
+
+
+class BenchRecord(Protocol):
+    """What the bench's readers (aggregates, report, figures) take from a bench: a
+    :class:`~posectl.bench.execute.BenchResult`. A protocol, so that the result can
+    hand itself to them (its notebook display) without their importing it."""
+
+    @property
+    def suite(self) -> Suite: ...
+    @property
+    def settings(self) -> tuple[BenchSetting, ...]: ...
+    @property
+    def results(self) -> tuple[CaseResult, ...]: ...
+    @property
+    def jobs(self) -> int: ...
+    @property
+    def wall_time_s(self) -> float: ...
+    @property
+    def external(self) -> tuple[str, ...]: ...
+
+    def of(self, label: str) -> list[CaseResult]:
+        """The results of the setting labelled ``label``, in case order."""
+        ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,6 +121,6 @@ def aggregate(label: str, results: Sequence[CaseResult]) -> SettingAggregate:
     )
 
 
-def aggregate_bench(bench: BenchResult) -> list[SettingAggregate]:
+def aggregate_bench(bench: BenchRecord) -> list[SettingAggregate]:
     """The aggregates of every setting of ``bench``, in the settings' order."""
     return [aggregate(setting.label, bench.of(setting.label)) for setting in bench.settings]

@@ -28,7 +28,7 @@ from .settings import named_variants
 
 if TYPE_CHECKING:
     from .aggregate import SettingAggregate
-    from .execute import CaseResult
+    from .metrics import CaseResult
 
 __all__ = ["bench_command", "command_line_overrides"]
 

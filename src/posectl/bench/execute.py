@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import re
 import signal
 import time
 from collections.abc import Callable, Sequence
@@ -27,16 +26,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..backends import make_backend
 from ..cases import Case
 from ..config import Config
 from ..errors import PosectlError
-from ..geometry import Pose
 from ..jobs import run
 from ..record.trace import Trace
-from .metrics import CaseMetrics, measure, measure_trace
+from .metrics import CaseResult, measure, measure_trace
+from .report import safe_name
 from .settings import BenchSetting
 from .suites import Suite
 from .timing import TimedBackend
@@ -80,34 +78,6 @@ class CaseTask:
 
 
 @dataclass(frozen=True)
-class CaseResult:
-    """The outcome of one case under one setting.
-
-    Attributes
-    ----------
-    setting : str
-        The setting's label.
-    case : Case
-        The case.
-    metrics : CaseMetrics
-        What the run did.
-    path : ndarray
-        The ground-truth path, N x 2, metres (for the suite plots).
-    start, goal : Pose
-        What the run used: the ground-truth pose after the reset, and the goal it
-        drove to. They are the case's own (to the simulator's precision) unless the
-        scene defines the goal (``[coppeliasim] goal_object``).
-    """
-
-    setting: str
-    case: Case
-    metrics: CaseMetrics
-    path: NDArray[np.float64]
-    start: Pose
-    goal: Pose
-
-
-@dataclass(frozen=True)
 class BenchResult:
     """A suite run under each setting.
 
@@ -142,19 +112,14 @@ class BenchResult:
 
     def _repr_html_(self) -> str:
         """How a notebook shows the bench: every setting's numbers side by side and the
-        histograms (:func:`posectl.bench.report.bench_html`)."""
-        from .report import bench_html
+        histograms (:func:`posectl.bench.plots.bench_html`)."""
+        from .plots import bench_html
 
         return bench_html(self)
 
 
 ProgressCallback = Callable[[CaseResult, int, int], None]
 """Called with (the result just finished, results done, results in all)."""
-
-
-def safe_name(text: str) -> str:
-    """``text`` made safe as a file or folder name (letters, digits, ``._=+-``)."""
-    return re.sub(r"[^A-Za-z0-9._=+-]+", "_", text).strip(".") or "_"
 
 
 def default_jobs() -> int:

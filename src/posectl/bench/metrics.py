@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
+from ..cases import Case
 from ..geometry import Pose, end_errors
 from ..loop import RunResult
 from ..record.trace import Trace
@@ -360,3 +361,31 @@ def measure(
         compute_time_us=compute_time_us,
         wall_time_s=result.wall_time_s,
     )
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """The outcome of one case under one setting.
+
+    Attributes
+    ----------
+    setting : str
+        The setting's label.
+    case : Case
+        The case.
+    metrics : CaseMetrics
+        What the run did.
+    path : ndarray
+        The ground-truth path, N x 2, metres (for the suite plots).
+    start, goal : Pose
+        What the run used: the ground-truth pose after the reset, and the goal it
+        drove to. They are the case's own (to the simulator's precision) unless the
+        scene defines the goal (``[coppeliasim] goal_object``).
+    """
+
+    setting: str
+    case: Case
+    metrics: CaseMetrics
+    path: NDArray[np.float64]
+    start: Pose
+    goal: Pose

@@ -19,12 +19,14 @@ from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
 from ..views.labels import freeze_layout, place_labels
-from .execute import BenchResult, CaseResult
-from .report import setting_file_names
+from .aggregate import BenchRecord, aggregate_bench
+from .metrics import CaseResult
+from .report import _backends, setting_file_names
 
 __all__ = [
     "HISTOGRAMS",
     "LABELLED_CASES",
+    "bench_html",
     "histograms_figure",
     "paths_figure",
     "plot_histograms",
@@ -125,7 +127,7 @@ def _label_starts(
                  colors=text_colors, fontsize=7, marks=marks)  # fmt: skip
 
 
-def _histogram(ax: Axes, bench: BenchResult, metric: str, label: str, scale: float) -> None:
+def _histogram(ax: Axes, bench: BenchRecord, metric: str, label: str, scale: float) -> None:
     values = {
         s.label: np.array(
             [v * scale for r in bench.of(s.label) if math.isfinite(v := getattr(r.metrics, metric))]
@@ -152,12 +154,12 @@ def _histogram(ax: Axes, bench: BenchResult, metric: str, label: str, scale: flo
     ax.grid(True, alpha=0.3)
 
 
-def plot_histograms(bench: BenchResult, path: Path) -> None:
+def plot_histograms(bench: BenchRecord, path: Path) -> None:
     """Write :func:`histograms_figure` to ``path`` (PNG)."""
     histograms_figure(bench).savefig(path, dpi=110)
 
 
-def histograms_figure(bench: BenchResult) -> Figure:
+def histograms_figure(bench: BenchRecord) -> Figure:
     """Histograms of :data:`HISTOGRAMS`, one panel each, every setting overlaid on the
     same bins (an Agg canvas of its own). Times count reached runs only."""
     figure = Figure(figsize=(11, 7.5), layout="constrained")
@@ -170,7 +172,7 @@ def histograms_figure(bench: BenchResult) -> Figure:
     return figure
 
 
-def write_figures(out_dir: Path, bench: BenchResult) -> list[Path]:
+def write_figures(out_dir: Path, bench: BenchRecord) -> list[Path]:
     """Write ``paths-SETTING.png`` for every setting and ``histograms.png`` into
     ``out_dir``; returns the files written."""
     names = setting_file_names(bench.settings)
@@ -190,3 +192,27 @@ def write_figures(out_dir: Path, bench: BenchResult) -> list[Path]:
     plot_histograms(bench, target)
     written.append(target)
     return written
+
+
+def bench_html(bench: BenchRecord) -> str:
+    """A bench in a notebook: each setting's reached count, median and p90 of every
+    metric side by side, and the histograms figure."""
+    from ..views.notebook import figure_png, html_block, html_table
+    from .report import setting_rows
+
+    aggregates = aggregate_bench(bench)
+    tables = [setting_rows(a) for a in aggregates]
+    header = ["metric", *(f"{a.label}: median (p90)" for a in aggregates)]
+    rows = [
+        [name, *(f"{t[i][1]} ({t[i][2]})" if t[i][2] else t[i][1] for t in tables)]
+        for i, (name, *_) in enumerate(tables[0])
+    ] if tables else []  # fmt: skip
+    reached = sum(a.reached for a in aggregates)
+    headline = (
+        f"posectl bench: {bench.suite.name}, {reached}/{len(bench.results)} runs reached "
+        f"({len(bench.suite.cases)} cases × {len(bench.settings)} settings on "
+        f"{', '.join(_backends(bench))})"
+    )
+    pngs = [figure_png(histograms_figure(bench))] if bench.results else []
+    return html_block(headline, [html_table(rows, header)], pngs,
+                      ok=reached == len(bench.results))  # fmt: skip

@@ -23,6 +23,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -30,8 +31,7 @@ from .. import __version__
 from ..geometry import Pose
 from ..record.files import prepare_out_dir
 from ..record.summary import _json_safe
-from .aggregate import SettingAggregate, aggregate_bench
-from .execute import BenchResult, safe_name
+from .aggregate import BenchRecord, SettingAggregate
 from .metrics import METRICS, CaseMetrics, Metric
 from .settings import BenchSetting, differences
 
@@ -42,10 +42,10 @@ __all__ = [
     "CASES_JSON",
     "REPORT_MD",
     "aggregate_records",
-    "bench_html",
     "case_records",
     "external_notes",
     "markdown_report",
+    "safe_name",
     "setting_file_names",
     "setting_rows",
     "write_bench",
@@ -58,6 +58,11 @@ SETTINGS_DIR = "settings"
 
 _POSE_COLUMNS = ("start_x", "start_y", "start_yaw_deg", "goal_x", "goal_y", "goal_yaw_deg")
 _RUN_POSE_COLUMNS = tuple(f"run_{name}" for name in _POSE_COLUMNS)
+
+
+def safe_name(text: str) -> str:
+    """``text`` made safe as a file or folder name (letters, digits, ``._=+-``)."""
+    return re.sub(r"[^A-Za-z0-9._=+-]+", "_", text).strip(".") or "_"
 
 
 def setting_file_names(settings: tuple[BenchSetting, ...]) -> dict[str, str]:
@@ -74,7 +79,7 @@ def setting_file_names(settings: tuple[BenchSetting, ...]) -> dict[str, str]:
     return names
 
 
-def case_records(bench: BenchResult) -> list[dict[str, Any]]:
+def case_records(bench: BenchRecord) -> list[dict[str, Any]]:
     """One flat record per (setting, case), in result order (NaN where undefined)."""
     records = []
     for result in bench.results:
@@ -127,7 +132,7 @@ def _write_json(path: Path, content: Any) -> None:
     path.write_text(json.dumps(_json_safe(content), indent=2, ensure_ascii=False) + "\n")
 
 
-def _backends(bench: BenchResult) -> list[str]:
+def _backends(bench: BenchRecord) -> list[str]:
     return sorted({setting.config.run.backend for setting in bench.settings})
 
 
@@ -167,7 +172,7 @@ def _differences_text(setting: BenchSetting) -> str:
     return ", ".join(f"{key} = {json.dumps(value)}" for key, value in changed.items())
 
 
-def external_notes(bench: BenchResult) -> list[str]:
+def external_notes(bench: BenchRecord) -> list[str]:
     """A sentence per setting whose simulator lives outside this process (its cases
     ran one at a time, whatever the number of jobs)."""
     return [
@@ -179,7 +184,7 @@ def external_notes(bench: BenchResult) -> list[str]:
 
 
 def markdown_report(
-    bench: BenchResult,
+    bench: BenchRecord,
     aggregates: list[SettingAggregate],
     figures: list[Path] | None = None,
 ) -> str:
@@ -240,7 +245,7 @@ def markdown_report(
 
 def write_bench(
     out_dir: Path,
-    bench: BenchResult,
+    bench: BenchRecord,
     aggregates: list[SettingAggregate],
     *,
     figures: list[Path] | None = None,
@@ -310,27 +315,3 @@ def write_bench(
     report.write_text(markdown_report(bench, aggregates, figures))
     written.append(report)
     return written
-
-
-def bench_html(bench: BenchResult) -> str:
-    """A bench in a notebook: each setting's reached count, median and p90 of every
-    metric side by side, and the histograms figure."""
-    from ..views.notebook import figure_png, html_block, html_table
-    from .plots import histograms_figure
-
-    aggregates = aggregate_bench(bench)
-    tables = [setting_rows(a) for a in aggregates]
-    header = ["metric", *(f"{a.label}: median (p90)" for a in aggregates)]
-    rows = [
-        [name, *(f"{t[i][1]} ({t[i][2]})" if t[i][2] else t[i][1] for t in tables)]
-        for i, (name, *_) in enumerate(tables[0])
-    ] if tables else []  # fmt: skip
-    reached = sum(a.reached for a in aggregates)
-    headline = (
-        f"posectl bench: {bench.suite.name}, {reached}/{len(bench.results)} runs reached "
-        f"({len(bench.suite.cases)} cases × {len(bench.settings)} settings on "
-        f"{', '.join(_backends(bench))})"
-    )
-    pngs = [figure_png(histograms_figure(bench))] if bench.results else []
-    return html_block(headline, [html_table(rows, header)], pngs,
-                      ok=reached == len(bench.results))  # fmt: skip
