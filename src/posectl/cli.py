@@ -20,6 +20,7 @@ import click
 from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
 from . import __version__, console
+from .cli_doctor import doctor_command
 from .config import Config, RunSettings
 from .console import ProgressLine
 from .errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, BackendError, PosectlError
@@ -253,13 +254,15 @@ cli.add_command(animate_command)
 from .bench.command import bench_command  # noqa: E402 - it builds on the options above
 
 cli.add_command(bench_command())
+cli.add_command(doctor_command)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``posectl`` console command; returns the exit status."""
     try:
-        status = cli.main(args=list(argv) if argv is not None else None, prog_name="posectl",
-                          standalone_mode=False)  # fmt: skip
+        with console.library_warnings():
+            status = cli.main(args=list(argv) if argv is not None else None,
+                              prog_name="posectl", standalone_mode=False)  # fmt: skip
     except click.exceptions.UsageError as exc:
         console.err.print(f"posectl: error: {exc.format_message()}", markup=False)
         return EXIT_USAGE
