@@ -116,7 +116,7 @@ def run(
     plant = make_backend(config) if backend is None else backend
     try:
         scene_goal = plant.scene_goal()
-        return drive(
+        result = drive(
             plant,
             make_controller(config, plant.robot),
             config.goal if scene_goal is None else None,
@@ -126,6 +126,8 @@ def run(
             realtime=config.run.realtime,
             on_step=on_step,
         )
+        result.config = config.to_dict()  # what it ran with, for its display
+        return result
     finally:
         if owned:
             plant.close()
@@ -209,6 +211,12 @@ class FolderRun:
     summary: RunSummary
     folder: Path
     files: list[Path]
+
+    def _repr_html_(self) -> str:
+        """How a notebook shows the run: its summary as written and its figure."""
+        from .views.notebook import run_html
+
+        return run_html(self.result.trace, self.summary)
 
     @property
     def exit_status(self) -> int:

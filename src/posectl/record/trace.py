@@ -195,7 +195,8 @@ class Trace:
         elif all(name in header for name in CORE_COLUMNS):
             layout, names = None, header
         else:
-            raise ValueError(f"{path}: not a posectl trace (unexpected header)")
+            # The caller names the file: this says only what is wrong in it.
+            raise ValueError(f"unexpected header; expected {', '.join(CORE_COLUMNS[:4])}, …")
         mode_index = header.index("mode")
         mode_names = list(modes)
         data: dict[str, NDArray[np.float64] | NDArray[np.int8]] = {}
