@@ -98,10 +98,12 @@ class ProgressLine:
                     err.print(self.describe(), markup=False, highlight=False)
 
     def __enter__(self) -> Self:
-        if self.progress is not None:
+        # The live display only on a terminal: elsewhere rich would leave an empty line
+        # behind where the transient display was.
+        if self.progress is not None and not self._plain:
             self.progress.start()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self.progress is not None:
+        if self.progress is not None and not self._plain:
             self.progress.stop()
