@@ -218,7 +218,8 @@ def mujoco_batch_against_single(cases: tuple[Case, ...]) -> None:
         f"({single_cpu:,.0f} per CPU second)"
     )
     print(
-        f"MuJoCo batch of {len(cases)} ({backend.threads} threads)       {batch_wall:12,.0f} control "
+        f"MuJoCo batch of {len(cases)} ({backend.threads} threads)       {batch_wall:12,.0f} "
+        "control "
         f"steps/s ({batch_wall / single_wall:.2f}x; {batch_cpu:,.0f} per CPU second, "
         f"{batch_cpu / single_cpu:.2f}x per core; traces kept, as the sweep keeps them)"
     )
