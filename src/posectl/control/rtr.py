@@ -1,0 +1,239 @@
+"""Rotate-translate-rotate, closed on the measured pose in every phase.
+
+Turn on the spot to face the goal position (or to face away from it, when driving
+backwards is quicker), drive straight to it, turn on the spot to the goal heading.
+Each phase is a feedback law on the pose measured at every step, so the plan survives
+a plant that does not follow the commands exactly (MuJoCo's inertia and caster,
+CoppeliaSim); open loop, the same plan ends wherever the plant's errors put it.
+
+Speeds follow trapezoidal profiles in wheel space: with u the wheels' common
+(forward) part and s their differential (turning) part, phi_r = u + s and
+phi_l = u - s, each is
+
+    min(phi_max, brake_speed(remaining wheel angle, a, dt))
+
+and each wheel changes by at most a * dt per step (a the wheel acceleration,
+:func:`~posectl.control.common.brake_speed` the fastest speed that still stops within
+the remaining angle). While translating, the heading is held on the goal's bearing by
+s = min(.., k_heading * L * error / R), and u gets what the wheel limit leaves,
+|u| <= phi_max - |s|.
+
+The direction of travel is chosen once, at the first step, as the one whose profiled
+three-segment time is shorter. A position that drifts out of e_tol (+ a latch band)
+during the final turn (or out of e_tol once the heading is met) sends the robot back
+to the first phase.
+
+:func:`rtr_step` is also the kernel of :mod:`posectl.control.fastest`, which runs it at
+the plant's own limits, starts driving as soon as the rest of the turn fits in one
+step, and steers deadbeat.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..kernels import jitable, select
+from .common import (
+    PI,
+    ControlSetup,
+    brake_speed,
+    command,
+    drifted,
+    gain,
+    goal_reached,
+    rate_limit,
+    validate_gains,
+    wrap,
+)
+from .contract import Command, FloatArray
+
+__all__ = [
+    "MODES",
+    "RtrController",
+    "RtrGains",
+    "plan_time",
+    "rtr_step",
+    "rtr_warnings",
+    "segment_time",
+]
+
+MODES = ("rotate", "translate", "final-rotate", "reached", "stop")
+STEER_RADIUS_M = 0.1
+"""Closer than this to the goal the translation stops steering at the bearing, which
+is ill-posed at the goal itself, metres."""
+
+
+@dataclass(frozen=True)
+class RtrGains:
+    """Gains of rotate-translate-rotate ([control.rtr])."""
+
+    wheel_accel_rad_s2: float = gain(
+        10.0,
+        "rad/s^2",
+        "wheel acceleration of the trapezoidal profiles",
+        minimum=0.0,
+        exclusive=True,
+    )
+    k_heading: float = gain(
+        4.0,
+        "1/s",
+        "heading hold while translating: omega = k_heading * bearing error",
+        minimum=0.0,
+    )
+
+    def __post_init__(self) -> None:
+        validate_gains(self)
+
+
+def rtr_warnings(gains: RtrGains, setup: ControlSetup) -> list[str]:
+    """Why ``gains`` may not work as meant on ``setup``, one sentence each."""
+    out = []
+    if gains.wheel_accel_rad_s2 > setup.wheel_accel_max_rad_s2:
+        out.append(
+            f"wheel_accel_rad_s2 = {gains.wheel_accel_rad_s2:g} is above the plant's wheel "
+            f"acceleration {setup.wheel_accel_max_rad_s2:g} rad/s^2: the robot cannot follow "
+            "the profile and overshoots each stop"
+        )
+    if gains.k_heading * setup.dt_s >= 1.0:
+        out.append(
+            f"k_heading * dt = {gains.k_heading * setup.dt_s:g} >= 1: the heading hold "
+            "overshoots the bearing at every step"
+        )
+    return out
+
+
+@jitable
+def segment_time(wheel_angle: Any, wheel_max: Any, accel: Any) -> Any:
+    """Time (s) to turn a wheel by ``wheel_angle`` rad from rest to rest at speeds up to
+    ``wheel_max`` rad/s and accelerations up to ``accel`` rad/s^2 (a trapezoid; a
+    triangle when the angle is too short to reach full speed)."""
+    full = wheel_max * wheel_max / accel  # 0 when accel is inf
+    trapezoid = wheel_angle / wheel_max + wheel_max / accel
+    triangle = 2.0 * np.sqrt(wheel_angle / accel)
+    return select(wheel_angle >= full, trapezoid, triangle)
+
+
+@jitable
+def plan_time(
+    rho: Any, first: Any, last: Any, accel: Any, wheel_max: Any, ratio: Any, wheel_radius: Any
+) -> Any:
+    """Time (s) of turning by ``first`` rad, driving ``rho`` m, turning by ``last`` rad,
+    each a profiled segment (``ratio`` = L / R turns body angles into wheel angles)."""
+    return (
+        segment_time(np.abs(wrap(first)) * ratio, wheel_max, accel)
+        + segment_time(rho / wheel_radius, wheel_max, accel)
+        + segment_time(np.abs(wrap(last)) * ratio, wheel_max, accel)
+    )
+
+
+@jitable
+def rtr_step(
+    x: Any, y: Any, yaw: Any, gx: Any, gy: Any, gyaw: Any,
+    phase: Any, direction: Any, prev_r: Any, prev_l: Any,
+    accel: Any, k_steer: Any, align: Any, blend: Any,
+    wheel_radius: Any, half_track: Any, wheel_max: Any, dt: Any, e_tol: Any, yaw_tol: Any,
+) -> tuple[Any, ...]:  # fmt: skip
+    """One step of rotate-translate-rotate for robots at (x, y, yaw) driving to (gx, gy, gyaw).
+
+    State: ``phase`` 0 (first step) / 1 rotate / 2 translate / 3 final rotate;
+    ``direction`` +1 forwards / -1 backwards (chosen at the first step); ``prev_r``,
+    ``prev_l`` the wheel speeds commanded last step (rad/s). Parameters: ``accel``
+    the wheel acceleration planned with (rad/s^2, may be inf), ``k_steer`` the
+    heading hold (1/s, may be inf: deadbeat), ``align`` the bearing error (rad) at
+    which translation starts, ``blend`` 1 to start translating while the turn still
+    runs out (else 0: the turn must have stopped). Returns (phi_r, phi_l rad/s,
+    mode, done, phase, direction, rho m, heading error rad).
+    """
+    dx, dy = gx - x, gy - y
+    rho = np.hypot(dx, dy)
+    bearing = np.arctan2(dy, dx)
+    e_yaw = wrap(gyaw - yaw)
+    stop_change = accel * dt
+    ratio = half_track / wheel_radius
+
+    # The direction of travel, once: the shorter of the two profiled plans.
+    forwards = plan_time(rho, bearing - yaw, gyaw - bearing, accel, wheel_max, ratio, wheel_radius)
+    backwards = plan_time(
+        rho, bearing + PI - yaw, gyaw - bearing - PI, accel, wheel_max, ratio, wheel_radius
+    )
+    first_step = phase == 0.0
+    direction = select(first_step, select(backwards < forwards, -1.0, 1.0), direction)
+    phase = select(first_step, select(rho <= e_tol, 3.0, 1.0), phase)
+
+    heading = yaw + select(direction < 0.0, PI, 0.0)
+    e_bearing = wrap(bearing - heading)
+    along = (dx * np.cos(heading) + dy * np.sin(heading)) / wheel_radius  # wheel rad
+    spin_prev = 0.5 * (prev_r - prev_l)
+    drive_prev = 0.5 * (prev_r + prev_l)
+    can_stop_spin = np.abs(spin_prev) <= stop_change * (1.0 + 1e-9)
+    can_stop = np.maximum(np.abs(prev_r), np.abs(prev_l)) <= stop_change * (1.0 + 1e-9)
+
+    # Phase changes; several may happen in one step, so no step idles.
+    aligned = (np.abs(e_bearing) <= align) & ((blend > 0.5) | can_stop_spin)
+    phase = select((phase == 1.0) & aligned, 2.0, phase)
+    arrived = (np.abs(along) * wheel_radius <= 0.25 * e_tol) & (
+        np.abs(drive_prev) <= stop_change * (1.0 + 1e-9)
+    )
+    phase = select((phase == 2.0) & arrived, select(rho <= e_tol, 3.0, 1.0), phase)
+    phase = select((phase == 3.0) & drifted(rho, e_yaw, e_tol, yaw_tol), 1.0, phase)
+
+    # Turning part s of the wheels: towards the bearing (rotate, translate) or the goal
+    # heading (final rotate), within the wheel limit and the stopping profile.
+    turn_error = select(phase == 3.0, e_yaw, e_bearing)
+    steer = select((phase == 2.0) & (rho < STEER_RADIUS_M), 0.0, 1.0)
+    turn_angle = np.abs(turn_error) * ratio * steer
+    spin = np.minimum(wheel_max, brake_speed(turn_angle, accel, dt))
+    spin = select(phase == 2.0, np.minimum(spin, k_steer * turn_angle), spin)
+    spin = select(turn_error < 0.0, -spin, spin)
+    # Driving part u: along the heading, with what the wheel limit leaves; in the final
+    # turn it holds the position along the heading (against creep and drift).
+    drive = np.minimum(wheel_max - np.abs(spin), brake_speed(np.abs(along), accel, dt))
+    drive = select(phase >= 2.0, select(along < 0.0, -drive, drive), 0.0) * direction
+
+    phi_r = rate_limit(drive + spin, prev_r, stop_change)
+    phi_l = rate_limit(drive - spin, prev_l, stop_change)
+    done = goal_reached(rho, e_yaw, e_tol, yaw_tol) & can_stop
+    mode = select(done, 3, phase - 1.0)
+    return phi_r, phi_l, mode, done, phase, direction, rho, turn_error
+
+
+class RtrController:
+    """Rotate-translate-rotate for N robots with trapezoidal wheel profiles (module doc)."""
+
+    name = "rtr"
+    modes = MODES
+    columns = ("rho", "turn_error", "direction")
+
+    def __init__(self, setup: ControlSetup, gains: RtrGains | None = None) -> None:
+        self.setup = setup
+        self.gains = gains or RtrGains()
+        self._state = np.zeros((4, 0))
+
+    def _law(self) -> tuple[Any, Any, Any, Any]:
+        """(accel rad/s^2, k_steer 1/s, align rad, blend) for :func:`rtr_step`."""
+        return self.gains.wheel_accel_rad_s2, self.gains.k_heading, self.setup.yaw_tol_rad, 0.0
+
+    def reset(self, goals: FloatArray) -> None:
+        self._state = np.zeros((4, goals.shape[0]))
+
+    def step(self, poses: FloatArray, goals: FloatArray) -> Command:
+        s = self.setup
+        if self._state.shape[1] != poses.shape[0]:
+            self.reset(goals)
+        phase, direction, prev_r, prev_l = self._state
+        accel, k_steer, align, blend = self._law()
+        out = rtr_step(
+            poses[:, 0], poses[:, 1], poses[:, 2], goals[:, 0], goals[:, 1], goals[:, 2],
+            phase, direction, prev_r, prev_l,
+            accel, k_steer, align, blend,
+            s.robot.wheel_radius, s.robot.half_track, s.wheel_speed_max_rad_s, s.dt_s,
+            s.e_tol_m, s.yaw_tol_rad,
+        )  # fmt: skip
+        phi_r, phi_l, mode, done, phase, direction, rho, turn_error = out
+        phi_r, phi_l = select(done, 0.0, phi_r), select(done, 0.0, phi_l)
+        self._state = np.stack([phase, direction, phi_r, phi_l])
+        columns = {"rho": rho, "turn_error": turn_error, "direction": direction}
+        return command(phi_r, phi_l, s.robot, mode, done, 1.0, columns)
