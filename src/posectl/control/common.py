@@ -64,6 +64,10 @@ class ControlSetup:
     wheel_accel_max_rad_s2 : float
         The plant's wheel acceleration limit, rad/s^2 (``inf``: the wheels follow a
         command at once, as on the kinematic backend without a limit).
+    response_lag_s : float
+        How long the plant's wheels take on average to follow a new speed command,
+        seconds: 0 where they change at once at the step (the kinematic backend), about
+        dt / 2 where they ramp through the step (MuJoCo's torque-limited servos).
     """
 
     robot: DiffDriveRobot
@@ -72,12 +76,15 @@ class ControlSetup:
     yaw_tol_rad: float = math.radians(1.0)
     wheel_speed_max_rad_s: float = 10.0
     wheel_accel_max_rad_s2: float = math.inf
+    response_lag_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "e_tol_m", "yaw_tol_rad", "wheel_speed_max_rad_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} = {value!r}: expected a finite number > 0")
+        if not (math.isfinite(self.response_lag_s) and self.response_lag_s >= 0.0):
+            raise ValueError(f"response_lag_s = {self.response_lag_s!r}: expected >= 0")
         if not self.wheel_accel_max_rad_s2 > 0.0:
             raise ValueError(
                 f"wheel_accel_max_rad_s2 = {self.wheel_accel_max_rad_s2!r}: "

@@ -10,13 +10,14 @@ Speeds follow trapezoidal profiles in wheel space: with u the wheels' common
 (forward) part and s their differential (turning) part, phi_r = u + s and
 phi_l = u - s, each is
 
-    min(phi_max, brake_speed(remaining wheel angle, a, dt))
+    min(phi_max, brake_speed(remaining wheel angle - lag * speed, a, dt))
 
-and each wheel changes by at most a * dt per step (a the wheel acceleration,
-:func:`~posectl.control.common.brake_speed` the fastest speed that still stops within
-the remaining angle). While translating, the heading is held on the goal's bearing by
-s = min(.., k_heading * L * error / R), and u gets what the wheel limit leaves,
-|u| <= phi_max - |s|.
+and each wheel changes by at most a * dt per step, the turning part served first
+(a the wheel acceleration, :func:`~posectl.control.common.brake_speed` the fastest
+speed that still stops within the remaining angle, lag the plant's response lag, in
+which the wheels still turn at the old speed). While translating, the heading is
+held on the goal's bearing by s = min(.., k_heading * L * error / R), and u gets what
+the wheel limit leaves, |u| <= phi_max - |s|.
 
 The direction of travel is chosen once, at the first step, as the one whose profiled
 three-segment time is shorter. A position that drifts out of e_tol (+ a latch band)
@@ -133,7 +134,7 @@ def plan_time(
 def rtr_step(
     x: Any, y: Any, yaw: Any, gx: Any, gy: Any, gyaw: Any,
     phase: Any, direction: Any, prev_r: Any, prev_l: Any,
-    accel: Any, k_steer: Any, align: Any, blend: Any,
+    accel: Any, k_steer: Any, align: Any, blend: Any, lag: Any,
     wheel_radius: Any, half_track: Any, wheel_max: Any, dt: Any, e_tol: Any, yaw_tol: Any,
 ) -> tuple[Any, ...]:  # fmt: skip
     """One step of rotate-translate-rotate for robots at (x, y, yaw) driving to (gx, gy, gyaw).
@@ -144,7 +145,8 @@ def rtr_step(
     the wheel acceleration planned with (rad/s^2, may be inf), ``k_steer`` the
     heading hold (1/s, may be inf: deadbeat), ``align`` the bearing error (rad) at
     which translation starts, ``blend`` 1 to start translating while the turn still
-    runs out (else 0: the turn must have stopped). Returns (phi_r, phi_l rad/s,
+    runs out (else 0: the turn must have stopped), ``lag`` the plant's response lag
+    (s: how long the wheels take to follow a command, on average). Returns (phi_r, phi_l rad/s,
     mode, done, phase, direction, rho m, heading error rad).
     """
     dx, dy = gx - x, gy - y
@@ -185,16 +187,28 @@ def rtr_step(
     turn_error = select(phase == 3.0, e_yaw, e_bearing)
     steer = select((phase == 2.0) & (rho < STEER_RADIUS_M), 0.0, 1.0)
     turn_angle = np.abs(turn_error) * ratio * steer
-    spin = np.minimum(wheel_max, brake_speed(turn_angle, accel, dt))
+    # The plant still covers lag * (speed now) of each remaining angle before it follows.
+    spin = np.minimum(wheel_max, brake_speed(turn_angle - lag * np.abs(spin_prev), accel, dt))
     spin = select(phase == 2.0, np.minimum(spin, k_steer * turn_angle), spin)
     spin = select(turn_error < 0.0, -spin, spin)
     # Driving part u: along the heading, with what the wheel limit leaves; in the final
     # turn it holds the position along the heading (against creep and drift).
-    drive = np.minimum(wheel_max - np.abs(spin), brake_speed(np.abs(along), accel, dt))
+    drive = np.minimum(
+        wheel_max - np.abs(spin), brake_speed(np.abs(along) - lag * np.abs(drive_prev), accel, dt)
+    )
     drive = select(phase >= 2.0, select(along < 0.0, -drive, drive), 0.0) * direction
 
-    phi_r = rate_limit(drive + spin, prev_r, stop_change)
-    phi_l = rate_limit(drive - spin, prev_l, stop_change)
+    # Each wheel changes by at most a * dt, |du| + |ds| <= a dt: while translating the
+    # turning part first (the heading must not overshoot), else the driving part first
+    # (the position must not creep while turning on the spot).
+    translating = phase == 2.0
+    spin_first = rate_limit(spin, spin_prev, stop_change)
+    drive_then = rate_limit(drive, drive_prev, stop_change - np.abs(spin_first - spin_prev))
+    drive_first = rate_limit(drive, drive_prev, stop_change)
+    spin_then = rate_limit(spin, spin_prev, stop_change - np.abs(drive_first - drive_prev))
+    spin = select(translating, spin_first, spin_then)
+    drive = select(translating, drive_then, drive_first)
+    phi_r, phi_l = drive + spin, drive - spin
     done = goal_reached(rho, e_yaw, e_tol, yaw_tol) & can_stop
     mode = select(done, 3, phase - 1.0)
     return phi_r, phi_l, mode, done, phase, direction, rho, turn_error
@@ -225,10 +239,11 @@ class RtrController:
             self.reset(goals)
         phase, direction, prev_r, prev_l = self._state
         accel, k_steer, align, blend = self._law()
+        lag = s.response_lag_s
         out = rtr_step(
             poses[:, 0], poses[:, 1], poses[:, 2], goals[:, 0], goals[:, 1], goals[:, 2],
             phase, direction, prev_r, prev_l,
-            accel, k_steer, align, blend,
+            accel, k_steer, align, blend, lag,
             s.robot.wheel_radius, s.robot.half_track, s.wheel_speed_max_rad_s, s.dt_s,
             s.e_tol_m, s.yaw_tol_rad,
         )  # fmt: skip
