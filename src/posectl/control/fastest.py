@@ -73,7 +73,7 @@ def fastest_warnings(gains: FastestGains, setup: ControlSetup) -> list[str]:
 class FastestController(RtrController):
     """Rotate-translate-rotate at the plant's limits, blended (see the module docstring)."""
 
-    name = "fastest"
+    name: str = "fastest"
 
     def __init__(self, setup: ControlSetup, gains: FastestGains | None = None) -> None:
         super().__init__(setup)

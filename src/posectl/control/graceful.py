@@ -174,9 +174,9 @@ def graceful_step(
 class GracefulController:
     """Park & Kuipers' graceful law for N robots, as Nav2 runs it (module docstring)."""
 
-    name = "graceful"
-    modes = MODES
-    columns = ("r", "kappa")
+    name: str = "graceful"
+    modes: tuple[str, ...] = MODES
+    columns: tuple[str, ...] = ("r", "kappa")
 
     def __init__(self, setup: ControlSetup, gains: GracefulGains | None = None) -> None:
         self.setup = setup

@@ -75,9 +75,9 @@ class PolarGains:
         validate_gains(self)
 
 
-def polar_warnings(gains: PolarGains, dt_s: float) -> list[str]:
+def polar_warnings(gains: PolarGains, setup: ControlSetup) -> list[str]:
     """Why ``gains`` are outside the polar law's stability region, one sentence each."""
-    k_rho, k_alpha, k_beta = gains.k_rho, gains.k_alpha, gains.k_beta
+    k_rho, k_alpha, k_beta, dt_s = gains.k_rho, gains.k_alpha, gains.k_beta, setup.dt_s
     out = []
     if k_beta >= 0.0:
         out.append(
@@ -149,9 +149,9 @@ def polar_step(
 class PolarController:
     """The polar law for N robots (see the module's docstring)."""
 
-    name = "polar"
-    modes = MODES
-    columns = ("rho", "alpha", "beta", "direction")
+    name: str = "polar"
+    modes: tuple[str, ...] = MODES
+    columns: tuple[str, ...] = ("rho", "alpha", "beta", "direction")
 
     def __init__(self, setup: ControlSetup, gains: PolarGains | None = None) -> None:
         self.setup = setup

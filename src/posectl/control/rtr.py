@@ -208,6 +208,9 @@ def rtr_step(
     spin_then = rate_limit(spin, spin_prev, stop_change - np.abs(drive_first - drive_prev))
     spin = select(translating, spin_first, spin_then)
     drive = select(translating, drive_then, drive_first)
+    # The wheel limit is hard: the driving part yields where the two parts add up past it.
+    room = np.maximum(wheel_max - np.abs(spin), 0.0)
+    drive = np.clip(drive, -room, room)
     phi_r, phi_l = drive + spin, drive - spin
     done = goal_reached(rho, e_yaw, e_tol, yaw_tol) & can_stop
     mode = select(done, 3, phase - 1.0)
@@ -217,9 +220,9 @@ def rtr_step(
 class RtrController:
     """Rotate-translate-rotate for N robots with trapezoidal wheel profiles (module doc)."""
 
-    name = "rtr"
-    modes = MODES
-    columns = ("rho", "turn_error", "direction")
+    name: str = "rtr"
+    modes: tuple[str, ...] = MODES
+    columns: tuple[str, ...] = ("rho", "turn_error", "direction")
 
     def __init__(self, setup: ControlSetup, gains: RtrGains | None = None) -> None:
         self.setup = setup

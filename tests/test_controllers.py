@@ -1,0 +1,254 @@
+"""The controllers beyond the lecture law (polar, graceful, rtr, fastest): each reaches
+every reference case and 200 seeded random cases on the kinematic backend and the
+reference cases on MuJoCo, within the Euclidean e_tol and yaw_tol; polar never
+reverses; the gain checks; the kernels against hand-worked numbers; batch and single
+steps agree."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from posectl.backends.base import Backend
+from posectl.backends.kinematic import KinematicBackend
+from posectl.cases import REFERENCE_CASES, Case, random_cases
+from posectl.control.common import (
+    ControlSetup,
+    brake_speed,
+    common_scale,
+    rate_limit,
+    wrap,
+)
+from posectl.control.contract import Controller
+from posectl.control.fastest import FastestGains, fastest_warnings
+from posectl.control.graceful import GracefulGains, graceful_warnings
+from posectl.control.laws import LAWS, build_law, gains_from
+from posectl.control.polar import PolarGains, polar_warnings
+from posectl.control.rtr import RtrGains, rtr_warnings, segment_time
+from posectl.robot import P3DX
+
+NAMES = tuple(LAWS)
+SETUP = ControlSetup(P3DX)
+
+
+@dataclass
+class Outcome:
+    reached: bool
+    time_s: float
+    final: tuple[float, float, float]
+    v: list[float]
+
+
+def drive_case(controller: Controller, backend: Backend, case: Case, limit_s: float) -> Outcome:
+    """Drive one case on a real backend through the controller contract (N = 1)."""
+    pose = backend.reset(case.start_pose)
+    goal = case.goal_pose
+    goals = np.array([[goal.x, goal.y, goal.yaw]])
+    controller.reset(goals)
+    v: list[float] = []
+    while backend.time < limit_s:
+        pose = backend.localize()
+        command = controller.step(np.array([[pose.x, pose.y, pose.yaw]]), goals)
+        assert command.wheels.shape == (1, 2) and command.done.shape == (1,)
+        if command.done[0]:
+            truth = backend.ground_truth()
+            return Outcome(True, backend.time, (truth.x, truth.y, truth.yaw), v)
+        assert np.max(np.abs(command.wheels)) <= SETUP.wheel_speed_max_rad_s + 1e-9
+        backend.command(*command.wheels[0])
+        v.append(float(command.v[0]))
+        backend.step()
+    truth = backend.ground_truth()
+    return Outcome(False, backend.time, (truth.x, truth.y, truth.yaw), v)
+
+
+def assert_within_tolerance(outcome: Outcome, case: Case) -> None:
+    goal = case.goal_pose
+    assert outcome.reached, case.name
+    x, y, yaw = outcome.final
+    assert math.hypot(x - goal.x, y - goal.y) <= SETUP.e_tol_m + 1e-9, case.name
+    assert abs(float(wrap(goal.yaw - yaw))) <= SETUP.yaw_tol_rad + 1e-9, case.name
+
+
+# -- every controller reaches every case ------------------------------------------------
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reaches_every_reference_case_on_the_kinematic_backend(name: str) -> None:
+    backend = KinematicBackend(P3DX)
+    controller = build_law(name, SETUP)
+    for case in REFERENCE_CASES:
+        assert_within_tolerance(drive_case(controller, backend, case, 120.0), case)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reaches_200_random_cases_on_the_kinematic_backend(name: str) -> None:
+    backend = KinematicBackend(P3DX)
+    controller = build_law(name, SETUP)
+    for case in random_cases(200, 0):
+        assert_within_tolerance(drive_case(controller, backend, case, 120.0), case)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reaches_every_reference_case_on_mujoco(name: str) -> None:
+    from posectl.backends.mujoco import MujocoBackend
+
+    backend = MujocoBackend()
+    setup = ControlSetup(
+        backend.robot, wheel_accel_max_rad_s2=23.5, response_lag_s=0.5 * backend.dt
+    )
+    controller = build_law(name, setup)
+    for case in REFERENCE_CASES:
+        assert_within_tolerance(drive_case(controller, backend, case, 120.0), case)
+
+
+def test_fastest_meets_the_bound_on_the_easy_cases() -> None:
+    # Straight ahead and a turn on the spot: T_LB is reachable up to one landing step
+    # and one step to see the goal reached; the goal check accepts a stop up to e_tol
+    # (or yaw_tol) short of the goal, so a run may end that much before the bound.
+    backend = KinematicBackend(P3DX)
+    controller = build_law("fastest", SETUP)
+    speed = P3DX.wheel_radius * SETUP.wheel_speed_max_rad_s
+    for case, bound in (
+        (REFERENCE_CASES[0], 2.0 / speed),
+        (REFERENCE_CASES[8], P3DX.half_track * math.pi / speed),
+    ):
+        outcome = drive_case(controller, backend, case, 60.0)
+        early = max(SETUP.e_tol_m, P3DX.half_track * SETUP.yaw_tol_rad) / speed
+        assert outcome.reached
+        assert bound - early <= outcome.time_s <= bound + 2 * SETUP.dt_s + 1e-9
+
+
+# -- polar: the direction of travel is chosen once ---------------------------------------
+
+
+def test_polar_never_reverses_its_direction_of_travel() -> None:
+    backend = KinematicBackend(P3DX)
+    controller = build_law("polar", SETUP)
+    backwards = 0
+    for case in [*REFERENCE_CASES, *random_cases(200, 0)]:
+        outcome = drive_case(controller, backend, case, 120.0)
+        signs = {np.sign(v) for v in outcome.v if abs(v) > 1e-3}
+        assert len(signs) <= 1, case.name
+        backwards += signs == {-1.0}
+    assert backwards > 0  # goals behind are driven to backwards
+
+
+def test_polar_chooses_backwards_for_a_goal_behind() -> None:
+    controller = build_law("polar", SETUP)
+    goals = np.array([[-2.0, 0.0, 0.0]])
+    controller.reset(goals)
+    command = controller.step(np.zeros((1, 3)), goals)
+    assert command.v[0] < 0.0 and command.columns["direction"][0] == -1.0
+
+
+def test_polar_scales_both_wheels_by_one_factor() -> None:
+    controller = build_law("polar", SETUP)
+    goals = np.array([[50.0, 20.0, 1.0]])
+    controller.reset(goals)
+    command = controller.step(np.array([[0.0, 0.0, 0.3]]), goals)
+    gains = PolarGains()
+    dx, dy = 50.0, 20.0
+    alpha = math.atan2(dy, dx) - 0.3
+    beta = 1.0 - 0.3 - alpha
+    v, omega = gains.k_rho * math.hypot(dx, dy), gains.k_alpha * alpha + gains.k_beta * beta
+    # the curvature omega / v is the law's, the fastest wheel at the limit
+    assert command.omega[0] / command.v[0] == pytest.approx(omega / v)
+    assert np.max(np.abs(command.wheels)) == pytest.approx(SETUP.wheel_speed_max_rad_s)
+    assert command.time_scale[0] < 1.0
+
+
+# -- gain checks -------------------------------------------------------------------------
+
+
+def test_polar_gain_checks() -> None:
+    assert polar_warnings(PolarGains(), SETUP) == []
+    texts = " ".join(polar_warnings(PolarGains(k_beta=0.5), SETUP))
+    assert "k_beta = 0.5 >= 0" in texts
+    texts = " ".join(polar_warnings(PolarGains(k_rho=3.0, k_alpha=2.0), SETUP))
+    assert "k_alpha - k_rho = -1 <= 0" in texts
+    # kα - kρ > 0 holds but the strong condition 8 + 5/3 (-3) - 2/π 3 < 0 fails
+    texts = " ".join(polar_warnings(PolarGains(k_rho=3.0, k_alpha=4.0, k_beta=-1.5), SETUP))
+    assert "strong stability condition fails" in texts and "k_alpha - k_rho" not in texts
+    assert "k_alpha * dt = 1" in " ".join(polar_warnings(PolarGains(k_alpha=20.0), SETUP))
+
+
+def test_graceful_rtr_fastest_gain_checks() -> None:
+    assert graceful_warnings(GracefulGains(), SETUP) == []
+    assert "wheels are scaled down" in " ".join(
+        graceful_warnings(GracefulGains(v_linear_max=1.2), SETUP)
+    )
+    assert "oscillate" in " ".join(
+        graceful_warnings(GracefulGains(v_angular_min_in_place=2), SETUP)
+    )
+    assert rtr_warnings(RtrGains(), SETUP) == []
+    limited = ControlSetup(P3DX, wheel_accel_max_rad_s2=5.0)
+    assert "above the plant's wheel acceleration" in " ".join(rtr_warnings(RtrGains(), limited))
+    assert "k_heading * dt" in " ".join(rtr_warnings(RtrGains(k_heading=25.0), SETUP))
+    assert fastest_warnings(FastestGains(), limited) == []
+    assert "no margin" in " ".join(fastest_warnings(FastestGains(1.0), limited))
+
+
+def test_gains_are_validated_with_one_line_errors() -> None:
+    with pytest.raises(ValueError, match=r"^k_rho = -1 1/s: out of range; expected a finite"):
+        gains_from("polar", {"k_rho": -1})
+    with pytest.raises(ValueError, match="unknown gain 'k9' of law polar; expected one of k_rho"):
+        gains_from("polar", {"k9": 1})
+    with pytest.raises(
+        ValueError, match="lambda_ = 0.5: out of range; expected a finite number >= 1"
+    ):
+        gains_from("graceful", {"lambda_": 0.5})
+    with pytest.raises(ValueError, match="accel_fraction = 2: out of range"):
+        gains_from("fastest", {"accel_fraction": 2})
+
+
+# -- kernels against hand-worked numbers --------------------------------------------------
+
+
+def test_brake_speed_lands_in_one_step_without_an_acceleration_limit() -> None:
+    assert brake_speed(0.05, np.inf, 0.05) == pytest.approx(1.0)
+    # staircase 0.4, 0.3, 0.2, 0.1 m/s over 0.05 s steps covers 0.05 m
+    assert brake_speed(0.05, 2.0, 0.05) == pytest.approx(0.4)
+    assert brake_speed(-1.0, 2.0, 0.05) == 0.0
+
+
+def test_common_scale_and_rate_limit() -> None:
+    assert common_scale(np.array([20.0]), np.array([-5.0]), 10.0)[0] == pytest.approx(0.5)
+    assert common_scale(np.array([2.0]), np.array([-5.0]), 10.0)[0] == 1.0
+    assert rate_limit(10.0, 0.0, 1.0) == 1.0 and rate_limit(-10.0, 0.0, np.inf) == -10.0
+
+
+def test_segment_time_trapezoid_and_triangle() -> None:
+    assert segment_time(10.0, 10.0, np.inf) == pytest.approx(1.0)
+    assert segment_time(10.0, 10.0, 20.0) == pytest.approx(1.5)  # 1 s + 10/20 s
+    assert segment_time(1.25, 10.0, 20.0) == pytest.approx(0.5)  # 2 sqrt(1.25/20)
+
+
+# -- one definition for one robot and for many --------------------------------------------
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_batch_and_single_steps_agree(name: str) -> None:
+    cases = [*REFERENCE_CASES, *random_cases(30, 3)]
+    goals = np.array([[c.goal_pose.x, c.goal_pose.y, c.goal_pose.yaw] for c in cases])
+    poses = np.array([[c.start_pose.x, c.start_pose.y, c.start_pose.yaw] for c in cases])
+    batch = build_law(name, SETUP)
+    singles = [build_law(name, SETUP) for _ in cases]
+    batch.reset(goals)
+    for i, single in enumerate(singles):
+        single.reset(goals[i : i + 1])
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        together = batch.step(poses, goals)
+        for i, single in enumerate(singles):
+            alone = single.step(poses[i : i + 1], goals[i : i + 1])
+            np.testing.assert_array_equal(alone.wheels[0], together.wheels[i])
+            assert alone.mode[0] == together.mode[i] and alone.done[0] == together.done[i]
+        # move each robot along its command, with a little seeded disturbance
+        v, omega = together.v, together.omega
+        poses = poses + 0.05 * np.stack(
+            [v * np.cos(poses[:, 2]), v * np.sin(poses[:, 2]), omega], axis=1
+        )
+        poses[:, :2] += rng.normal(0.0, 1e-3, size=(len(cases), 2))
