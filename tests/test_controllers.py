@@ -11,9 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from posectl.backends.base import Backend
 from posectl.backends.kinematic import KinematicBackend
+from posectl.bench.bounds import rtr_time, tlb_time, wheel_bound_time
 from posectl.cases import REFERENCE_CASES, Case, random_cases
 from posectl.control.common import (
     ControlSetup,
@@ -28,6 +31,7 @@ from posectl.control.graceful import GracefulGains, graceful_warnings
 from posectl.control.laws import LAWS, build_law, gains_from
 from posectl.control.polar import PolarGains, polar_warnings
 from posectl.control.rtr import RtrGains, rtr_warnings, segment_time
+from posectl.geometry import Pose
 from posectl.robot import P3DX
 
 NAMES = tuple(LAWS)
@@ -197,7 +201,7 @@ def test_gains_are_validated_with_one_line_errors() -> None:
     with pytest.raises(ValueError, match="unknown gain 'k9' of law polar; expected one of k_rho"):
         gains_from("polar", {"k9": 1})
     with pytest.raises(
-        ValueError, match="lambda_ = 0.5: out of range; expected a finite number >= 1"
+        ValueError, match=r"lambda_ = 0\.5: out of range; expected a finite number >= 1"
     ):
         gains_from("graceful", {"lambda_": 0.5})
     with pytest.raises(ValueError, match="accel_fraction = 2: out of range"):
@@ -252,3 +256,37 @@ def test_batch_and_single_steps_agree(name: str) -> None:
             [v * np.cos(poses[:, 2]), v * np.sin(poses[:, 2]), omega], axis=1
         )
         poses[:, :2] += rng.normal(0.0, 1e-3, size=(len(cases), 2))
+
+
+# -- the physical yardstick T_LB ---------------------------------------------------------
+
+
+def test_tlb_hand_worked() -> None:
+    speed = P3DX.wheel_radius * 10.0
+    origin = Pose(0.0, 0.0, 0.0)
+    assert tlb_time(origin, Pose(2.0, 0.0, 0.0), P3DX, 10.0) == pytest.approx(2.0 / speed)
+    assert tlb_time(origin, Pose(0.0, 0.0, math.pi), P3DX, 10.0) == pytest.approx(
+        0.1655 * math.pi / speed
+    )
+    # across the seam: 170 -> -170 degrees is a 20 degree turn
+    seam = tlb_time(Pose.from_deg(0, 0, 170), Pose.from_deg(0, 0, -170), P3DX, 10.0)
+    assert seam == pytest.approx(0.1655 * math.radians(20.0) / speed)
+    # parallel park: no net turn, so T_LB is the distance alone; rtr must turn twice
+    park = Pose(0.0, 1.0, 0.0)
+    assert tlb_time(origin, park, P3DX, 10.0) == pytest.approx(1.0 / speed)
+    assert rtr_time(origin, park, P3DX, 10.0) == pytest.approx((1.0 + 0.1655 * math.pi) / speed)
+
+
+coordinate = st.floats(min_value=-5.0, max_value=5.0, allow_nan=False)
+heading = st.floats(min_value=-math.pi, max_value=math.pi, allow_nan=False)
+
+
+@given(coordinate, coordinate, heading, coordinate, coordinate, heading)
+def test_wheel_bound_below_tlb_below_rtr(
+    x0: float, y0: float, a0: float, x1: float, y1: float, a1: float
+) -> None:
+    start, goal = Pose(x0, y0, a0), Pose(x1, y1, a1)
+    wheel = wheel_bound_time(start, goal, P3DX, 10.0)
+    tlb = tlb_time(start, goal, P3DX, 10.0)
+    assert wheel <= tlb * (1 + 1e-12) + 1e-12
+    assert tlb <= rtr_time(start, goal, P3DX, 10.0) * (1 + 1e-12) + 1e-12

@@ -13,7 +13,7 @@ import math
 from ..geometry import Pose, wrap_angle
 from ..robot import DiffDriveRobot
 
-__all__ = ["rtr_time", "wheel_bound_time", "wheel_points"]
+__all__ = ["rtr_time", "tlb_time", "wheel_bound_time", "wheel_points"]
 
 
 def wheel_points(pose: Pose, robot: DiffDriveRobot) -> tuple[tuple[float, float], ...]:
@@ -41,6 +41,22 @@ def wheel_bound_time(
         for a, b in zip(wheel_points(start, robot), wheel_points(goal, robot), strict=True)
     )
     return max(distances) / speed
+
+
+def tlb_time(start: Pose, goal: Pose, robot: DiffDriveRobot, wheel_speed_rad_s: float) -> float:
+    """T_LB, the tighter lower bound on the time from ``start`` to ``goal``, seconds.
+
+    Both wheels within the limit means ``|v| + L |omega| <= R * wheel_speed_rad_s``;
+    integrated over a run, the path length plus L times the total rotation is at most
+    ``R * wheel_speed_rad_s * T``, and they are at least the distance ``d`` and the
+    wrapped heading change, so ``T >= (d + L |wrap(dtheta)|) / (R * wheel_speed_rad_s)``.
+    It is met exactly by rotate-translate-rotate at full wheel speed when its two turns
+    go the same way (their sum is then ``|wrap(dtheta)|``), never otherwise; a run may
+    end slightly before it where the goal check accepts a pose within the tolerances.
+    """
+    speed = robot.wheel_radius * wheel_speed_rad_s
+    turn = abs(wrap_angle(goal.yaw - start.yaw))
+    return (start.distance_to(goal) + robot.half_track * turn) / speed
 
 
 def rtr_time(start: Pose, goal: Pose, robot: DiffDriveRobot, wheel_speed_rad_s: float) -> float:
