@@ -25,6 +25,7 @@ __all__ = [
     "ControlSetup",
     "Gain",
     "brake_speed",
+    "clamp",
     "command",
     "common_scale",
     "drifted",
@@ -222,9 +223,15 @@ def brake_speed(distance: Any, accel: Any, dt: Any) -> Any:
 
 
 @jitable
+def clamp(value: Any, low: Any, high: Any) -> Any:
+    """``value`` limited to [low, high] (``np.clip``, which numba lacks for floats)."""
+    return np.minimum(np.maximum(value, low), high)
+
+
+@jitable
 def rate_limit(target: Any, previous: Any, max_change: Any) -> Any:
     """``target`` moved towards from ``previous`` by at most ``max_change`` (>= 0; inf: none)."""
-    return previous + np.clip(target - previous, -max_change, max_change)
+    return previous + clamp(target - previous, -max_change, max_change)
 
 
 LATCH_BAND_M = 0.01

@@ -37,6 +37,7 @@ import numpy as np
 from ..kernels import jitable, select
 from .common import (
     ControlSetup,
+    clamp,
     command,
     common_scale,
     drifted,
@@ -157,8 +158,8 @@ def graceful_step(
     v = v_max / (1.0 + beta * np.abs(kappa) ** lambda_)
     v = np.minimum(v, v_max * r / slowdown_radius)
     v = np.minimum(v, np.sqrt(2.0 * r * decel_max))
-    v = np.clip(v, v_min, v_max)
-    omega = np.clip(kappa * v, -w_max, w_max)
+    v = clamp(v, v_min, v_max)
+    omega = clamp(kappa * v, -w_max, w_max)
     v = select(kappa != 0.0, omega / select(kappa != 0.0, kappa, 1.0), v)
     spin = select(phase == 0.0, off, e_yaw)
     in_place = phase != 1.0

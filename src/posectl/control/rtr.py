@@ -41,6 +41,7 @@ from .common import (
     PI,
     ControlSetup,
     brake_speed,
+    clamp,
     command,
     drifted,
     gain,
@@ -210,7 +211,7 @@ def rtr_step(
     drive = select(translating, drive_then, drive_first)
     # The wheel limit is hard: the driving part yields where the two parts add up past it.
     room = np.maximum(wheel_max - np.abs(spin), 0.0)
-    drive = np.clip(drive, -room, room)
+    drive = clamp(drive, -room, room)
     phi_r, phi_l = drive + spin, drive - spin
     done = goal_reached(rho, e_yaw, e_tol, yaw_tol) & can_stop
     mode = select(done, 3, phase - 1.0)
