@@ -23,7 +23,7 @@ from ..geometry import Pose
 from ..loop import RunResult
 from ..record.trace import Trace
 from ..robot import DiffDriveRobot
-from .bounds import rtr_time, wheel_bound_time
+from .bounds import rtr_time, tlb_time, wheel_bound_time
 
 __all__ = [
     "MACHINE_DEPENDENT",
@@ -80,6 +80,7 @@ class Metric:
 
 METRICS: tuple[Metric, ...] = (
     Metric("time_to_goal_s", "time to goal", "s"),
+    Metric("time_over_tlb", "time / T_LB", "", digits=2),
     Metric("time_over_bound", "time / wheel bound", "", digits=2),
     Metric("time_over_rtr", "time / rotate-translate-rotate", "", digits=2),
     Metric("position_error_m", "position error", "mm", scale=1000.0, digits=1),
@@ -113,9 +114,9 @@ class CaseMetrics:
         Simulated time at the end, s.
     time_to_goal_s : float
         ``end_time_s`` when reached, else NaN.
-    time_over_bound, time_over_rtr : float
-        ``time_to_goal_s`` over ``bound_time_s`` and over ``rtr_time_s`` (NaN when
-        not reached or the reference is 0).
+    time_over_tlb, time_over_bound, time_over_rtr : float
+        ``time_to_goal_s`` over ``tlb_time_s``, ``bound_time_s`` and ``rtr_time_s``
+        (NaN when not reached or the reference is 0).
     position_error_m : float
         Euclidean distance from the final ground-truth position to the goal, m.
     heading_error_deg : float
@@ -137,7 +138,7 @@ class CaseMetrics:
     compute_time_us : float
         Mean wall-clock time per control step spent between reading the simulator
         and commanding it, microseconds (machine-dependent).
-    bound_time_s, rtr_time_s : float
+    tlb_time_s, bound_time_s, rtr_time_s : float
         The case's physical reference (:mod:`posectl.bench.bounds`), s.
     wall_time_s : float
         Wall-clock duration of the run, s (machine-dependent).
@@ -149,6 +150,7 @@ class CaseMetrics:
     steps: int
     end_time_s: float
     time_to_goal_s: float
+    time_over_tlb: float
     time_over_bound: float
     time_over_rtr: float
     position_error_m: float
@@ -162,6 +164,7 @@ class CaseMetrics:
     rms_jerk_v_m_s3: float
     rms_jerk_omega_rad_s3: float
     compute_time_us: float
+    tlb_time_s: float
     bound_time_s: float
     rtr_time_s: float
     wall_time_s: float
@@ -302,6 +305,7 @@ def measure_trace(
     time_to_goal = end_time_s if reached else math.nan
     bound = wheel_bound_time(start, goal, robot, wheel_speed_rad_s)
     rtr = rtr_time(start, goal, robot, wheel_speed_rad_s)
+    tlb = tlb_time(start, goal, robot, wheel_speed_rad_s)
     v, omega = trace.sent_velocity(robot) if len(trace) else (np.zeros(0), np.zeros(0))
     t = trace["t"] if len(trace) else np.zeros(0)
     heading_error = abs(pose_error(final, goal).e_yaw)
@@ -312,6 +316,7 @@ def measure_trace(
         steps=steps,
         end_time_s=end_time_s,
         time_to_goal_s=time_to_goal,
+        time_over_tlb=_ratio(time_to_goal, tlb),
         time_over_bound=_ratio(time_to_goal, bound),
         time_over_rtr=_ratio(time_to_goal, rtr),
         position_error_m=final.distance_to(goal),
@@ -325,6 +330,7 @@ def measure_trace(
         rms_jerk_v_m_s3=rms_jerk(t, v),
         rms_jerk_omega_rad_s3=rms_jerk(t, omega),
         compute_time_us=compute_time_us,
+        tlb_time_s=tlb,
         bound_time_s=bound,
         rtr_time_s=rtr,
         wall_time_s=wall_time_s,
