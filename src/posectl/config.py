@@ -18,7 +18,13 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from .control.common import gains_of
 from .control.controller import FORMULATIONS, PROJECTIONS, TOLERANCES
+from .control.fastest import FastestGains
+from .control.graceful import GracefulGains
+from .control.laws import LAWS
+from .control.polar import PolarGains
+from .control.rtr import RtrGains
 from .errors import ConfigError
 from .geometry import Pose
 from .robot import P3DX, DiffDriveRobot
@@ -38,6 +44,9 @@ __all__ = [
 
 BACKEND_NAMES = ("mujoco", "kinematic", "coppeliasim")
 """The backends ``--backend`` accepts; the first is the default."""
+
+LAW_NAMES = ("lecture", *LAWS)
+"""The controllers ``--law`` accepts; the first (the lecture's law) is the default."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -223,7 +232,9 @@ class RunSettings:
 
 @dataclass(frozen=True)
 class ControlSettings:
-    """The pose control system: the handout's gains and the decisions it leaves open."""
+    """The pose control system: the handout's gains and the decisions it leaves open;
+    ``law`` picks another controller, whose gains are its own section
+    ``[control.NAME]`` (e_tol, yaw_tol and phi_norm apply to every law)."""
 
     k1: float = _positive(0.5, "1/s", "position gain on e_x (K1)")
     k2: float = _positive(0.5, "1/s", "position gain on e_y (K2)")
@@ -266,6 +277,14 @@ class ControlSettings:
     )
     hysteresis: float = _nonnegative(
         0.01, "m", "band past e_tol that ends the latched rotate regime"
+    )
+    law: str = _setting(
+        "lecture",
+        "choice",
+        "",
+        "pose controller: lecture = the handout's law; polar, graceful, rtr, fastest "
+        "(docs/controllers.md), gains in [control.NAME]",
+        choices=LAW_NAMES,
     )
 
 
@@ -359,15 +378,47 @@ class CoppeliaSimSettings:
 _SECTIONS: dict[str, type] = {
     "run": RunSettings,
     "control": ControlSettings,
+    **{f"control.{name}": law.gains for name, law in LAWS.items()},
     "robot": RobotSettings,
     "kinematic": KinematicSettings,
     "mujoco": MujocoSettings,
     "coppeliasim": CoppeliaSimSettings,
 }
+"""Every section by its name in the TOML file; ``control.NAME`` holds law NAME's gains."""
+
+
+def _sections(values: Mapping[str, Any]) -> Iterator[tuple[str, Any]]:
+    """``(section, table)`` pairs of a ``{section: {key: value}}`` mapping, where a
+    table inside ``control`` (TOML's ``[control.polar]``) is its own section."""
+    for section, table in values.items():
+        if section == "control" and isinstance(table, Mapping):
+            inner = {k: v for k, v in table.items() if isinstance(v, Mapping)}
+            yield section, {k: v for k, v in table.items() if k not in inner}
+            for name, gains in inner.items():
+                yield f"control.{name}", gains
+        else:
+            yield section, table
+
+
+def _attribute(section: str) -> str:
+    """The :class:`Config` field of ``section`` (``control.polar`` -> ``polar``)."""
+    return section.rpartition(".")[2]
 
 
 def section_settings(section: str) -> Iterator[tuple[str, Setting, Any]]:
     """(name, Setting, default) of every setting in ``section``."""
+    if section.startswith("control."):
+        for name, (gain, default) in gains_of(_SECTIONS[section]).items():
+            setting = Setting(
+                gain.kind,
+                gain.unit,
+                gain.help,
+                minimum=gain.minimum,
+                exclusive=gain.exclusive,
+                maximum=gain.maximum,
+            )
+            yield name, setting, default
+        return
     for f in fields(_SECTIONS[section]):
         yield f.name, f.metadata["setting"], f.default
 
@@ -386,6 +437,10 @@ class Config:
 
     run: RunSettings = field(default_factory=RunSettings)
     control: ControlSettings = field(default_factory=ControlSettings)
+    polar: PolarGains = field(default_factory=PolarGains)
+    graceful: GracefulGains = field(default_factory=GracefulGains)
+    rtr: RtrGains = field(default_factory=RtrGains)
+    fastest: FastestGains = field(default_factory=FastestGains)
     robot: RobotSettings = field(default_factory=RobotSettings)
     kinematic: KinematicSettings = field(default_factory=KinematicSettings)
     mujoco: MujocoSettings = field(default_factory=MujocoSettings)
@@ -401,13 +456,21 @@ class Config:
         """The goal pose (m, m, rad)."""
         return Pose.from_deg(*self.run.goal)
 
+    def gains(self, law: str | None = None) -> Any:
+        """The gains of ``law`` (default: the chosen ``[control] law``), or None for the
+        lecture law, whose gains are ``[control]`` itself."""
+        name = self.control.law if law is None else law
+        return getattr(self, name) if name in LAWS else None
+
     def updated(self, values: Mapping[str, Mapping[str, Any]], source: str = "") -> Config:
         """A copy with ``{section: {key: value}}`` applied and checked.
 
         ``source`` names where the values come from (a file name) in error messages.
+        A TOML file's ``[control.polar]`` arrives as the table ``polar`` inside
+        ``control`` and is applied as the section ``control.polar``.
         """
         config = self
-        for section, table in values.items():
+        for section, table in _sections(values):
             where = f" in {source}" if source else ""
             if section not in _SECTIONS:
                 raise ConfigError(
@@ -425,14 +488,15 @@ class Config:
                         + ", ".join(known)
                     )
                 checked[key] = known[key].check(value, f"[{section}] {key}{where}")
-            config = replace(config, **{section: replace(getattr(config, section), **checked)})
+            attribute = _attribute(section)
+            config = replace(config, **{attribute: replace(getattr(config, attribute), **checked)})
         return config
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """``{section: {key: value}}`` of every setting (JSON- and TOML-ready)."""
         out: dict[str, dict[str, Any]] = {}
         for section in _SECTIONS:
-            values = getattr(self, section)
+            values = getattr(self, _attribute(section))
             out[section] = {
                 f.name: list(v) if isinstance(v := getattr(values, f.name), tuple) else v
                 for f in fields(values)

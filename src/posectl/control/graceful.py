@@ -19,9 +19,10 @@ robot's heading, both against the line of sight ``los = -atan2(dy, dx)``)::
     omega = clip(kappa v, -v_angular_max, v_angular_max);  v = omega / kappa
 
 Around it, as Nav2 does: an initial rotation on the spot while the goal's bearing is
-``initial_rotation_tolerance`` or more off the heading (once, at the start); within
-``max_lookahead`` of the goal (``prefer_final_rotation``) the target's heading is the
-line of sight, so that the robot drives straight in instead of sweeping an arc; and
+``initial_rotation_tolerance`` (here in degrees) or more off the heading (once, at
+the start); within ``max_lookahead`` of the goal (``prefer_final_rotation``) the
+target's heading is the line of sight, so that the robot drives straight in instead of
+sweeping an arc; and
 once within e_tol a rotation on the spot, omega = rotation_scaling_factor * error *
 v_angular_max, at least v_angular_min_in_place. Backwards driving (Nav2's
 ``allow_backward``, off by default and exclusive with the initial rotation) is left out.
@@ -29,6 +30,7 @@ v_angular_max, at least v_angular_min_in_place. Backwards driving (Nav2's
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -74,8 +76,12 @@ class GracefulGains:
     )
     slowdown_radius: float = _positive(1.5, "m", "radius around the goal where v slows down")
     deceleration_max: float = _positive(2.5, "m/s^2", "v <= sqrt(2 r deceleration_max)")
-    initial_rotation_tolerance: float = gain(
-        0.75, "rad", "bearing error that starts a rotation on the spot first", minimum=0.0
+    initial_rotation_tolerance_deg: float = gain(
+        math.degrees(0.75),
+        "deg",
+        "bearing error that starts a rotation on the spot first (Nav2: 0.75 rad)",
+        minimum=0.0,
+        maximum=180.0,
     )
     max_lookahead: float = gain(
         1.0, "m", "within this distance the final heading is ignored until e_tol", minimum=0.0
@@ -196,7 +202,8 @@ class GracefulController:
             self._phase,
             g.k_phi, g.k_delta, g.beta, g.lambda_, g.v_linear_min, g.v_linear_max,
             g.v_angular_max, g.v_angular_min_in_place, g.slowdown_radius, g.deceleration_max,
-            g.initial_rotation_tolerance, g.max_lookahead, g.rotation_scaling_factor,
+            np.radians(g.initial_rotation_tolerance_deg), g.max_lookahead,
+            g.rotation_scaling_factor,
             s.robot.wheel_radius, s.robot.half_track, s.wheel_speed_max_rad_s,
             s.e_tol_m, s.yaw_tol_rad,
         )  # fmt: skip
