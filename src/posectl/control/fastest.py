@@ -25,6 +25,9 @@ plant rather than at comfortable ones:
   last step of each segment is the speed that lands on the goal in one period);
 * translation starts as soon as the rest of the turn fits into one step at full speed,
   and the turn's remainder runs out while the robot already drives (blending);
+* where the acceleration is limited, the first turn pivots about the inner wheel
+  (Balkcom & Mason's turn about a wheel) instead of turning on the spot: the inner
+  wheel never reverses, and the outer one is already at speed when the turn ends;
 * the heading is held on the bearing deadbeat;
 * the direction of travel is the one whose profiled plan is quicker.
 """
@@ -79,8 +82,8 @@ class FastestController(RtrController):
         super().__init__(setup)
         self.fastest_gains = gains or FastestGains()
 
-    def _law(self) -> tuple[Any, Any, Any, Any]:
+    def _law(self) -> tuple[Any, Any, Any, Any, Any]:
         s = self.setup
         accel = s.wheel_accel_max_rad_s2 * self.fastest_gains.accel_fraction
         one_step_turn = s.wheel_speed_max_rad_s * s.dt_s * s.robot.wheel_radius / s.robot.half_track
-        return accel, 1.0 / s.dt_s, one_step_turn, 1.0
+        return accel, 1.0 / s.dt_s, one_step_turn, 1.0, 1.0

@@ -63,6 +63,9 @@ __all__ = [
 ]
 
 MODES = ("rotate", "translate", "final-rotate", "reached", "stop")
+PIVOT_TRACKS = 4.0
+"""The first turn pivots about a wheel only for goals farther than this many L (half
+tracks) away: the pivot moves the robot by up to 2 L."""
 STEER_RADIUS_M = 0.1
 """Closer than this to the goal the translation stops steering at the bearing, which
 is ill-posed at the goal itself, metres."""
@@ -135,7 +138,7 @@ def plan_time(
 def rtr_step(
     x: Any, y: Any, yaw: Any, gx: Any, gy: Any, gyaw: Any,
     phase: Any, direction: Any, prev_r: Any, prev_l: Any,
-    accel: Any, k_steer: Any, align: Any, blend: Any, lag: Any,
+    accel: Any, k_steer: Any, align: Any, blend: Any, pivot: Any, lag: Any,
     wheel_radius: Any, half_track: Any, wheel_max: Any, dt: Any, e_tol: Any, yaw_tol: Any,
 ) -> tuple[Any, ...]:  # fmt: skip
     """One step of rotate-translate-rotate for robots at (x, y, yaw) driving to (gx, gy, gyaw).
@@ -146,7 +149,9 @@ def rtr_step(
     the wheel acceleration planned with (rad/s^2, may be inf), ``k_steer`` the
     heading hold (1/s, may be inf: deadbeat), ``align`` the bearing error (rad) at
     which translation starts, ``blend`` 1 to start translating while the turn still
-    runs out (else 0: the turn must have stopped), ``lag`` the plant's response lag
+    runs out (else 0: the turn must have stopped), ``pivot`` 1 to make the first turn
+    about the inner wheel where the acceleration is limited (see :data:`PIVOT_TRACKS`),
+    ``lag`` the plant's response lag
     (s: how long the wheels take to follow a command, on average). Returns (phi_r, phi_l rad/s,
     mode, done, phase, direction, rho m, heading error rad).
     """
@@ -183,13 +188,23 @@ def rtr_step(
     phase = select((phase == 2.0) & arrived, select(rho <= e_tol, 3.0, 1.0), phase)
     phase = select((phase == 3.0) & drifted(rho, e_yaw, e_tol, yaw_tol), 1.0, phase)
 
+    # With a limited acceleration the first turn pivots about the inner wheel (Balkcom &
+    # Mason's turn about a wheel): the inner wheel never reverses, the outer one is
+    # already at speed when the turn ends. The turning part then plans with half the
+    # acceleration and leaves the other half to the driving part.
+    pivot_on = (pivot > 0.5) & np.isfinite(stop_change) & (rho > PIVOT_TRACKS * half_track)
+    pivoting = pivot_on & (phase == 1.0)
+    share = select(pivot_on & (phase <= 2.0), 0.5, 1.0)
     # Turning part s of the wheels: towards the bearing (rotate, translate) or the goal
     # heading (final rotate), within the wheel limit and the stopping profile.
     turn_error = select(phase == 3.0, e_yaw, e_bearing)
     steer = select((phase == 2.0) & (rho < STEER_RADIUS_M), 0.0, 1.0)
     turn_angle = np.abs(turn_error) * ratio * steer
     # The plant still covers lag * (speed now) of each remaining angle before it follows.
-    spin = np.minimum(wheel_max, brake_speed(turn_angle - lag * np.abs(spin_prev), accel, dt))
+    spin = np.minimum(
+        wheel_max * select(pivoting, 0.5, 1.0),
+        brake_speed(turn_angle - lag * np.abs(spin_prev), accel * share, dt),
+    )
     spin = select(phase == 2.0, np.minimum(spin, k_steer * turn_angle), spin)
     spin = select(turn_error < 0.0, -spin, spin)
     # Driving part u: along the heading, with what the wheel limit leaves; in the final
@@ -198,12 +213,14 @@ def rtr_step(
         wheel_max - np.abs(spin), brake_speed(np.abs(along) - lag * np.abs(drive_prev), accel, dt)
     )
     drive = select(phase >= 2.0, select(along < 0.0, -drive, drive), 0.0) * direction
+    drive = select(pivoting, np.abs(spin) * direction, drive)  # inner wheel at rest
 
-    # Each wheel changes by at most a * dt, |du| + |ds| <= a dt: while translating the
-    # turning part first (the heading must not overshoot), else the driving part first
+    # Each wheel changes by at most a * dt, |du| + |ds| <= a dt: while translating (or
+    # pivoting) the turning part first (the heading must not overshoot), else the
+    # driving part first
     # (the position must not creep while turning on the spot).
-    translating = phase == 2.0
-    spin_first = rate_limit(spin, spin_prev, stop_change)
+    translating = (phase == 2.0) | pivoting
+    spin_first = rate_limit(spin, spin_prev, stop_change * share)
     drive_then = rate_limit(drive, drive_prev, stop_change - np.abs(spin_first - spin_prev))
     drive_first = rate_limit(drive, drive_prev, stop_change)
     spin_then = rate_limit(spin, spin_prev, stop_change - np.abs(drive_first - drive_prev))
@@ -230,9 +247,10 @@ class RtrController:
         self.gains = gains or RtrGains()
         self._state = np.zeros((4, 0))
 
-    def _law(self) -> tuple[Any, Any, Any, Any]:
-        """(accel rad/s^2, k_steer 1/s, align rad, blend) for :func:`rtr_step`."""
-        return self.gains.wheel_accel_rad_s2, self.gains.k_heading, self.setup.yaw_tol_rad, 0.0
+    def _law(self) -> tuple[Any, Any, Any, Any, Any]:
+        """(accel rad/s^2, k_steer 1/s, align rad, blend, pivot) for :func:`rtr_step`."""
+        gains = self.gains
+        return gains.wheel_accel_rad_s2, gains.k_heading, self.setup.yaw_tol_rad, 0.0, 0.0
 
     def reset(self, goals: FloatArray) -> None:
         self._state = np.zeros((4, goals.shape[0]))
@@ -242,12 +260,12 @@ class RtrController:
         if self._state.shape[1] != poses.shape[0]:
             self.reset(goals)
         phase, direction, prev_r, prev_l = self._state
-        accel, k_steer, align, blend = self._law()
+        accel, k_steer, align, blend, pivot = self._law()
         lag = s.response_lag_s
         out = rtr_step(
             poses[:, 0], poses[:, 1], poses[:, 2], goals[:, 0], goals[:, 1], goals[:, 2],
             phase, direction, prev_r, prev_l,
-            accel, k_steer, align, blend, lag,
+            accel, k_steer, align, blend, pivot, lag,
             s.robot.wheel_radius, s.robot.half_track, s.wheel_speed_max_rad_s, s.dt_s,
             s.e_tol_m, s.yaw_tol_rad,
         )  # fmt: skip
