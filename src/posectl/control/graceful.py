@@ -146,7 +146,7 @@ def graceful_step(
 ) -> tuple[Any, ...]:  # fmt: skip
     """One step of the graceful controller. ``phase`` is -1 (not started), 0 (initial
     rotation), 1 (drive) or 2 (final rotation). Returns (phi_r, phi_l rad/s, mode,
-    done, scale, phase, r m, kappa 1/m)."""
+    done, scale, phase, r m, kappa 1/m, phi_r, phi_l before the common scale)."""
     dx, dy = gx - x, gy - y
     r = np.hypot(dx, dy)
     bearing = np.arctan2(dy, dx)
@@ -175,7 +175,7 @@ def graceful_step(
     scale = common_scale(phi_r, phi_l, wheel_max)
     done = goal_reached(r, e_yaw, e_tol, yaw_tol)
     mode = select(done, 3, phase)
-    return phi_r * scale, phi_l * scale, mode, done, scale, phase, r, kappa
+    return phi_r * scale, phi_l * scale, mode, done, scale, phase, r, kappa, phi_r, phi_l
 
 
 class GracefulController:
@@ -183,7 +183,7 @@ class GracefulController:
 
     name: str = "graceful"
     modes: tuple[str, ...] = MODES
-    columns: tuple[str, ...] = ("r", "kappa")
+    columns: tuple[str, ...] = ("phi_r", "phi_l", "r", "kappa")
 
     def __init__(self, setup: ControlSetup, gains: GracefulGains | None = None) -> None:
         self.setup = setup
@@ -207,5 +207,6 @@ class GracefulController:
             s.robot.wheel_radius, s.robot.half_track, s.wheel_speed_max_rad_s,
             s.e_tol_m, s.yaw_tol_rad,
         )  # fmt: skip
-        phi_r, phi_l, mode, done, scale, self._phase, r, kappa = out
-        return command(phi_r, phi_l, s.robot, mode, done, scale, {"r": r, "kappa": kappa})
+        phi_r, phi_l, mode, done, scale, self._phase, r, kappa, want_r, want_l = out
+        columns = {"phi_r": want_r, "phi_l": want_l, "r": r, "kappa": kappa}
+        return command(phi_r, phi_l, s.robot, mode, done, scale, columns)

@@ -120,7 +120,7 @@ def polar_step(
     ``direction`` is +1 (forwards), -1 (backwards) or 0 (not chosen yet: chosen
     now); ``turning`` is 1 while latched in the final turn. Returns
     (phi_r, phi_l rad/s, mode, done, scale, direction, turning, rho m, alpha rad,
-    beta rad).
+    beta rad, and phi_r, phi_l before the common scale).
     """
     dx, dy = gx - x, gy - y
     rho = np.hypot(dx, dy)
@@ -143,7 +143,10 @@ def polar_step(
     scale = common_scale(phi_r, phi_l, wheel_max)
     done = goal_reached(rho, e_yaw, e_tol, yaw_tol)
     mode = select(done, 2, select(turn, 1, 0))
-    return (phi_r * scale, phi_l * scale, mode, done, scale, direction, turning, rho, alpha, beta)
+    return (
+        phi_r * scale, phi_l * scale, mode, done, scale, direction, turning, rho, alpha, beta,
+        phi_r, phi_l,
+    )  # fmt: skip
 
 
 class PolarController:
@@ -151,7 +154,7 @@ class PolarController:
 
     name: str = "polar"
     modes: tuple[str, ...] = MODES
-    columns: tuple[str, ...] = ("rho", "alpha", "beta", "direction")
+    columns: tuple[str, ...] = ("phi_r", "phi_l", "rho", "alpha", "beta", "direction")
 
     def __init__(self, setup: ControlSetup, gains: PolarGains | None = None) -> None:
         self.setup = setup
@@ -175,6 +178,7 @@ class PolarController:
             s.robot.wheel_radius, s.robot.half_track, s.wheel_speed_max_rad_s,
             s.e_tol_m, s.yaw_tol_rad,
         )  # fmt: skip
-        phi_r, phi_l, mode, done, scale, self._direction, self._turning, rho, alpha, beta = out
-        columns = {"rho": rho, "alpha": alpha, "beta": beta, "direction": self._direction}
+        phi_r, phi_l, mode, done, scale, self._direction, self._turning, rho, alpha, beta = out[:10]
+        columns = {"phi_r": out[10], "phi_l": out[11], "rho": rho, "alpha": alpha, "beta": beta}
+        columns["direction"] = self._direction
         return command(phi_r, phi_l, s.robot, mode, done, scale, columns)

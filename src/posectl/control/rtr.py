@@ -153,7 +153,8 @@ def rtr_step(
     about the inner wheel where the acceleration is limited (see :data:`PIVOT_TRACKS`),
     ``lag`` the plant's response lag
     (s: how long the wheels take to follow a command, on average). Returns (phi_r, phi_l rad/s,
-    mode, done, phase, direction, rho m, heading error rad).
+    mode, done, phase, direction, rho m, heading error rad, and phi_r, phi_l before
+    the acceleration limit).
     """
     dx, dy = gx - x, gy - y
     rho = np.hypot(dx, dy)
@@ -219,6 +220,7 @@ def rtr_step(
     # pivoting) the turning part first (the heading must not overshoot), else the
     # driving part first
     # (the position must not creep while turning on the spot).
+    want_r, want_l = drive + spin, drive - spin
     translating = (phase == 2.0) | pivoting
     spin_first = rate_limit(spin, spin_prev, stop_change * share)
     drive_then = rate_limit(drive, drive_prev, stop_change - np.abs(spin_first - spin_prev))
@@ -232,7 +234,7 @@ def rtr_step(
     phi_r, phi_l = drive + spin, drive - spin
     done = goal_reached(rho, e_yaw, e_tol, yaw_tol) & can_stop
     mode = select(done, 3, phase - 1.0)
-    return phi_r, phi_l, mode, done, phase, direction, rho, turn_error
+    return phi_r, phi_l, mode, done, phase, direction, rho, turn_error, want_r, want_l
 
 
 class RtrController:
@@ -240,7 +242,7 @@ class RtrController:
 
     name: str = "rtr"
     modes: tuple[str, ...] = MODES
-    columns: tuple[str, ...] = ("rho", "turn_error", "direction")
+    columns: tuple[str, ...] = ("phi_r", "phi_l", "rho", "turn_error", "direction")
 
     def __init__(self, setup: ControlSetup, gains: RtrGains | None = None) -> None:
         self.setup = setup
@@ -269,8 +271,9 @@ class RtrController:
             s.robot.wheel_radius, s.robot.half_track, s.wheel_speed_max_rad_s, s.dt_s,
             s.e_tol_m, s.yaw_tol_rad,
         )  # fmt: skip
-        phi_r, phi_l, mode, done, phase, direction, rho, turn_error = out
+        phi_r, phi_l, mode, done, phase, direction, rho, turn_error, want_r, want_l = out
         phi_r, phi_l = select(done, 0.0, phi_r), select(done, 0.0, phi_l)
         self._state = np.stack([phase, direction, phi_r, phi_l])
-        columns = {"rho": rho, "turn_error": turn_error, "direction": direction}
+        columns = {"phi_r": want_r, "phi_l": want_l, "rho": rho, "turn_error": turn_error}
+        columns["direction"] = direction
         return command(phi_r, phi_l, s.robot, mode, done, 1.0, columns)
