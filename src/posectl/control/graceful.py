@@ -183,6 +183,8 @@ class GracefulController:
 
     name: str = "graceful"
     modes: tuple[str, ...] = MODES
+    turning_modes: tuple[str, ...] = ("initial-rotation", "final-rotation")
+    """Modes that turn on the spot (the progress check's stall clock pauses in them)."""
     columns: tuple[str, ...] = ("phi_r", "phi_l", "r", "kappa")
 
     def __init__(self, setup: ControlSetup, gains: GracefulGains | None = None) -> None:

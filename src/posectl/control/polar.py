@@ -154,6 +154,8 @@ class PolarController:
 
     name: str = "polar"
     modes: tuple[str, ...] = MODES
+    turning_modes: tuple[str, ...] = ("turn",)
+    """Modes that turn on the spot (the progress check's stall clock pauses in them)."""
     columns: tuple[str, ...] = ("phi_r", "phi_l", "rho", "alpha", "beta", "direction")
 
     def __init__(self, setup: ControlSetup, gains: PolarGains | None = None) -> None:

@@ -242,6 +242,8 @@ class RtrController:
 
     name: str = "rtr"
     modes: tuple[str, ...] = MODES
+    turning_modes: tuple[str, ...] = ("rotate", "final-rotate")
+    """Modes that turn on the spot (the progress check's stall clock pauses in them)."""
     columns: tuple[str, ...] = ("phi_r", "phi_l", "rho", "turn_error", "direction")
 
     def __init__(self, setup: ControlSetup, gains: RtrGains | None = None) -> None:
