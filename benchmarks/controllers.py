@@ -86,22 +86,23 @@ def figure(bench: BenchResult, path: Path) -> None:
     """The paths of every law on :data:`FIGURE_CASES`, one panel per case."""
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(FIGURE_CASES), figsize=(4.0 * len(FIGURE_CASES), 4.2))
-    for axis, name in zip(axes, FIGURE_CASES, strict=True):
+    fig, grid = plt.subplots(2, 2, figsize=(11.0, 10.0))
+    for axis, name in zip(grid.flat, FIGURE_CASES, strict=True):
         for setting in bench.settings:
             result = next(r for r in bench.of(setting.label) if r.case.name == name)
             label = setting.label.removeprefix("law=")
             ratio = result.metrics.time_over_tlb
-            axis.plot(*result.path.T, label=f"{label} ({ratio:.2f}× T_LB)", lw=1.5)
+            axis.plot(*result.path.T, label=f"{label} {ratio:.2f}× T_LB", lw=1.6)
         case = next(r.case for r in bench.results if r.case.name == name)
         for pose, marker in ((case.start_pose, "o"), (case.goal_pose, "*")):
             axis.plot(pose.x, pose.y, marker, color="k", ms=9)
             axis.arrow(pose.x, pose.y, 0.3 * math.cos(pose.yaw), 0.3 * math.sin(pose.yaw),
                        color="k", width=0.01)  # fmt: skip
         axis.set_title(name)
-        axis.set_aspect("equal")
+        axis.set_aspect("equal", adjustable="datalim")
+        axis.margins(0.1)
         axis.grid(alpha=0.3)
-        axis.legend(fontsize=7, loc="best")
+        axis.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=3)
     fig.suptitle("Paths of every law, kinematic backend (time to goal / T_LB)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
