@@ -24,8 +24,8 @@ Three decisions the textbook leaves to the implementer, made here:
   chatters);
 * the wheel speeds are scaled by one common factor into the wheel limit, so the
   path (its curvature omega / v) is the law's own, only slower;
-* once the position is within e_tol (latched until it leaves e_tol + the latch band)
-  the robot turns on the spot, omega = k_yaw * wrap(yaw_goal - yaw): the polar law's
+* once the position is within e_tol / 2 (latched until it leaves e_tol + the latch
+  band, see :func:`~posectl.control.common.drifted`) the robot turns on the spot, omega = k_yaw * wrap(yaw_goal - yaw): the polar law's
   heading converges only as fast as rho, and near rho = 0 the angles are ill-posed.
 """
 
@@ -54,6 +54,10 @@ from .contract import Command, FloatArray
 __all__ = ["PolarController", "PolarGains", "polar_step", "polar_warnings"]
 
 MODES = ("drive", "turn", "reached", "stop")
+TURN_AT = 0.5
+"""The final turn starts within this fraction of e_tol: a turn on the spot on a real
+plant drifts the position (MuJoCo's caster: 1 to 2 cm in a half turn), and the polar
+law closes the rest exponentially, at little cost (ln 2 / k_rho)."""
 
 
 @dataclass(frozen=True)
@@ -134,7 +138,7 @@ def polar_step(
     turning = select(
         turning > 0.5,
         select(drifted(rho, e_yaw, e_tol, yaw_tol), 0.0, 1.0),
-        select(rho <= e_tol, 1.0, 0.0),
+        select(rho <= TURN_AT * e_tol, 1.0, 0.0),
     )
     turn = turning > 0.5
     v = select(turn, 0.0, direction * k_rho * rho)
