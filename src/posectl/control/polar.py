@@ -25,8 +25,10 @@ Three decisions the textbook leaves to the implementer, made here:
 * the wheel speeds are scaled by one common factor into the wheel limit, so the
   path (its curvature omega / v) is the law's own, only slower;
 * once the position is within e_tol / 2 (latched until it leaves e_tol + the latch
-  band, see :func:`~posectl.control.common.drifted`) the robot turns on the spot, omega = k_yaw * wrap(yaw_goal - yaw): the polar law's
-  heading converges only as fast as rho, and near rho = 0 the angles are ill-posed.
+  band, see :func:`~posectl.control.common.drifted`) the robot turns on the spot,
+  omega = k_yaw * wrap(yaw_goal - yaw): the polar law's heading converges only as
+  fast as rho, and near rho = 0 the angles are ill-posed. Half of e_tol leaves room
+  for the drift of a turn on the spot on a real plant.
 """
 
 from __future__ import annotations
