@@ -7,134 +7,121 @@ steps agree."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from posectl.backends.base import Backend
-from posectl.backends.kinematic import KinematicBackend
+from posectl import load_config
 from posectl.bench.bounds import rtr_time, tlb_time, wheel_bound_time
+from posectl.bench.execute import case_config
+from posectl.bench.metrics import REVERSAL_SPEED_M_S
 from posectl.cases import REFERENCE_CASES, Case, random_cases
+from posectl.config import Config
 from posectl.control.common import (
     ControlSetup,
     brake_speed,
     common_scale,
     rate_limit,
-    wrap,
 )
-from posectl.control.contract import Controller
 from posectl.control.fastest import FastestGains, fastest_warnings
 from posectl.control.graceful import GracefulGains, graceful_warnings
 from posectl.control.laws import LAWS, build_law, gains_from
 from posectl.control.polar import PolarGains, polar_warnings
 from posectl.control.rtr import RtrGains, rtr_warnings, segment_time
 from posectl.geometry import Pose
+from posectl.jobs import control_setup, run, run_batch
+from posectl.loop import BatchResult
 from posectl.robot import P3DX
 
 NAMES = tuple(LAWS)
 SETUP = ControlSetup(P3DX)
 
 
-@dataclass
-class Outcome:
-    reached: bool
-    time_s: float
-    final: tuple[float, float, float]
-    v: list[float]
+def law_config(name: str, backend: str = "kinematic", **control: Any) -> Config:
+    """The default configuration with law ``name`` on ``backend``."""
+    return load_config(overrides={"run": {"backend": backend}, "control": {"law": name, **control}})
 
 
-def drive_case(controller: Controller, backend: Backend, case: Case, limit_s: float) -> Outcome:
-    """Drive one case on a real backend through the controller contract (N = 1)."""
-    pose = backend.reset(case.start_pose)
-    goal = case.goal_pose
-    goals = np.array([[goal.x, goal.y, goal.yaw]])
-    controller.reset(goals)
-    v: list[float] = []
-    while backend.time < limit_s:
-        pose = backend.localize()
-        command = controller.step(np.array([[pose.x, pose.y, pose.yaw]]), goals)
-        assert command.wheels.shape == (1, 2) and command.done.shape == (1,)
-        if command.done[0]:
-            truth = backend.ground_truth()
-            return Outcome(True, backend.time, (truth.x, truth.y, truth.yaw), v)
-        assert np.max(np.abs(command.wheels)) <= SETUP.wheel_speed_max_rad_s + 1e-9
-        backend.command(*command.wheels[0])
-        v.append(float(command.v[0]))
-        backend.step()
-    truth = backend.ground_truth()
-    return Outcome(False, backend.time, (truth.x, truth.y, truth.yaw), v)
+def arrays(cases: Sequence[Case]) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and goals of ``cases`` as (N, 3) arrays (m, m, rad)."""
+    starts = np.vstack([c.start_pose.as_row() for c in cases])
+    goals = np.vstack([c.goal_pose.as_row() for c in cases])
+    return starts, goals
 
 
-def assert_within_tolerance(outcome: Outcome, case: Case) -> None:
-    goal = case.goal_pose
-    assert outcome.reached, case.name
-    x, y, yaw = outcome.final
-    assert math.hypot(x - goal.x, y - goal.y) <= SETUP.e_tol_m + 1e-9, case.name
-    assert abs(float(wrap(goal.yaw - yaw))) <= SETUP.yaw_tol_rad + 1e-9, case.name
+def assert_all_within_tolerance(batch: BatchResult, cases: Sequence[Case]) -> None:
+    missed = [c.name for c, ok in zip(cases, batch.reached, strict=True) if not ok]
+    assert not missed, missed
+    assert np.all(batch.position_error_m <= SETUP.e_tol_m + 1e-9)
+    assert np.all(batch.heading_error_rad <= SETUP.yaw_tol_rad + 1e-9)
 
 
-# -- every controller reaches every case ------------------------------------------------
+# -- every controller reaches every case, through the loop ---------------------------------
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_reaches_every_reference_case_on_the_kinematic_backend(name: str) -> None:
-    backend = KinematicBackend(P3DX)
-    controller = build_law(name, SETUP)
-    for case in REFERENCE_CASES:
-        assert_within_tolerance(drive_case(controller, backend, case, 120.0), case)
+    batch = run_batch(law_config(name), *arrays(REFERENCE_CASES))
+    assert_all_within_tolerance(batch, REFERENCE_CASES)
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_reaches_200_random_cases_on_the_kinematic_backend(name: str) -> None:
-    backend = KinematicBackend(P3DX)
-    controller = build_law(name, SETUP)
-    for case in random_cases(200, 0):
-        assert_within_tolerance(drive_case(controller, backend, case, 120.0), case)
+    cases = random_cases(200, 0)
+    assert_all_within_tolerance(run_batch(law_config(name), *arrays(cases)), cases)
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_reaches_every_reference_case_on_mujoco(name: str) -> None:
+    config = law_config(name, "mujoco")
+    for case in REFERENCE_CASES:
+        result = run(case_config(config, case))
+        assert result.reached, case.name
+        assert result.position_error <= SETUP.e_tol_m + 1e-9, case.name
+        assert result.heading_error <= SETUP.yaw_tol_rad + 1e-9, case.name
+
+
+def test_fastest_plans_with_the_plant_it_drives() -> None:
     from posectl.backends.mujoco import MujocoBackend
 
-    backend = MujocoBackend()
-    setup = ControlSetup(
-        backend.robot, wheel_accel_max_rad_s2=23.5, response_lag_s=0.5 * backend.dt
-    )
-    controller = build_law(name, setup)
-    for case in REFERENCE_CASES:
-        assert_within_tolerance(drive_case(controller, backend, case, 120.0), case)
+    plant = MujocoBackend()
+    setup = control_setup(law_config("fastest", "mujoco"), plant.robot, plant)
+    assert setup.wheel_accel_max_rad_s2 == pytest.approx(24.65, abs=0.01)
+    assert setup.response_lag_s == pytest.approx(0.025) and setup.dt_s == 0.05
+    kinematic = control_setup(law_config("fastest"), P3DX)
+    assert kinematic.wheel_accel_max_rad_s2 == math.inf and kinematic.response_lag_s == 0.0
+    limited = law_config("fastest").updated({"kinematic": {"wheel_accel_limit": 20.0}})
+    assert control_setup(limited, P3DX).wheel_accel_max_rad_s2 == 20.0
 
 
 def test_fastest_meets_the_bound_on_the_easy_cases() -> None:
     # Straight ahead and a turn on the spot: T_LB is reachable up to one landing step
     # and one step to see the goal reached; the goal check accepts a stop up to e_tol
     # (or yaw_tol) short of the goal, so a run may end that much before the bound.
-    backend = KinematicBackend(P3DX)
-    controller = build_law("fastest", SETUP)
+    config = law_config("fastest")
     speed = P3DX.wheel_radius * SETUP.wheel_speed_max_rad_s
-    for case, bound in (
-        (REFERENCE_CASES[0], 2.0 / speed),
-        (REFERENCE_CASES[8], P3DX.half_track * math.pi / speed),
-    ):
-        outcome = drive_case(controller, backend, case, 60.0)
-        early = max(SETUP.e_tol_m, P3DX.half_track * SETUP.yaw_tol_rad) / speed
-        assert outcome.reached
-        assert bound - early <= outcome.time_s <= bound + 2 * SETUP.dt_s + 1e-9
+    early = max(SETUP.e_tol_m, P3DX.half_track * SETUP.yaw_tol_rad) / speed
+    for case in (REFERENCE_CASES[0], REFERENCE_CASES[8]):
+        result = run(case_config(config, case))
+        bound = tlb_time(case.start_pose, case.goal_pose, P3DX, SETUP.wheel_speed_max_rad_s)
+        assert result.reached
+        assert bound - early <= result.time_s <= bound + 2 * SETUP.dt_s + 1e-9
 
 
 # -- polar: the direction of travel is chosen once ---------------------------------------
 
 
 def test_polar_never_reverses_its_direction_of_travel() -> None:
-    backend = KinematicBackend(P3DX)
-    controller = build_law("polar", SETUP)
+    cases = [*REFERENCE_CASES, *random_cases(200, 0)]
+    batch = run_batch(law_config("polar"), *arrays(cases), traces=True)
     backwards = 0
-    for case in [*REFERENCE_CASES, *random_cases(200, 0)]:
-        outcome = drive_case(controller, backend, case, 120.0)
-        signs = {np.sign(v) for v in outcome.v if abs(v) > 1e-3}
+    for index, case in enumerate(cases):
+        v = batch.run(index).trace["v"]
+        signs = set(np.sign(v[np.abs(v) > REVERSAL_SPEED_M_S]).tolist())
         assert len(signs) <= 1, case.name
         backwards += signs == {-1.0}
     assert backwards > 0  # goals behind are driven to backwards
@@ -234,7 +221,7 @@ def test_segment_time_trapezoid_and_triangle() -> None:
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_batch_and_single_steps_agree(name: str) -> None:
+def test_batch_and_single_controller_steps_agree(name: str) -> None:
     cases = [*REFERENCE_CASES, *random_cases(30, 3)]
     goals = np.array([[c.goal_pose.x, c.goal_pose.y, c.goal_pose.yaw] for c in cases])
     poses = np.array([[c.start_pose.x, c.start_pose.y, c.start_pose.yaw] for c in cases])
@@ -290,3 +277,25 @@ def test_wheel_bound_below_tlb_below_rtr(
     tlb = tlb_time(start, goal, P3DX, 10.0)
     assert wheel <= tlb * (1 + 1e-12) + 1e-12
     assert tlb <= rtr_time(start, goal, P3DX, 10.0) * (1 + 1e-12) + 1e-12
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_batch_and_single_runs_agree(name: str) -> None:
+    cases = [*REFERENCE_CASES[:6], *random_cases(6, 1)]
+    config = law_config(name)
+    batch = run_batch(config, *arrays(cases))
+    for index, case in enumerate(cases):
+        single = run(case_config(config, case))
+        assert single.reason == batch.reason[index], case.name
+        assert single.time_s == pytest.approx(batch.time_s[index])
+        np.testing.assert_allclose(single.final.as_row()[0], batch.final[index], atol=1e-12)
+
+
+def test_the_bench_timing_wrapper_keeps_the_plant_limits() -> None:
+    from posectl.backends.mujoco import MujocoBackend
+    from posectl.bench.timing import TimedBackend
+
+    inner = MujocoBackend()
+    timed = TimedBackend(inner)
+    assert timed.wheel_accel_limit_rad_s2 == inner.wheel_accel_limit_rad_s2 < math.inf
+    assert timed.response_lag_s == inner.response_lag_s > 0.0

@@ -19,10 +19,10 @@ from pathlib import Path
 from typing import Any
 
 from .control.common import gains_of
-from .control.controller import FORMULATIONS, PROJECTIONS, TOLERANCES
 from .control.fastest import FastestGains
 from .control.graceful import GracefulGains
 from .control.laws import LAWS
+from .control.lecture import FORMULATIONS, PROJECTIONS, TOLERANCES
 from .control.polar import PolarGains
 from .control.rtr import RtrGains
 from .errors import ConfigError

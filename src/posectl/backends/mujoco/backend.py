@@ -21,7 +21,7 @@ import numpy as np
 from ...errors import ConfigError
 from ...geometry import Pose
 from ...robot import DiffDriveRobot
-from ..base import Backend
+from ..base import SingleRobotBackend
 from ..kinematic import integrate_arc
 
 __all__ = [
@@ -90,6 +90,11 @@ class ModelFacts:
         Upper end of the wheel servos' target range, rad/s.
     max_wheel_torque : float
         The wheel servos' torque limit, N m.
+    max_wheel_accel : float
+        The wheels' acceleration at that torque when the robot speeds up straight,
+        rad/s^2: tau / (m R^2 / 2 + I), with I a wheel's moment about its axle plus its
+        armature (damping, the caster and rolling friction make the measured figure
+        about 5 % lower: 23.5 rad/s^2 against 24.65 with the shipped model).
     """
 
     mass: float
@@ -97,18 +102,26 @@ class ModelFacts:
     half_track: float
     max_wheel_speed: float
     max_wheel_torque: float
+    max_wheel_accel: float
 
     @classmethod
     def of(cls, model: mujoco.MjModel) -> ModelFacts:
         """Measure ``model`` (compiled): masses, tyre size, wheel positions, actuators."""
         right = model.body("right_wheel").pos
         left = model.body("left_wheel").pos
+        mass = float(mujoco.mj_getTotalmass(model))
+        radius = float(model.geom("right_tyre").size[0])
+        torque = float(model.actuator("right_motor").forcerange[1])
+        # A tyre's largest principal moment is the one about its axle.
+        axle = float(np.max(model.body("right_wheel").inertia))
+        axle += float(model.dof_armature[model.joint("right_wheel").dofadr[0]])
         return cls(
-            mass=float(mujoco.mj_getTotalmass(model)),
-            wheel_radius=float(model.geom("right_tyre").size[0]),
+            mass=mass,
+            wheel_radius=radius,
             half_track=float(np.linalg.norm(left - right)) / 2.0,
             max_wheel_speed=float(model.actuator("right_motor").ctrlrange[1]),
-            max_wheel_torque=float(model.actuator("right_motor").forcerange[1]),
+            max_wheel_torque=torque,
+            max_wheel_accel=torque / (mass * radius * radius / 2.0 + axle),
         )
 
 
@@ -125,7 +138,7 @@ def _attitude(quat: Sequence[float]) -> tuple[float, float, float]:
     return yaw, pitch, roll
 
 
-class MujocoBackend(Backend):
+class MujocoBackend(SingleRobotBackend):
     """A Pioneer P3DX simulated by MuJoCo: motors with torque limits, a swivel caster,
     friction, a robot that takes time to speed up and to turn.
 
@@ -153,7 +166,6 @@ class MujocoBackend(Backend):
     """
 
     name = "mujoco"
-    embedded = True
 
     def __init__(
         self,
@@ -174,6 +186,9 @@ class MujocoBackend(Backend):
         if max_wheel_speed is not None:
             self.model.actuator_ctrlrange[:] = (-max_wheel_speed, max_wheel_speed)
         self.facts = ModelFacts.of(self.model)
+        self.wheel_accel_limit_rad_s2 = self.facts.max_wheel_accel
+        # The servos ramp the wheel speed through the period, at most at that limit.
+        self.response_lag_s = 0.5 * dt
         self.robot = DiffDriveRobot(
             "Pioneer P3DX (MuJoCo model)",
             self.facts.wheel_radius,
@@ -193,8 +208,8 @@ class MujocoBackend(Backend):
         self._last_angles = (0.0, 0.0)
         self._closed = False
 
-    def reset(self, start: Pose | None) -> Pose:
-        where = self.ground_truth() if start is None else start
+    def reset_pose(self, start: Pose | None) -> Pose:
+        where = self.ground_truth_pose() if start is None else start
         data, model = self.data, self.model
         mujoco.mj_resetData(model, data)
         self._place(where.x, where.y, self.facts.wheel_radius, where.yaw)
@@ -202,7 +217,7 @@ class MujocoBackend(Backend):
         mujoco.mj_step(model, data, nstep=max(1, round(_SETTLE_TIME / self.physics_dt)))
         # Settling moves the robot a fraction of a millimetre; put it back so the run
         # starts exactly at ``start``, keeping the height and tilt it settled to.
-        settled = self.ground_truth()
+        settled = self.ground_truth_pose()
         qpos = data.qpos[self._free_qpos : self._free_qpos + 7]
         qpos[0] += where.x - settled.x
         qpos[1] += where.y - settled.y
@@ -216,9 +231,9 @@ class MujocoBackend(Backend):
         data.time = 0.0
         mujoco.mj_forward(model, data)
         self._steps = 0
-        self._odometry = self.ground_truth()
+        self._odometry = self.ground_truth_pose()
         self._last_angles = self._wheel_angles()
-        return self.localize()
+        return self.localize_pose()
 
     def _place(self, x: float, y: float, z: float, yaw: float) -> None:
         """Put the chassis at (x, y, z) m, level, heading ``yaw`` rad."""
@@ -230,17 +245,17 @@ class MujocoBackend(Backend):
         right, left = self._wheel_qpos
         return float(self.data.qpos[right]), float(self.data.qpos[left])
 
-    def localize(self) -> Pose:
-        return self._odometry if self.localization == "odometry" else self.ground_truth()
+    def localize_pose(self) -> Pose:
+        return self._odometry if self.localization == "odometry" else self.ground_truth_pose()
 
-    def ground_truth(self) -> Pose:
+    def ground_truth_pose(self) -> Pose:
         # The free joint's coordinates, not xpos/xmat: after mj_step those still
         # describe the state before the last integration, one physics step stale.
         qpos = self.data.qpos[self._free_qpos : self._free_qpos + 7]
         yaw, _, _ = _attitude(qpos[3:7])
         return Pose(float(qpos[0]), float(qpos[1]), yaw)
 
-    def command(self, phi_r: float, phi_l: float) -> None:
+    def command_wheels(self, phi_r: float, phi_l: float) -> None:
         if self._closed:
             return
         # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
@@ -268,7 +283,7 @@ class MujocoBackend(Backend):
     def time(self) -> float:
         return self._steps * self.dt
 
-    def extras(self) -> Mapping[str, float]:
+    def extra_values(self) -> Mapping[str, float]:
         data = self.data
         right, left = self._wheel_dof
         chassis = data.qpos[self._free_qpos : self._free_qpos + 7]
@@ -283,7 +298,7 @@ class MujocoBackend(Backend):
             "pitch": pitch,
         }
         if self.localization == "odometry":
-            truth = self.ground_truth()
+            truth = self.ground_truth_pose()
             columns.update(x_true=truth.x, y_true=truth.y, yaw_true=truth.yaw)
         return columns
 
@@ -301,6 +316,7 @@ class MujocoBackend(Backend):
                 "half_track_m": facts.half_track,
                 "max_wheel_speed_rad_s": facts.max_wheel_speed,
                 "max_wheel_torque_Nm": facts.max_wheel_torque,
+                "max_wheel_accel_rad_s2": facts.max_wheel_accel,
             },
             "mujoco_version": mujoco.__version__,
         }
