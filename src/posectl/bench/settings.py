@@ -110,7 +110,7 @@ def _part(part: str, spec: str) -> dict[str, dict[str, Any]]:
         name, _, text = part.partition("=")
         name, text = name.strip(), text.strip()
         if "." in name:
-            section, _, key = name.partition(".")
+            section, _, key = name.rpartition(".")  # control.polar.k_rho: [control.polar]
         else:
             sections = _keys().get(name, [])
             if not sections:

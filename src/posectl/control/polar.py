@@ -13,7 +13,7 @@ from the robot's heading, beta the angle that still remains to the goal heading)
 The closed loop is locally exponentially stable for k_rho > 0, k_beta < 0,
 k_alpha - k_rho > 0; under the "strong" condition
 k_alpha + 5/3 k_beta - 2/pi k_rho > 0 alpha stays in (-pi/2, pi/2] all the way, so
-the robot never has to reverse (Siegwart, eq. 3.100).
+the robot never has to reverse (Siegwart et al., sec. 3.6.2).
 
 Three decisions the textbook leaves to the implementer, made here:
 
@@ -88,18 +88,18 @@ def polar_warnings(gains: PolarGains, setup: ControlSetup) -> list[str]:
     if k_beta >= 0.0:
         out.append(
             f"k_beta = {k_beta:g} >= 0: the polar law needs k_beta < 0 for local stability "
-            "(Siegwart eq. 3.99); the goal heading is not approached"
+            "(Siegwart et al., sec. 3.6.2); the path does not bend towards the goal heading"
         )
     if k_alpha - k_rho <= 0.0:
         out.append(
             f"k_alpha - k_rho = {k_alpha - k_rho:g} <= 0: the polar law needs k_alpha > k_rho "
-            "for local stability (Siegwart eq. 3.99)"
+            "for local stability"
         )
     strong = k_alpha + 5.0 / 3.0 * k_beta - 2.0 / np.pi * k_rho
     if strong <= 0.0:
         out.append(
             f"k_alpha + 5/3 k_beta - 2/pi k_rho = {strong:g} <= 0: the strong stability "
-            "condition fails (Siegwart eq. 3.100), alpha may leave (-pi/2, pi/2] and the "
+            "condition fails, alpha may leave (-pi/2, pi/2] and the "
             "robot would have to reverse"
         )
     if k_alpha * dt_s >= 1.0:
