@@ -163,7 +163,7 @@ def run(
     try:
         controller = make_controller(config, plant.robot, plant)
         scene_goal = plant.scene_goal()
-        return drive(
+        result = drive(
             plant,
             controller,
             config.goal if scene_goal is None else None,
@@ -173,6 +173,8 @@ def run(
             realtime=config.run.realtime,
             on_step=on_step,
         )
+        result.config = config.to_dict()  # what it ran with, for its display
+        return result
     finally:
         if owned:
             plant.close()
@@ -257,6 +259,12 @@ class FolderRun:
     summary: RunSummary
     folder: Path
     files: list[Path]
+
+    def _repr_html_(self) -> str:
+        """How a notebook shows the run: its summary as written and its figure."""
+        from .views.notebook import run_html
+
+        return run_html(self.result.trace, self.summary)
 
     @property
     def exit_status(self) -> int:

@@ -1,12 +1,13 @@
 """The Pioneer P3DX in a running CoppeliaSim, as a :class:`~posectl.backends.base.Backend`.
 
 One control step is one simulation step, paced by ``sim.step()`` in stepping
-mode (CoppeliaSim waits for the client), never by sleeping. Per step, the remote
-calls are: ``sim.step`` (two round trips: the request, then ``_*executed*_`` after
-the server's ``_*wait*_``), ``sim.getSimulationTime`` (which also tells that the
-simulation stopped or paused), ``sim.getObjectMatrix`` of the base (the whole
-pose in one call) and ``sim.setJointTargetVelocity`` for each wheel; the travelled
-path is sent to a drawing object ten points at a time.
+mode (CoppeliaSim waits for the client), never by sleeping. Per step, the requests
+are: ``sim.step`` (answered ``_*wait*_`` until the step advanced, each ``_*wait*_``
+one more round trip: the real add-on repeats it for its 2 ms queue window),
+``sim.getSimulationTime`` (which also tells that the simulation stopped or paused),
+``sim.getObjectMatrix`` of the base (the whole pose in one call) and
+``sim.setJointTargetVelocity`` for each wheel; the travelled path is sent to a
+drawing object ten points at a time (decoration: refused, it is one warning).
 
 The robot starts where it stands, or, given a start pose (``[coppeliasim]
 place_robot``), is placed there first with the simulation stopped.
@@ -30,7 +31,7 @@ from ...geometry import Pose
 from ...robot import DiffDriveRobot
 from ..base import FloatArray, RunEnded, SingleRobotBackend
 from .objects import Geometry, find_object, measure_geometry, place_robot, planar_pose
-from .remote import SIM, Remote
+from .remote import SIM, Remote, RemoteError
 
 if TYPE_CHECKING:
     from ...config import CoppeliaSimSettings
@@ -113,9 +114,10 @@ class CoppeliaSimBackend(SingleRobotBackend):
         self._path: list[float] = []
         self._last_drawn: tuple[float, float] | None = None
         self._points_drawn = 0
+        self._drawing_failed = ""  # why the path is not drawn (a warning said so), or ""
         self._steps = 0
-        self._trips_at_reset = 0
-        self._trips_at_step = 0
+        self._trips_at_reset = self._trips_at_step = 0
+        self._requests_at_reset = self._requests_at_step = 0
         self._closed = False
 
     # -- Backend --------------------------------------------------------------------------
@@ -174,6 +176,7 @@ class CoppeliaSimBackend(SingleRobotBackend):
         self._read_pose()
         self._steps = 0
         self._trips_at_reset = self._trips_at_step = self.remote.round_trips
+        self._requests_at_reset = self._requests_at_step = self.remote.requests
         return self._pose
 
     def localize_pose(self) -> Pose:
@@ -192,7 +195,8 @@ class CoppeliaSimBackend(SingleRobotBackend):
         """
         before = self._sim_time
         for _ in range(100):
-            self.remote.call("step")
+            if not self.remote.step():
+                self._held()
             now = float(self.remote.call("getSimulationTime"))
             if now > before:
                 break
@@ -220,6 +224,7 @@ class CoppeliaSimBackend(SingleRobotBackend):
         self._draw()
         self._steps += 1
         self._trips_at_step = self.remote.round_trips
+        self._requests_at_step = self.remote.requests
 
     @property
     def time(self) -> float:
@@ -238,9 +243,12 @@ class CoppeliaSimBackend(SingleRobotBackend):
     def info(self) -> dict[str, Any]:
         steps = self._steps
         trips = self._trips_at_step - self._trips_at_reset
+        requests = self._requests_at_step - self._requests_at_reset
+        version = self.remote.version
         return {
             "endpoint": self.remote.endpoint,
             "protocol": 2,
+            "coppeliasim_version": str(version) if version is not None else None,
             "robot_path": self.settings.robot,
             "left_motor_path": self.settings.left_motor,
             "right_motor_path": self.settings.right_motor,
@@ -266,7 +274,12 @@ class CoppeliaSimBackend(SingleRobotBackend):
             "control_steps": steps,
             "round_trips_total": trips,
             "round_trips_per_step": trips / steps if steps else None,
+            "requests_per_step": requests / steps if steps else None,
+            "waits_per_step": (trips - requests) / steps if steps else None,
             "path_points_drawn": self._points_drawn,
+            "path_drawing": f"not drawn: {self._drawing_failed}"
+            if self._drawing_failed
+            else "drawn",
         }
 
     def close(self) -> None:
@@ -279,14 +292,14 @@ class CoppeliaSimBackend(SingleRobotBackend):
         try:
             if not self.remote.reopen(min(self.settings.connect_timeout, 2.0)):
                 log.warning(
-                    "posectl: CoppeliaSim at %s does not answer: could not zero the wheels, "
-                    "remove the drawn path or restore the scene",
+                    "posectl: warning: CoppeliaSim at %s does not answer: could not zero the "
+                    "wheels, remove the drawn path or restore the scene",
                     self.remote.endpoint,
                 )
                 return
             self._restore()
         except BackendError as exc:
-            log.warning("posectl: while leaving CoppeliaSim: %s", exc)
+            log.warning("posectl: warning: while leaving CoppeliaSim: %s", exc)
         finally:
             self.remote.close()
 
@@ -295,7 +308,7 @@ class CoppeliaSimBackend(SingleRobotBackend):
     def _restore(self) -> None:
         self.command_wheels(0.0, 0.0)
         if self._drawing is not None:
-            self.remote.call("removeDrawingObject", self._drawing)
+            self._cosmetic("removeDrawingObject", self._drawing)
             self._drawing = None
         if self._started:
             state = int(self.remote.call("getSimulationState"))
@@ -315,6 +328,26 @@ class CoppeliaSimBackend(SingleRobotBackend):
             # has just stopped: CoppeliaSim has restored the placed pose, not this one.
             self.remote.call("setObjectPose", self._base, self._home, SIM.handle_world)
             self._home = None
+
+    def _held(self) -> None:
+        """``sim.step`` did not return within the call timeout although CoppeliaSim kept
+        answering; the remote ended this client (and its stepping level) to get out."""
+        self._stepping = False
+        state = int(self.remote.call("getSimulationState"))
+        if state in _STOPPING:
+            # CoppeliaSim 4.6.0-rev0..8 after the stop button: sim.step never returns.
+            raise RunEnded(
+                "simulation-stopped",
+                f"the simulation was stopped in CoppeliaSim at t = {self.time:.2f} s (the step "
+                f"in progress did not return: CoppeliaSim {self.remote.version})",
+            )
+        raise BackendError(
+            f"the simulation of CoppeliaSim at {self.remote.endpoint} did not advance within "
+            f"{self.settings.call_timeout:g} s of sim.step although CoppeliaSim answers: another "
+            "client holds a stepping level without stepping; close it (or CoppeliaSim forgets "
+            "it after a minute without messages)",
+            reason="simulation-held",
+        )
 
     def _running_error(self) -> BackendError:
         return BackendError(
@@ -376,17 +409,34 @@ class CoppeliaSimBackend(SingleRobotBackend):
         ax, ay, az = self._axle
         self._floor_z = m[11] + m[8] * ax + m[9] * ay + m[10] * az - self.robot.wheel_radius
 
+    def _cosmetic(self, func: str, *args: Any, after_refusal: bool = False) -> Any:
+        """A call that only decorates the scene (the drawn path): refused, it gives one
+        warning and the drawing stops; the run goes on. A lost connection still ends it.
+        ``after_refusal``: try it even after a refusal (to remove what was drawn)."""
+        if self._drawing_failed and not after_refusal:
+            return None
+        try:
+            return self.remote.call(func, *args)
+        except RemoteError as exc:
+            if not self._drawing_failed:
+                self._drawing_failed = str(exc)
+                log.warning(
+                    "posectl: warning: the travelled path is not drawn in the scene (%s); the "
+                    "run goes on without it", exc,
+                )  # fmt: skip
+            self._drawing, self._path = None, []
+            return None
+
     def _create_drawing(self) -> None:
-        if not self.remote.has("addDrawingObject"):
+        if not self.remote.has("addDrawingObject") or self._drawing_failed:
             return
         if self._drawing is not None:  # the path of an earlier run on this backend
-            self.remote.call("removeDrawingObject", self._drawing)
-        self._drawing = int(
-            self.remote.call(
-                "addDrawingObject", SIM.drawing_linestrip | SIM.drawing_cyclic, 3.0, 0.0,
-                SIM.handle_world, 20000, [1.0, 0.5, 0.0],
-            )
+            self._cosmetic("removeDrawingObject", self._drawing)
+        handle = self._cosmetic(
+            "addDrawingObject", SIM.drawing_linestrip | SIM.drawing_cyclic, 3.0, 0.0,
+            SIM.handle_world, 20000, [1.0, 0.5, 0.0],
         )  # fmt: skip
+        self._drawing = int(handle) if isinstance(handle, int) else None
         self._path, self._last_drawn = [], None
 
     def _draw(self) -> None:
@@ -399,10 +449,13 @@ class CoppeliaSimBackend(SingleRobotBackend):
         self._last_drawn = here
         self._path += [here[0], here[1], self._floor_z + 0.005]
         if len(self._path) >= 3 * _DRAW_BATCH:
-            self.remote.call(
-                "addDrawingObjectItem", self._drawing | SIM.handleflag_addmultiple, self._path
-            )
-            self._points_drawn += len(self._path) // 3
+            points = len(self._path) // 3
+            drawing = self._drawing
+            self._cosmetic("addDrawingObjectItem", drawing | SIM.handleflag_addmultiple, self._path)
+            if self._drawing is None:  # refused: remove what was drawn, if that works
+                self._cosmetic("removeDrawingObject", drawing, after_refusal=True)
+                return
+            self._points_drawn += points
             self._path = []
 
     def _max_velocity(self) -> float | None:
