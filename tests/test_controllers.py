@@ -299,3 +299,14 @@ def test_the_bench_timing_wrapper_keeps_the_plant_limits() -> None:
     timed = TimedBackend(inner)
     assert timed.wheel_accel_limit_rad_s2 == inner.wheel_accel_limit_rad_s2 < math.inf
     assert timed.response_lag_s == inner.response_lag_s > 0.0
+
+
+def test_reports_judge_the_other_laws_by_the_circle() -> None:
+    from posectl.record.outcome import GoalCheck
+
+    control = {"e_tol": 0.02, "yaw_tol": 1.0, "tolerance": "latched", "hysteresis": 0.01}
+    lecture = GoalCheck.of({"config": {"control": control}})
+    polar = GoalCheck.of({"config": {"control": {**control, "law": "polar"}}})
+    assert lecture.position_bound_m == pytest.approx(math.sqrt(2.0) * 0.03)
+    assert polar.position_bound_m == pytest.approx(0.02)
+    assert "distance ≤ 20 mm" in polar.rule() and "the circle" in polar.position_text(0.01, True)
