@@ -46,6 +46,7 @@ CONFIG_OPTIONS = (
     Option("--goal", "run", "goal"),
     Option("--time-limit", "run", "time_limit"),
     Option("--seed", "run", "seed"),
+    Option("--law", "control", "law"),
     Option("--formulation", "control", "formulation"),
     Option("--k1", "control", "k1"),
     Option("--k2", "control", "k2"),

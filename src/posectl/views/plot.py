@@ -362,7 +362,7 @@ def _title(summary: RunSummary) -> str:
 
     check = GoalCheck.of(summary)
     return (
-        f"posectl · {summary.backend} · formulation {summary.formulation}"
+        f"posectl · {summary.backend} · {summary.controller_label}"
         f" · {pose(summary.start)} → {pose(summary.goal)} · {summary.reason} in "
         f"{_number(summary.time_s):.2f} s · position error "
         f"{millimetres(_number(summary.position_error_m))} "
