@@ -172,7 +172,7 @@ def _print_summary(run: RunSummary, out: Path) -> None:
     head = "[green]reached the goal[/]" if reached else f"[red]not reached: {run.reason}[/]"
     console.out.print(
         f"posectl: {head} in {run.time_s:.2f} s ({run.steps} steps) on "
-        f"{run.backend}, formulation {run.formulation}",
+        f"{run.backend}, {run.controller_label}",
     )
     if run.detail and not reached:
         console.out.print(f"  {run.detail}", markup=False)

@@ -27,10 +27,13 @@ from types import FrameType
 
 from numpy.typing import ArrayLike
 
-from .backends import Backend, make_backend
+from .backends import Backend, control_period, make_backend
 from .backends.base import as_poses
 from .config import Config
 from .control.checks import ProgressChecker
+from .control.common import ControlSetup
+from .control.contract import Controller
+from .control.laws import LAWS
 from .control.lecture import LectureController, stability_warnings
 from .errors import EXIT_INTERRUPTED, EXIT_NOT_REACHED, EXIT_OK, BackendError, ConfigError
 from .loop import BatchResult, RunResult, StepCallback, drive, drive_batch
@@ -41,6 +44,7 @@ from .robot import DiffDriveRobot
 __all__ = [
     "FolderRun",
     "config_warnings",
+    "control_setup",
     "make_controller",
     "make_progress",
     "run",
@@ -50,9 +54,40 @@ __all__ = [
 ]
 
 
-def make_controller(config: Config, robot: DiffDriveRobot) -> LectureController:
-    """The pose controller of ``config.control`` for ``robot``."""
+def control_setup(
+    config: Config, robot: DiffDriveRobot, plant: Backend | None = None, dt: float | None = None
+) -> ControlSetup:
+    """What a law beyond the lecture's takes from the run: ``robot``, the control period
+    (``plant.dt``, else ``dt``, else the configured backend's), the goal check of
+    ``[control]`` (e_tol as a circle, yaw_tol), the wheel limit min(phi_norm,
+    max_wheel_speed), and the plant's wheel acceleration and response lag (``plant``'s;
+    without one, the kinematic backend's configured limit or none)."""
     c = config.control
+    period = plant.dt if plant is not None else dt or control_period(config) or 0.05
+    if plant is not None:
+        accel, lag = plant.wheel_accel_limit_rad_s2, plant.response_lag_s
+    else:
+        limit = config.kinematic.wheel_accel_limit if config.run.backend == "kinematic" else 0.0
+        accel, lag = (limit if limit > 0.0 else math.inf), 0.0
+    return ControlSetup(
+        robot,
+        dt_s=period,
+        e_tol_m=c.e_tol,
+        yaw_tol_rad=math.radians(c.yaw_tol),
+        wheel_speed_max_rad_s=min(c.phi_norm, robot.max_wheel_speed),
+        wheel_accel_max_rad_s2=accel,
+        response_lag_s=lag,
+    )
+
+
+def make_controller(
+    config: Config, robot: DiffDriveRobot, plant: Backend | None = None
+) -> Controller:
+    """The pose controller of ``config.control`` (its ``law``) for ``robot``; a law
+    that plans at the plant's limits takes them from ``plant`` (:func:`control_setup`)."""
+    c = config.control
+    if c.law != "lecture":
+        return LAWS[c.law].build(control_setup(config, robot, plant), config.gains())
     return LectureController.from_settings(
         robot,
         k1=c.k1,
@@ -68,19 +103,30 @@ def make_controller(config: Config, robot: DiffDriveRobot) -> LectureController:
     )
 
 
-def make_progress(config: Config) -> ProgressChecker | None:
-    """The divergence detection of ``config.run`` (None when disabled)."""
+def make_progress(config: Config, controller: Controller | None = None) -> ProgressChecker | None:
+    """The divergence detection of ``config.run`` (None when disabled); its stall clock
+    pauses while ``controller`` turns on the spot (its ``turning_modes``; the lecture
+    law's ``rotate``)."""
     if config.run.diverge_factor <= 0.0 and config.run.stall_time <= 0.0:
         return None
-    return ProgressChecker(config.run.diverge_factor, config.run.stall_time)
+    turning = tuple(getattr(controller, "turning_modes", ("rotate",)))
+    return ProgressChecker(config.run.diverge_factor, config.run.stall_time, paused_modes=turning)
 
 
-def config_warnings(config: Config, dt: float | None) -> list[str]:
+def config_warnings(config: Config, dt: float | None, plant: Backend | None = None) -> list[str]:
     """Why settings in ``config`` are outside the safe range, one sentence each, for a
     backend whose control period is ``dt`` seconds (``Backend.dt``, once connected;
-    None when not known yet: the K3 dt check is then left out)."""
+    None when not known yet: the K3 dt check is then left out). The laws beyond the
+    lecture's have their own gain checks (``Law.warnings``), which use the plant's
+    limits where ``plant`` is given."""
     c = config.control
-    warnings = stability_warnings(c.k1, c.k2, c.k3, 0.0 if dt is None else dt, c.projection)
+    if c.law != "lecture":
+        setup = control_setup(
+            config, config.robot.description() if plant is None else plant.robot, plant, dt
+        )
+        warnings = LAWS[c.law].warnings(config.gains(), setup)
+    else:
+        warnings = stability_warnings(c.k1, c.k2, c.k3, 0.0 if dt is None else dt, c.projection)
     if c.phi_norm > config.robot.max_wheel_speed:
         warnings.append(
             f"phi_norm = {c.phi_norm:g} rad/s is above the wheels' limit "
@@ -115,14 +161,15 @@ def run(
     owned = backend is None
     plant = make_backend(config) if backend is None else backend
     try:
+        controller = make_controller(config, plant.robot, plant)
         scene_goal = plant.scene_goal()
         result = drive(
             plant,
-            make_controller(config, plant.robot),
+            controller,
             config.goal if scene_goal is None else None,
             start=config.start,
             time_limit=config.run.time_limit,
-            progress=make_progress(config),
+            progress=make_progress(config, controller),
             realtime=config.run.realtime,
             on_step=on_step,
         )
@@ -163,13 +210,14 @@ def run_batch(
                 f"the {plant.name} backend simulates {plant.max_robots} robot(s): got "
                 f"{len(start_poses)} starts; use the kinematic backend for batches"
             )
+        controller = make_controller(config, plant.robot, plant)
         return drive_batch(
             plant,
-            make_controller(config, plant.robot),
+            controller,
             goal_poses,
             starts=start_poses,
             time_limit=config.run.time_limit,
-            progress=make_progress(config),
+            progress=make_progress(config, controller),
             realtime=config.run.realtime,
             record=traces,
         )
@@ -284,7 +332,7 @@ def run_to_folder(
         raise ConfigError(f"--out {str(folder)!r}: exists and is not a folder")
     backend = make_backend(config)  # connects: a simulator that is not there fails here
     try:
-        warnings = config_warnings(config, backend.dt)
+        warnings = config_warnings(config, backend.dt, backend)
         if warnings and strict:
             raise ConfigError(f"refused (--strict): {warnings[0]}")
         warnings += list(notes or [])

@@ -20,6 +20,7 @@ Each backend owns its policies:
 
 from __future__ import annotations
 
+import math
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
@@ -82,6 +83,14 @@ class Backend(ABC):
         simulator that one process drives.
     max_robots : int or None
         How many robots one backend can simulate at once (None: any number).
+    wheel_accel_limit_rad_s2 : float
+        How fast the plant's wheels can change speed, rad/s^2 (``inf``: at once). A
+        physical fact of the plant that controllers planning at its limits use
+        (:mod:`posectl.control.fastest`).
+    response_lag_s : float
+        How long the wheels take on average to follow a new speed command, seconds: 0
+        where they change at the step (the kinematic simulator), about dt / 2 where
+        they ramp through the period (MuJoCo's torque-limited servos).
 
     Failures raise :class:`posectl.errors.BackendError`; a simulator that ends
     the run by itself raises :class:`RunEnded` from :meth:`step`.
@@ -92,6 +101,8 @@ class Backend(ABC):
     dt: float
     in_process: bool = True
     max_robots: int | None = None
+    wheel_accel_limit_rad_s2: float = math.inf
+    response_lag_s: float = 0.0
 
     @property
     @abstractmethod

@@ -72,6 +72,7 @@ class KinematicBackend(Backend):
         self.robot = robot
         self.dt = dt
         self._accel_limit = wheel_accel_limit
+        self.wheel_accel_limit_rad_s2 = wheel_accel_limit if wheel_accel_limit > 0.0 else math.inf
         self._noise_xy = noise_xy
         self._noise_yaw = noise_yaw
         self._noisy = noise_xy > 0.0 or noise_yaw > 0.0

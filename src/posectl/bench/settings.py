@@ -98,7 +98,7 @@ def resolve_key(name: str, where: str) -> tuple[str, str]:
     """``(section, key)`` of the setting ``name`` (``section.key``, or a key that belongs
     to one section only); a one-line ConfigError starting with ``where`` otherwise."""
     if "." in name:
-        section, _, key = name.partition(".")
+        section, _, key = name.rpartition(".")  # control.polar.k_rho: [control.polar]
         if (section, key) in {(s, k) for k, sections in _keys().items() for s in sections}:
             return section, key
         raise ConfigError(f"{where}: unknown setting {name!r}; see `posectl config`")
@@ -129,11 +129,12 @@ def _part(part: str, spec: str) -> dict[str, dict[str, Any]]:
         return {}
     if "=" in part:
         name, _, text = part.partition("=")
+        name, text = name.strip(), text.strip()
         if "." in name:  # Config.updated names a bad section or key itself
-            section, _, key = name.strip().partition(".")
+            section, _, key = name.rpartition(".")  # control.polar.k_rho: [control.polar]
         else:
-            section, key = resolve_key(name.strip(), where)
-        return {section: {key: _value(text.strip())}}
+            section, key = resolve_key(name, where)
+        return {section: {key: _value(text)}}
     variants = named_variants()
     if part in variants:
         section, key = variants[part]

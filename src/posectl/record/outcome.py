@@ -1,8 +1,9 @@
 """How a run's goal was judged, in words: what the summary, the figure and the
 animation say next to the errors, so that a reached run never reads as a failure.
 
-The goal check is the handout's square and a heading tolerance: reached when
-|e_x| <= e_tol and |e_y| <= e_tol and |e_gamma| <= yaw_tol. A square admits more
+The lecture law's goal check is the handout's square and a heading tolerance: reached
+when |e_x| <= e_tol and |e_y| <= e_tol and |e_gamma| <= yaw_tol (the other laws',
+docs/controllers.md, is a circle: the distance within e_tol). A square admits more
 than e_tol of Euclidean distance: up to sqrt(2) e_tol at its corner, and with the
 latched tolerance (once inside, held to e_tol + hysteresis) up to
 sqrt(2) (e_tol + hysteresis). A position error of 23 mm with e_tol 20 mm is inside.
@@ -40,12 +41,21 @@ class GoalCheck:
         ``square`` (the handout's, each step) or ``latched``.
     hysteresis_m : float
         Band past e_tol that a latched square holds once inside, metres.
+    law : str
+        The controller (``[control] law``): ``lecture`` is judged by the square, every
+        other law by the circle of radius e_tol.
     """
 
     e_tol_m: float
     yaw_tol_deg: float
     tolerance: str
     hysteresis_m: float
+    law: str = "lecture"
+
+    @property
+    def circle(self) -> bool:
+        """True where the run was judged by the distance (a law other than the lecture's)."""
+        return self.law != "lecture"
 
     @classmethod
     def of(cls, summary: RunSummary | Mapping[str, Any]) -> GoalCheck:
@@ -68,21 +78,31 @@ class GoalCheck:
             yaw_tol_deg=number("yaw_tol"),
             tolerance=tolerance if tolerance in ("square", "latched") else defaults.tolerance,
             hysteresis_m=number("hysteresis"),
+            law=str(control.get("law", "lecture")),
         )
 
     @property
     def held_m(self) -> float:
-        """Half-width of the square a robot inside is held to, metres."""
+        """Half-width of the square a robot inside is held to, metres (the circle's
+        radius for the other laws)."""
+        if self.circle:
+            return self.e_tol_m
         return self.e_tol_m + (self.hysteresis_m if self.tolerance == "latched" else 0.0)
 
     @property
     def position_bound_m(self) -> float:
-        """The farthest a reached robot can be from the goal, metres: the square's corner."""
-        return math.sqrt(2.0) * self.held_m
+        """The farthest a reached robot can be from the goal, metres: the square's corner
+        (the circle's radius for the other laws)."""
+        return self.held_m if self.circle else math.sqrt(2.0) * self.held_m
 
     def rule(self) -> str:
         """The check in one line, with its numbers."""
         e_tol = f"{self.e_tol_m * 1000:g} mm"
+        if self.circle:
+            return (
+                f"within e_tol of the goal (distance ≤ {e_tol}) and within yaw_tol "
+                f"(|e_γ| ≤ {self.yaw_tol_deg:g}°)"
+            )
         latched = ""
         if self.tolerance == "latched" and self.hysteresis_m > 0:
             latched = f", latched ≤ {self.held_m * 1000:g} mm once inside"
@@ -92,16 +112,19 @@ class GoalCheck:
         )
 
     def bound_formula(self) -> str:
-        """``√2·e_tol`` or ``√2·(e_tol + hysteresis)``."""
+        """``√2·e_tol`` or ``√2·(e_tol + hysteresis)`` (``e_tol`` for the circle)."""
+        if self.circle:
+            return "e_tol"
         if self.tolerance == "latched" and self.hysteresis_m > 0:
             return "√2·(e_tol + hysteresis)"
         return "√2·e_tol"
 
     def position_text(self, error_m: float, reached: bool) -> str:
         """The position error with the bound it was held to."""
+        shape = "circle" if self.circle else "square's corner"
         text = (
             f"{millimetres(error_m)} (bound {millimetres(self.position_bound_m)} = "
-            f"{self.bound_formula()}: the square's corner)"
+            f"{self.bound_formula()}: the {shape})"
         )
         if reached and error_m > self.position_bound_m * (1 + 1e-9):
             text += "; judged on the localized pose, which drifted from the truth"
