@@ -107,3 +107,20 @@ def test_runs_the_loop_cannot_take_go_one_by_one(tmp_path: Path) -> None:
         assert {k: v for k, v in a.items() if k not in MACHINE_DEPENDENT} == {
             k: v for k, v in b.items() if k not in MACHINE_DEPENDENT
         }
+
+
+def test_other_laws_sweep_their_own_gains_as_single_runs(tmp_path: Path) -> None:
+    base = load_config(overrides={"run": {"backend": "kinematic", "time_limit": 30.0},
+                                  "control": {"law": "polar"}})  # fmt: skip
+    suite = resolve_suite("random:3:2")
+    rows = {}
+    for engine in ("runs", "vector"):
+        plan = plan_sweep(base, suite, grid=["k_rho=0.5:3:2"], engine=engine, jobs=1)
+        assert plan.axes[0].section == "control.polar"
+        run_sweep(plan, tmp_path / engine, jobs=1, plots=False)
+        rows[engine] = _rows(tmp_path / engine / "runs.csv")
+    assert len(rows["runs"]) == 6
+    for a, b in zip(rows["runs"], rows["vector"], strict=True):
+        assert {k: v for k, v in a.items() if k not in MACHINE_DEPENDENT} == {
+            k: v for k, v in b.items() if k not in MACHINE_DEPENDENT
+        }
