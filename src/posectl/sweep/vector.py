@@ -357,23 +357,25 @@ def vector_ready(config: Config) -> bool:
 
 def _bounds(
     cases: Sequence[Any], configs: Sequence[Config]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Each run's physical references (s): the wheel bound and rotate-translate-rotate
-    (:mod:`posectl.bench.bounds`), once per distinct case, robot and wheel limit."""
-    from ..bench.bounds import rtr_time, wheel_bound_time
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Each run's physical references (s): T_LB, the wheel bound and
+    rotate-translate-rotate (:mod:`posectl.bench.bounds`), once per distinct case, robot
+    and wheel limit."""
+    from ..bench.bounds import rtr_time, tlb_time, wheel_bound_time
 
-    known: dict[tuple[Any, ...], tuple[float, float]] = {}
-    bound, rtr = np.empty(len(cases)), np.empty(len(cases))
+    known: dict[tuple[Any, ...], tuple[float, float, float]] = {}
+    tlb, bound, rtr = np.empty(len(cases)), np.empty(len(cases)), np.empty(len(cases))
     for i, (case, config) in enumerate(zip(cases, configs, strict=True)):
         limit = min(config.control.phi_norm, config.robot.max_wheel_speed)
         key = (case.start, case.goal, config.robot, limit)
         if key not in known:
             robot = config.robot.description()
             start, goal = case.start_pose, case.goal_pose
-            known[key] = (wheel_bound_time(start, goal, robot, limit),
+            known[key] = (tlb_time(start, goal, robot, limit),
+                          wheel_bound_time(start, goal, robot, limit),
                           rtr_time(start, goal, robot, limit))  # fmt: skip
-        bound[i], rtr[i] = known[key]
-    return bound, rtr
+        tlb[i], bound[i], rtr[i] = known[key]
+    return tlb, bound, rtr
 
 
 def _ratio(time_s: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -438,13 +440,14 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
         reached = reasons == "reached"
         end_time = out["end_time_s"]
         to_goal = np.where(reached, end_time, np.nan)
-        bound, rtr = _bounds(batch.cases, batch.configs)
+        tlb, bound, rtr = _bounds(batch.cases, batch.configs)
         final = np.column_stack([out["x"], out["y"], out["yaw"]])
         position_error, heading_error = end_errors(final, goals)
         values: dict[str, NDArray[np.generic]] = {
             "reached": reached, "reason": reasons, "steps": steps.astype(np.int64),
             "end_time_s": end_time, "time_to_goal_s": to_goal,
-            "time_over_bound": _ratio(to_goal, bound), "time_over_rtr": _ratio(to_goal, rtr),
+            "time_over_tlb": _ratio(to_goal, tlb), "time_over_bound": _ratio(to_goal, bound),
+            "time_over_rtr": _ratio(to_goal, rtr),
             "position_error_m": position_error, "heading_error_deg": np.degrees(heading_error),
             "path_length_m": out["path_length_m"],
             "total_rotation_deg": np.degrees(out["total_rotation_rad"]),
@@ -455,7 +458,7 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
             "rms_jerk_v_m_s3": out["rms_jerk_v_m_s3"],
             "rms_jerk_omega_rad_s3": out["rms_jerk_omega_rad_s3"],
             "compute_time_us": np.full(n, 1e6 * elapsed / total),
-            "bound_time_s": bound, "rtr_time_s": rtr,
+            "tlb_time_s": tlb, "bound_time_s": bound, "rtr_time_s": rtr,
             "wall_time_s": elapsed * steps / total,
         }  # fmt: skip
         missing = [name for name, _ in METRIC_COLUMNS if name not in values]
