@@ -107,10 +107,10 @@ class Checker:
 
     def update(self, dt: float, error: Error, inside: bool) -> str | None:
         distance = np.array([error.distance])
-        verdict = self.checker.update(self.state, dt, distance, np.array([inside]))
-        if verdict[0] == 0:
+        grew, stalled = self.checker.update(self.state, dt, distance, np.array([inside]))
+        if not (grew[0] or stalled[0]):
             return None
-        return self.checker.why(self.state, int(verdict[0]), error.distance, 0)
+        return self.checker.why(self.state, bool(grew[0]), error.distance, 0)
 
 
 # -- errors and the law ---------------------------------------------------------------

@@ -26,10 +26,8 @@ def wrap_angles(angle: Any) -> Any:
 
     The kernel behind :func:`wrap_angle`; exactly ``-pi`` maps to ``+pi``.
     """
-    wrapped = np.fmod(angle + np.pi, _TWO_PI)
-    # select(wrapped <= 0, wrapped + 2 pi, wrapped), as exact arithmetic: adding 0.0 to a
-    # positive number changes nothing.
-    return wrapped + (wrapped <= 0.0) * _TWO_PI - np.pi
+    # remainder() is in [0, 2 pi): pi minus it is in (-pi, pi], and -pi lands on +pi.
+    return np.pi - np.remainder(np.pi - angle, _TWO_PI)
 
 
 def wrap_angle(angle: float) -> float:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -25,7 +25,7 @@ from .backends.base import Backend, RunEnded, as_poses
 from .control.checks import ProgressChecker
 from .control.contract import Command, Controller
 from .errors import BackendError
-from .geometry import Pose, end_errors, wrap_angles
+from .geometry import Pose, end_errors
 from .record.trace import BatchTrace, Trace
 from .robot import DiffDriveRobot
 
@@ -284,6 +284,8 @@ def drive_batch(
     trace: BatchTrace | None = None
     exception: BaseException | None = None
     failure: tuple[str, str] | None = None
+    truth: FloatArray | None = None
+    iteration = 0  # control steps advanced
     try:
         backend.reset(starts)
         start_poses = np.array(backend.ground_truth(), dtype=float)
@@ -302,52 +304,60 @@ def drive_batch(
         controller.reset(goal_poses)
         stop_mode = controller.modes.index("stop")
         zeroed = _stop_columns(controller)
-        # Per mode: does the stall clock pause in it (a lookup, not a search per step)?
+        # The modes in which the stall clock pauses, by index (a lookup, not a search).
         paused_in = np.zeros(len(controller.modes), dtype=bool)
         for name in progress.paused_modes if progress is not None else ():
             if name in controller.modes:
                 paused_in[controller.modes.index(name)] = True
+        paused_codes = np.flatnonzero(paused_in)
         state = None
         if progress is not None:
             state = progress.reset(end_errors(start_poses, goal_poses)[0])
         if record:
             trace = BatchTrace(
-                n,
+                goal_poses,
                 (*controller.columns, *backend.extras()),
                 modes=controller.modes,
                 csv_layout=getattr(controller, "csv_layout", None),
             )
-        gx, gy, gyaw = goal_poses[:, 0], goal_poses[:, 1], goal_poses[:, 2]
+        gx, gy = goal_poses[:, 0], goal_poses[:, 1]
+        period = np.asarray(backend.dt, dtype=float)  # 0-d: cheaper to combine than a float
         while True:
             poses, t = backend.localize(), backend.time
-            np.copyto(final, backend.ground_truth(), where=live[:, None])
+            truth = backend.ground_truth()  # read now: where a robot ends, its final pose
             extras = backend.extras()
             command = controller.step(poses, goal_poses)
-            e_x, e_y = gx - poses[:, 0], gy - poses[:, 1]
-            ending = command.done & live
-            reached = ending.copy()
+            reached = command.done & live
+            ending = reached
             if progress is not None and state is not None:
-                distance = np.hypot(e_x, e_y)
-                law_dt = backend.dt * command.time_scale
-                verdict = progress.update(state, law_dt, distance, paused_in[command.mode])
-                diverged = (verdict != 0) & live & ~reached
-                if diverged.any():
+                distance = np.hypot(gx - poses[:, 0], gy - poses[:, 1])
+                law_dt = period * command.time_scale
+                paused = (
+                    command.mode == paused_codes[0]
+                    if len(paused_codes) == 1
+                    else paused_in[command.mode]
+                )
+                grew, stalled = progress.update(state, law_dt, distance, paused)
+                diverged = grew | stalled
+                if diverged.any() and (diverged := diverged & live & ~reached).any():
                     for index in np.flatnonzero(diverged):
                         reasons[index] = "diverged"
                         details[index] = progress.why(
-                            state, int(verdict[index]), float(distance[index]), int(index)
+                            state, bool(grew[index]), float(distance[index]), int(index)
                         )
-                    ending |= diverged
+                    ending = ending | diverged
             if t >= time_limit - 1e-9:
                 timed_out = live & ~ending
                 reasons[timed_out] = "timeout"
                 for index in np.flatnonzero(timed_out):
                     details[index] = f"time limit {time_limit:g} s reached"
-                ending |= timed_out
+                ending = ending | timed_out
             any_ending = bool(ending.any())
             if any_ending:
                 reasons[reached] = "reached"
                 end_time[ending] = t
+                steps[ending] = iteration
+                final[ending] = truth[ending]
                 still = live & ~ending
                 stopped = ending & ~reached  # a stop row: nothing commanded
                 if still.any():
@@ -358,28 +368,18 @@ def drive_batch(
                 still = live
                 backend.command(command.wheels)
             if trace is not None:
-                row: dict[str, Any] = {
-                    "t": t, "x": poses[:, 0], "y": poses[:, 1], "yaw": poses[:, 2],
-                    "e_x": e_x, "e_y": e_y, "e_yaw": wrap_angles(gyaw - poses[:, 2]),
-                    "v": command.v, "omega": command.omega,
-                    "phi_r_n": command.wheels[:, 0], "phi_l_n": command.wheels[:, 1],
-                    "mode": command.mode,
-                }  # fmt: skip
-                row.update(command.columns)
-                row.update(extras)
                 if any_ending:  # end rows: nothing commanded, every rate zero
-                    keep = ~ending
-                    for name in ("v", "omega", "phi_r_n", "phi_l_n", *zeroed):
-                        row[name] = np.where(keep, row[name], 0.0)
-                    row["mode"] = np.where(stopped, stop_mode, command.mode)
-                trace.record(row, live)
+                    trace.record(t, poses, _end_rows(command, ending, stopped, zeroed, stop_mode),
+                                 extras, live)  # fmt: skip
+                else:
+                    trace.record(t, poses, command, extras, live)
             live = still
             if any_ending and not live.any():
                 break
             if on_step is not None:
                 on_step(LoopStep(t, poses, goal_poses, command, controller.modes, live))
             backend.step()
-            steps += live
+            iteration += 1
             if realtime:
                 backend.pace(wall_start)
     except KeyboardInterrupt:
@@ -395,12 +395,16 @@ def drive_batch(
         reasons[live] = failure[0]
         for index in np.flatnonzero(live):
             details[index] = failure[1]
-        with contextlib.suppress(Exception):  # keep the last pose recorded
+        steps[live] = iteration
+        try:
             np.copyto(final, backend.ground_truth(), where=live[:, None])
+        except Exception:  # a backend that cannot answer: the last pose it gave
+            if truth is not None:
+                np.copyto(final, truth, where=live[:, None])
         try:
             end_time[live] = backend.time
         except Exception:
-            end_time[live] = steps[live] * backend.dt
+            end_time[live] = iteration * backend.dt
     return BatchResult(
         reason=reasons.astype(str),
         detail=details,
@@ -415,6 +419,33 @@ def drive_batch(
         robot=backend.robot,
         wall_time_s=time.perf_counter() - wall_start,
         exception=exception,
+    )
+
+
+def _end_rows(
+    command: Command,
+    ending: NDArray[np.bool_],
+    stopped: NDArray[np.bool_],
+    zeroed: tuple[str, ...],
+    stop_mode: int,
+) -> Command:
+    """``command`` as the trace records it where robots end: wheels, v, omega and the
+    ``zeroed`` columns zero; ``stop_mode`` where they stopped without reaching."""
+    keep = ~ending
+
+    def zero(values: FloatArray) -> FloatArray:
+        return np.where(keep, values, 0.0)
+
+    return replace(
+        command,
+        wheels=np.where(keep[:, None], command.wheels, 0.0),
+        v=zero(command.v),
+        omega=zero(command.omega),
+        mode=np.where(stopped, stop_mode, command.mode).astype(np.int8),
+        columns={
+            name: zero(values) if name in zeroed else values
+            for name, values in command.columns.items()
+        },
     )
 
 

@@ -17,18 +17,12 @@ from numpy.typing import NDArray
 from ..kernels import jitable, select
 
 __all__ = [
-    "DIVERGED_GREW",
-    "DIVERGED_STALLED",
     "GoalChecker",
     "ProgressChecker",
     "ProgressState",
     "goal_reached",
     "progress_update",
 ]
-
-DIVERGED_GREW, DIVERGED_STALLED = 1, 2
-"""The progress kernel's verdicts besides 0 (going on): the distance grew past its
-limit, or it made no progress for the stall time."""
 
 
 @jitable
@@ -65,27 +59,24 @@ def progress_update(
     limit: Any,
     best: Any,
     since: Any,
-    diverge_factor: Any,
     stall_time: Any,
-) -> tuple[Any, Any, Any]:
+) -> tuple[Any, Any, Any, Any]:
     """One control period of ``law_dt`` seconds on the law's clock.
 
     ``distance`` (m) to the goal; ``paused`` where the stall clock does not run (the
-    robot turns in place inside the tolerance). Returns the new (best, since) and the
-    verdict: 0, :data:`DIVERGED_GREW` or :data:`DIVERGED_STALLED`.
+    robot turns in place inside the tolerance); ``limit`` (m) and ``stall_time`` (s)
+    infinite where a check is off. Returns the new (best, since) and whether the
+    distance grew past its limit, and whether it stalled (never both).
     """
-    enabled = diverge_factor > 0.0
-    grew = enabled & (distance > limit)
-    active = enabled & ~grew & ~paused
+    grew = distance > limit
+    active = np.logical_not(grew | paused)
     improved = active & (distance < best - np.maximum(1e-4, 1e-3 * best))
     new_best = select(improved, distance, best)
     # The clock runs while active and restarts on a new best (exact: since >= 0, and
     # adding or multiplying by the masks' 0 or 1 rounds nothing).
-    new_since = (since + active * law_dt) * ~improved
-    # 1e-9: sums of dt round down
-    stalled = active & ~improved & (stall_time > 0.0) & (stall_time <= new_since + 1e-9)
-    verdict = grew * DIVERGED_GREW + stalled * DIVERGED_STALLED  # never both
-    return new_best, new_since, verdict
+    new_since = (since + active * law_dt) * np.logical_not(improved)
+    stalled = (stall_time <= new_since + 1e-9) & active  # 1e-9: sums of dt round down
+    return new_best, new_since, grew, stalled
 
 
 @dataclass(slots=True)
@@ -143,24 +134,32 @@ class ProgressChecker:
         """The state for runs whose starts are ``start_distance`` (N,) metres from
         their goals."""
         start = np.asarray(start_distance, dtype=float)
-        return ProgressState(
-            self.diverge_factor * start + self.diverge_margin, start.copy(), np.zeros_like(start)
-        )
+        limit = self.diverge_factor * start + self.diverge_margin
+        if self.diverge_factor <= 0.0:  # both checks off (a setting, not a value)
+            limit = np.full_like(start, np.inf)
+        return ProgressState(limit, start.copy(), np.zeros_like(start))
+
+    @property
+    def _stall_time(self) -> NDArray[np.float64]:
+        """The stall time the kernel checks against (s): infinite where the check is off."""
+        on = self.diverge_factor > 0.0 and self.stall_time > 0.0
+        return np.asarray(self.stall_time if on else np.inf, dtype=float)
 
     def update(
         self, state: ProgressState, law_dt: Any, distance: Any, paused: Any
-    ) -> NDArray[np.int8]:
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
         """Account for one control period (``law_dt`` s on the law's clock) in place;
-        return the verdict per robot (0 going on, else why it diverged)."""
-        state.best, state.since, verdict = progress_update(
-            distance, paused, law_dt, state.limit, state.best, state.since,
-            self.diverge_factor, self.stall_time,
-        )  # fmt: skip
-        return np.asarray(verdict, dtype=np.int8)
+        return per robot whether the distance grew past its limit, and whether it
+        stalled."""
+        state.best, state.since, grew, stalled = progress_update(
+            distance, paused, law_dt, state.limit, state.best, state.since, self._stall_time
+        )
+        return grew, stalled
 
-    def why(self, state: ProgressState, verdict: int, distance: float, index: int) -> str:
-        """The sentence for robot ``index``'s ``verdict`` at ``distance`` metres."""
-        if verdict == DIVERGED_GREW:
+    def why(self, state: ProgressState, grew: bool, distance: float, index: int) -> str:
+        """Why robot ``index`` diverged at ``distance`` metres (``grew``: past its limit,
+        else stalled)."""
+        if grew:
             return (
                 f"distance {distance:.2f} m grew past {float(state.limit[index]):.2f} m "
                 f"({self.diverge_factor:g} x the start distance + {self.diverge_margin:g} m)"

@@ -53,8 +53,9 @@ def jacobian_pinv(
     q = a * a - b * b
     det = p * p - q * q
     i11, i12 = p / det, -q / det  # (J^T J)^-1 = [[i11, i12], [i12, i11]]
-    ac, as_ = a * np.cos(angle), a * np.sin(angle)  # J^T = [[ac, as, b], [ac, as, -b]]
-    p00, p01 = (i11 + i12) * ac, (i11 + i12) * as_
+    # J^T = [[a cos, a sin, b], [a cos, a sin, -b]]; row 1 of J^+ is i11 J^T_1 + i12 J^T_2
+    along = (i11 + i12) * a
+    p00, p01 = along * np.cos(angle), along * np.sin(angle)
     # Row 2 is (i12 + i11) ac, (i12 + i11) as, (i12 - i11) b: its first two entries are
     # row 1's (a sum does not depend on its order, in floating point too).
     return p00, p01, (i11 - i12) * b, p00, p01, (i12 - i11) * b
@@ -68,11 +69,11 @@ def pinv_wheels(
     velocity (v m/s, omega rad/s) of those wheel speeds."""
     p00, p01, p02, _p10, _p11, p12 = jacobian_pinv(angle, wheel_radius, half_track)
     # p10, p11 are p00, p01 (see jacobian_pinv): the first two terms are shared.
-    along = p00 * xc_dot + p01 * yc_dot
-    phi_r = along + p02 * yawc_dot
-    phi_l = along + p12 * yawc_dot
-    v = wheel_radius * (phi_r + phi_l) / 2.0
-    omega = wheel_radius * (phi_r - phi_l) / (2.0 * half_track)
+    forward = p00 * xc_dot + p01 * yc_dot
+    phi_r = forward + p02 * yawc_dot
+    phi_l = forward + p12 * yawc_dot
+    v = (0.5 * wheel_radius) * (phi_r + phi_l)
+    omega = (wheel_radius / (2.0 * half_track)) * (phi_r - phi_l)
     return phi_r, phi_l, v, omega
 
 

@@ -51,6 +51,8 @@ TOLERANCES = ("latched", "square")
 """``square``: the handout's square, decided afresh each step (literal); ``latched``:
 stay in the rotate regime once inside, until the error leaves a hysteresis band."""
 
+_ZERO = np.zeros(())  # 0-d: adding it costs less than adding the float 0.0
+
 LECTURE_MODES = ("translate", "rotate", "reached", "stop")
 """The lecture controller's regimes, indexed by ``Command.mode``."""
 
@@ -119,9 +121,15 @@ class LectureController:
         self.tolerance = tolerance
         self.generator = generator
         self.goal_check = goal_check
-        self.phi_norm = phi_norm
+        self.phi_norm = np.asarray(phi_norm, dtype=float)  # (N,) or 0-d: cheap to broadcast
         self.projection = projection
+        self._heading = projection == "heading"
+        # Forward kinematics of the sent wheels, as 0-d arrays (cheap to combine).
+        self._half_r = np.asarray(robot.wheel_radius / 2.0)
+        self._spin = np.asarray(robot.wheel_radius / (2.0 * robot.half_track))
         self._inside = np.zeros(1, dtype=bool)
+        empty = np.zeros(0)
+        self._goals: tuple[FloatArray, ...] = (empty, empty, empty, empty)
 
     @classmethod
     def from_settings(
@@ -141,6 +149,11 @@ class LectureController:
     ) -> LectureController:
         """The controller of gains (1/s), tolerances (m, rad), phi_norm (rad/s) and the
         parts by name (or as objects)."""
+        # Settings as arrays (0-d for one value for all robots, or (N,)): numpy combines
+        # an array with an array faster than with a Python float.
+        k1, k2, k3, e_tol, yaw_tol, hysteresis = (
+            np.asarray(value, dtype=float) for value in (k1, k2, k3, e_tol, yaw_tol, hysteresis)
+        )
         generator: VelocityGenerator
         if isinstance(formulation, str):
             if formulation not in FORMULATIONS:
@@ -174,16 +187,22 @@ class LectureController:
     def reset(self, goals: FloatArray) -> None:
         """Start N = len(goals) runs: no robot has entered its tolerance yet."""
         self._inside = np.zeros(len(goals), dtype=bool)
+        self._goals = (goals, goals[:, 0], goals[:, 1], goals[:, 2])
+
+    def _goal_columns(self, goals: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        if goals is not self._goals[0]:  # not the reset's: take its columns afresh
+            self._goals = (goals, goals[:, 0], goals[:, 1], goals[:, 2])
+        return self._goals[1], self._goals[2], self._goals[3]
 
     def step(self, poses: FloatArray, goals: FloatArray) -> Command:
         """One control step of the chain for robots at ``poses`` (N, 3) to ``goals``."""
         x, y, yaw = poses[:, 0], poses[:, 1], poses[:, 2]
-        e_x, e_y, e_yaw, theta = pose_error(x, y, yaw, goals[:, 0], goals[:, 1], goals[:, 2])
+        e_x, e_y, e_yaw, theta = pose_error(x, y, yaw, *self._goal_columns(goals))
         inside = self.tolerance.inside(e_x, e_y, self._inside)
         self._inside = inside
         reached = self.goal_check.reached(e_yaw, inside)
         xc_dot, yc_dot, yawc_dot = self.law(e_x, e_y, e_yaw, theta, yaw, inside)
-        angle = yaw if self.projection == "heading" else theta
+        angle = yaw if self._heading else theta
         phi_r, phi_l, v_gen, omega_gen = self.generator(xc_dot, yc_dot, yawc_dot, angle)
         phi_rn, phi_ln, factor = normalize(phi_r, phi_l, self.phi_norm)
         # A robot that reached its goal is commanded nothing (x * 1 + 0 is x, x * 0 + 0
@@ -191,14 +210,13 @@ class LectureController:
         # rate zero (theta kept).
         moving = ~reached
         wheels = np.empty((len(poses), 2))
-        wheels[:, 0] = phi_rn * moving + 0.0
-        wheels[:, 1] = phi_ln * moving + 0.0
+        wheels[:, 0] = phi_rn * moving + _ZERO
+        wheels[:, 1] = phi_ln * moving + _ZERO
         phi_rn, phi_ln = wheels[:, 0], wheels[:, 1]
-        r, half_track = self.robot.wheel_radius, self.robot.half_track
         return Command(
             wheels=wheels,
-            v=r * (phi_rn + phi_ln) / 2.0,
-            omega=r * (phi_rn - phi_ln) / (2.0 * half_track),
+            v=self._half_r * (phi_rn + phi_ln),
+            omega=self._spin * (phi_rn - phi_ln),
             mode=inside.astype(np.int8) + reached,  # translate 0, rotate 1, reached 2
             done=reached,
             time_scale=factor,

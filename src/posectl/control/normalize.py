@@ -37,16 +37,22 @@ def normalize(phi_r: Any, phi_l: Any, phi_norm: Any) -> tuple[Any, Any, Any]:
     """
     abs_r, abs_l = np.abs(phi_r), np.abs(phi_l)
     phi_max = np.maximum(abs_r, abs_l)
-    over = phi_max > phi_norm
-    # phi_norm / phi_max where over, else 1 (the ratio is >= 1 there; 1e-300 keeps a
-    # robot at rest from dividing by zero).
+    # phi_norm / phi_max where phi_max > phi_norm, else 1 (the ratio is >= 1 there;
+    # 1e-300 keeps a robot at rest from dividing by zero).
     factor = np.minimum(phi_norm / np.maximum(phi_max, 1e-300), 1.0)
-    # Scaled and clipped to the limit; where nothing is over, the factor is 1 and this
-    # is the wheel speed itself, exactly.
-    scaled_r = np.minimum(np.maximum(phi_r * factor, -phi_norm), phi_norm)
-    scaled_l = np.minimum(np.maximum(phi_l * factor, -phi_norm), phi_norm)
-    # The faster wheel lands on the limit exactly (no rounding past it).
+    # The faster wheel lands on the limit exactly: min(phi_max, phi_norm) with its sign
+    # (itself where nothing is over). The slower one is scaled by the factor, and
+    # clipped to the limit against rounding (itself where the factor is 1).
+    top = np.minimum(phi_max, phi_norm)
     right_fast = abs_r >= abs_l
-    phi_rn = select(over & right_fast, np.copysign(phi_norm, phi_r), scaled_r)
-    phi_ln = select(over & ~right_fast, np.copysign(phi_norm, phi_l), scaled_l)
+    phi_rn = select(
+        right_fast,
+        np.copysign(top, phi_r),
+        np.copysign(np.minimum(abs_r * factor, phi_norm), phi_r),
+    )
+    phi_ln = select(
+        right_fast,
+        np.copysign(np.minimum(abs_l * factor, phi_norm), phi_l),
+        np.copysign(top, phi_l),
+    )
     return phi_rn, phi_ln, factor

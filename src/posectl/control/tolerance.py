@@ -18,7 +18,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..kernels import jitable, select
+from ..kernels import jitable
 
 __all__ = [
     "LatchedTolerance",
@@ -39,7 +39,7 @@ def square_inside(e_x: Any, e_y: Any, e_tol: Any) -> Any:
 def latched_inside(e_x: Any, e_y: Any, latched: Any, e_tol: Any, hysteresis: Any) -> Any:
     """Enter on the handout's square; once in (``latched``), stay until |e_x| or |e_y|
     exceeds e_tol + hysteresis (metres). Returns the new state, which is the regime."""
-    bound = select(latched, e_tol + hysteresis, e_tol)
+    bound = e_tol + hysteresis * latched  # select(latched, e_tol + hysteresis, e_tol)
     return (np.abs(e_x) <= bound) & (np.abs(e_y) <= bound)
 
 

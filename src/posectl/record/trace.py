@@ -18,10 +18,12 @@ from __future__ import annotations
 import csv
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import wrap_angles
 from ..robot import DiffDriveRobot
 
 __all__ = [
@@ -241,58 +243,127 @@ class Trace:
         return float(max(np.max(np.abs(self["phi_r_n"])), np.max(np.abs(self["phi_l_n"]))))
 
 
+class StepCommand(Protocol):
+    """What :class:`BatchTrace` reads from a controller's command (``Command``)."""
+
+    @property
+    def wheels(self) -> Array: ...
+    @property
+    def v(self) -> Array: ...
+    @property
+    def omega(self) -> Array: ...
+    @property
+    def mode(self) -> NDArray[np.int8]: ...
+    @property
+    def columns(self) -> Mapping[str, Array]: ...
+
+
 class BatchTrace:
     """The traces of N robots recorded together: one row of N values per step.
 
-    Robot ``i``'s trace is the first ``lengths[i]`` rows of its column (every robot
-    starts at step 0; the loop stops counting a robot's rows once it has ended).
+    A step is kept as it came (references to the loop's arrays, which nobody changes
+    afterwards) and moved into the columns every :attr:`CHUNK` steps, a whole block of
+    rows at once: recording costs next to nothing per step, whatever N. Robot ``i``'s
+    trace is the first ``lengths[i]`` rows of its column (every robot starts at step 0;
+    a robot's rows stop counting once it has ended).
 
     Parameters
     ----------
-    n : int
-        Number of robots.
+    goals : ndarray (N, 3)
+        The robots' goals (m, m, rad): the error columns are computed against them.
     extra_columns, modes, csv_layout
         As for :class:`Trace`.
     """
 
+    CHUNK = 256
+
     def __init__(
         self,
-        n: int,
+        goals: Array,
         extra_columns: Sequence[str] = (),
         *,
         modes: Sequence[str] = LECTURE_MODES,
         csv_layout: Sequence[tuple[str, str]] | None = None,
     ) -> None:
-        self.n = n
+        self.n = len(goals)
+        self.goals = goals
         self.columns: tuple[str, ...] = CORE_COLUMNS + tuple(
             name for name in extra_columns if name not in CORE_COLUMNS
         )
         self.mode_names = tuple(modes)
         self.csv_layout = tuple(csv_layout) if csv_layout is not None else None
         self._data = {
-            name: np.zeros((16, n), dtype=np.int8 if name == "mode" else float)
+            name: np.zeros((self.CHUNK, self.n), dtype=np.int8 if name == "mode" else float)
             for name in self.columns
         }
-        self._rows = 0
-        self.lengths = np.zeros(n, dtype=np.int64)
+        self._rows = 0  # rows moved into the columns
+        self._pending: list[
+            tuple[float, Array, StepCommand, Mapping[str, Array], NDArray[np.bool_]]
+        ] = []
+        self._lengths = np.zeros(self.n, dtype=np.int64)
 
-    def record(self, values: Mapping[str, object], live: NDArray[np.bool_]) -> None:
-        """Append one step: ``values`` by column (arrays of shape (N,) or scalars); the
-        row counts for the robots in ``live``."""
-        if self._rows == len(self._data["t"]):
+    def record(
+        self,
+        t: float,
+        poses: Array,
+        command: StepCommand,
+        extras: Mapping[str, Array],
+        live: NDArray[np.bool_],
+    ) -> None:
+        """Append one step at time ``t`` (s): the localized ``poses`` (N, 3), what was
+        commanded, the backend's ``extras``; the row counts for the robots in ``live``."""
+        self._pending.append((t, poses, command, extras, live))
+        if len(self._pending) >= self.CHUNK:
+            self._flush()
+
+    def _flush(self) -> None:
+        pending, self._pending = self._pending, []
+        if not pending:
+            return
+        first, count = self._rows, len(pending)
+        if first + count > len(self._data["t"]):
             for name, column in self._data.items():
-                grown = np.zeros((2 * len(column), self.n), dtype=column.dtype)
-                grown[: self._rows] = column
+                grown = np.zeros((2 * (first + count), self.n), dtype=column.dtype)
+                grown[:first] = column
                 self._data[name] = grown
-        row = self._rows
-        for name in self.columns:
-            self._data[name][row] = values[name]
-        self._rows += 1
-        self.lengths[live] = self._rows
+        rows = slice(first, first + count)
+        data = self._data
+        poses = np.array([step[1] for step in pending])  # (K, N, 3)
+        commands = [step[2] for step in pending]
+        x, y, yaw = poses[..., 0], poses[..., 1], poses[..., 2]
+        data["t"][rows] = np.array([step[0] for step in pending])[:, None]
+        data["x"][rows], data["y"][rows], data["yaw"][rows] = x, y, yaw
+        data["e_x"][rows] = self.goals[:, 0] - x
+        data["e_y"][rows] = self.goals[:, 1] - y
+        data["e_yaw"][rows] = wrap_angles(self.goals[:, 2] - yaw)
+        wheels = np.array([command.wheels for command in commands])  # (K, N, 2)
+        data["phi_r_n"][rows], data["phi_l_n"][rows] = wheels[..., 0], wheels[..., 1]
+        data["v"][rows] = np.array([command.v for command in commands])
+        data["omega"][rows] = np.array([command.omega for command in commands])
+        data["mode"][rows] = np.array([command.mode for command in commands])
+        for name in self.columns[len(CORE_COLUMNS) :]:
+            data[name][rows] = np.array(
+                [
+                    step[2].columns[name] if name in step[2].columns else step[3][name]
+                    for step in pending
+                ]
+            )
+        lives = np.array([step[4] for step in pending])  # (K, N)
+        seen = lives.any(axis=0)
+        last = count - 1 - np.argmax(lives[::-1], axis=0)
+        self._lengths[seen] = first + last[seen] + 1
+        self._rows += count
+
+    @property
+    def lengths(self) -> NDArray[np.int64]:
+        """Rows per robot."""
+        self._flush()
+        return self._lengths
 
     def trace(self, index: int) -> Trace:
         """Robot ``index``'s trace."""
-        length = int(self.lengths[index])
+        self._flush()
+        length = int(self._lengths[index])
         return Trace.from_columns(
             {name: column[:length, index] for name, column in self._data.items()},
             modes=self.mode_names,

@@ -17,6 +17,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
 from ...errors import ConfigError
 from ...geometry import Pose
@@ -118,7 +119,7 @@ def _attitude(quat: Sequence[float]) -> tuple[float, float, float]:
     Yaw is the heading of the body's x axis projected on the floor, so a few
     degrees of roll or pitch do not disturb it.
     """
-    w, x, y, z = (float(q) for q in quat)
+    w, x, y, z = np.asarray(quat, dtype=float).tolist()
     yaw = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - x * z))))
     roll = math.atan2(2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
@@ -191,6 +192,8 @@ class MujocoBackend(SingleRobotBackend):
         self._odometry = Pose(0.0, 0.0, 0.0)
         self._last_angles = (0.0, 0.0)
         self._closed = False
+        self._extra_names = tuple(self.extra_values())
+        self._measure()
 
     def reset_pose(self, start: Pose | None) -> Pose:
         where = self.ground_truth_pose() if start is None else start
@@ -217,6 +220,7 @@ class MujocoBackend(SingleRobotBackend):
         self._steps = 0
         self._odometry = self.ground_truth_pose()
         self._last_angles = self._wheel_angles()
+        self._measure()
         return self.localize_pose()
 
     def _place(self, x: float, y: float, z: float, yaw: float) -> None:
@@ -250,6 +254,44 @@ class MujocoBackend(SingleRobotBackend):
         self._steps += 1
         if self.localization == "odometry":
             self._dead_reckon()
+        self._measure()
+
+    def _measure(self) -> None:
+        """Read the step's pose and extras once, as the arrays the loop asks for (the
+        control loop reads each of them once per step; the pose-valued methods read
+        the simulator afresh)."""
+        data = self.data
+        chassis = data.qpos[self._free_qpos : self._free_qpos + 7]
+        yaw, pitch, roll = _attitude(chassis[3:7])
+        x, y, z = chassis[:3].tolist()
+        right, left = self._wheel_dof
+        values = [float(data.qvel[right]), float(data.qvel[left]), float(data.actuator_force[0]),
+                  float(data.actuator_force[1]), z, roll, pitch]  # fmt: skip
+        if self.localization == "odometry":
+            odometry = self._odometry
+            self._seen_row = odometry.as_row()
+            values += [x, y, yaw]
+        block = np.array([x, y, yaw, *values])[:, None]
+        self._truth_row = block[:3].T  # (1, 3)
+        if self.localization == "truth":
+            self._seen_row = self._truth_row
+        self._extras = dict(zip(self._extra_names, block[3:], strict=True))
+
+    def localize(self) -> NDArray[np.float64]:
+        return self._seen_row
+
+    def ground_truth(self) -> NDArray[np.float64]:
+        return self._truth_row
+
+    def extras(self) -> Mapping[str, NDArray[np.float64]]:
+        return self._extras
+
+    def command(self, wheels: NDArray[np.float64]) -> None:
+        if wheels.shape != (1, 2):
+            super().command(wheels)  # the one-robot check and its error
+        elif not self._closed:
+            # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
+            self.data.ctrl[:] = wheels[0]
 
     def _dead_reckon(self) -> None:
         """Advance the odometry pose by the wheel rotations of the last control period.
