@@ -202,16 +202,19 @@ class SingleRobotBackend(Backend):
         """The extra trace columns of the one robot, as floats."""
         return {}
 
-    def reset(self, starts: FloatArray | None) -> FloatArray:
-        if starts is None:
-            return self.reset_pose(None).as_row()
+    def one_start(self, starts: FloatArray) -> Pose:
+        """The one start of ``starts`` (1, 3); a one-line error for more robots."""
         poses = as_poses(starts)
         if len(poses) != 1:
             raise ConfigError(
                 f"the {self.name} backend simulates one robot: got {len(poses)} starts; "
                 "use the kinematic backend for batches"
             )
-        return self.reset_pose(Pose.from_row(poses[0])).as_row()
+        return Pose.from_row(poses[0])
+
+    def reset(self, starts: FloatArray | None) -> FloatArray:
+        start = None if starts is None else self.one_start(starts)
+        return self.reset_pose(start).as_row()
 
     def localize(self) -> FloatArray:
         return self.localize_pose().as_row()

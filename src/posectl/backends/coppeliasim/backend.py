@@ -123,6 +123,8 @@ class CoppeliaSimBackend(SingleRobotBackend):
     def reset(self, starts: FloatArray | None) -> FloatArray:
         """The start policy: the robot starts where it stands in the scene, unless
         ``[coppeliasim] place_robot`` asks to place it at ``starts`` first."""
+        if starts is not None:
+            self.one_start(starts)  # one robot, even where its start is not used
         return super().reset(starts if self.settings.place_robot else None)
 
     def pace(self, wall_start: float) -> None:
