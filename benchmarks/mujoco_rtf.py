@@ -54,14 +54,17 @@ def pin_to_one_core() -> int:
     return cpu
 
 
-def timed(job: Callable[[], float], repeat: int) -> tuple[float, float]:
-    """(best, median) of simulated seconds per wall second over ``repeat`` runs of ``job``,
-    which returns the simulated seconds it covered."""
+def timed(
+    job: Callable[[], float], repeat: int, clock: Callable[[], float] = time.perf_counter
+) -> tuple[float, float]:
+    """(best, median) of simulated seconds per second of ``clock`` (the wall clock, or
+    this process's CPU time) over ``repeat`` runs of ``job``, which returns the
+    simulated seconds it covered."""
     factors = []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start = clock()
         simulated = job()
-        factors.append(simulated / (time.perf_counter() - start))
+        factors.append(simulated / (clock() - start))
     return max(factors), statistics.median(factors)
 
 
@@ -100,17 +103,21 @@ def plant_only(sim_time: float) -> Callable[[], float]:
 def against_parent(parent: Path, sim_time: float, repeat: int) -> None:
     """The closed loop of this tree and of ``parent``, alternating child processes."""
     here = Path(__file__).resolve().parents[1] / "src"
-    best = {"this": 0.0, "parent": 0.0}
+    best = {(label, clock): 0.0 for label in ("this", "parent") for clock in ("wall", "cpu")}
     for _ in range(repeat):
         for label, src in (("this", here), ("parent", parent.resolve() / "src")):
             env = {**os.environ, "PYTHONPATH": str(src)}
             command = [sys.executable, __file__, "--closed-loop-only", "--sim-time", str(sim_time)]
             out = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
-            best[label] = max(best[label], float(json.loads(out.stdout)["rtf"]))
-    print(
-        f"  mujoco closed loop, this tree {best['this']:8.0f} x real time, parent "
-        f"{best['parent']:.0f} x ({parent}): {best['this'] / best['parent']:.1%} of the parent"
-    )
+            figures = json.loads(out.stdout)
+            for clock in ("wall", "cpu"):
+                best[label, clock] = max(best[label, clock], float(figures[clock]))
+    for clock, unit in (("wall", "real time"), ("cpu", "CPU time")):
+        mine, theirs = best["this", clock], best["parent", clock]
+        print(
+            f"  mujoco closed loop, this tree {mine:6.0f} x {unit}, parent {theirs:.0f} x "
+            f"({parent}): {mine / theirs:.1%} of the parent"
+        )
 
 
 def main() -> None:
@@ -124,7 +131,9 @@ def main() -> None:
     cpu = pin_to_one_core()
     if args.closed_loop_only:  # a child of --parent: one figure, as JSON
         closed_loop("mujoco", args.sim_time)()
-        print(json.dumps({"rtf": timed(closed_loop("mujoco", args.sim_time), 3)[0]}))
+        job = closed_loop("mujoco", args.sim_time)
+        wall, cpu_time = timed(job, 3)[0], timed(job, 3, time.process_time)[0]
+        print(json.dumps({"wall": wall, "cpu": cpu_time}))
         return
     closed_loop("mujoco", args.sim_time)()  # warm up: imports, first model load
     mujoco_best, mujoco_median = timed(closed_loop("mujoco", args.sim_time), args.repeat)

@@ -18,8 +18,7 @@ from .jobs import run, run_batch, run_to_folder
 from .loop import BatchResult, RunResult, drive, drive_batch
 from .record.summary import RunSummary
 from .robot import P3DX, DiffDriveRobot
-
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "P3DX",

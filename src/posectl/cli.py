@@ -20,12 +20,13 @@ import click
 from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from . import __version__, console
+from . import console
 from .config import Config, RunSettings
 from .console import ProgressLine
 from .errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, BackendError, PosectlError
 from .geometry import wrap_angle
 from .options import SCENE_OPTIONS, build_config, config_options, options_of
+from .version import __version__
 
 if TYPE_CHECKING:
     from .backends.base import Backend

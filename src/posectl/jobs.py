@@ -37,6 +37,7 @@ from .loop import BatchResult, RunResult, StepCallback, drive, drive_batch
 from .record.files import PLOT, default_run_dir, write_run, write_summary
 from .record.summary import RunSummary, summarize
 from .robot import DiffDriveRobot
+from .version import __version__
 
 __all__ = [
     "FolderRun",
@@ -178,8 +179,6 @@ def run_batch(
 
 def summary_of(result: RunResult, config: Config, warnings: list[str] | None = None) -> RunSummary:
     """The summary of ``result`` run with ``config``."""
-    from . import __version__
-
     return summarize(
         result,
         formulation=config.control.formulation,

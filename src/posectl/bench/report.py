@@ -26,10 +26,10 @@ import math
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
 from ..geometry import Pose
 from ..record.files import prepare_out_dir
 from ..record.summary import _json_safe
+from ..version import __version__
 from .aggregate import SettingAggregate
 from .execute import BenchResult, safe_name
 from .metrics import METRICS, CaseMetrics, Metric
