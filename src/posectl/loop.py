@@ -275,12 +275,7 @@ def drive_batch(
     n = len(starts) if starts is not None else (len(goals) if goals is not None else backend.n)
     start_poses = np.zeros((n, 3)) if starts is None else as_poses(starts)
     goal_poses = np.zeros((n, 3)) if goals is None else as_poses(goals, "goals")
-    final = start_poses.copy()
-    reasons = np.full(n, "error", dtype=object)
-    details = [""] * n
-    end_time = np.zeros(n)
-    steps = np.zeros(n, dtype=np.int64)
-    live = np.ones(n, dtype=bool)
+    ends = _Ends.of(start_poses)
     trace: BatchTrace | None = None
     exception: BaseException | None = None
     failure: tuple[str, str] | None = None
@@ -289,30 +284,18 @@ def drive_batch(
     try:
         backend.reset(starts)
         start_poses = np.array(backend.ground_truth(), dtype=float)
-        n = len(start_poses)
         if goals is None:
             scene_goal = backend.scene_goal()
             if scene_goal is None:
                 raise BackendError("no goal given and the scene defines none")
             goal_poses = as_poses(scene_goal, "goals")
-        if len(goal_poses) != n:
-            raise ValueError(f"{len(goal_poses)} goals for {n} robots")
-        final = start_poses.copy()
-        reasons = np.full(n, "error", dtype=object)
-        details = [""] * n
-        end_time, steps, live = np.zeros(n), np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool)
+        if len(goal_poses) != len(start_poses):
+            raise ValueError(f"{len(goal_poses)} goals for {len(start_poses)} robots")
+        ends = _Ends.of(start_poses)
         controller.reset(goal_poses)
         stop_mode = controller.modes.index("stop")
         zeroed = _stop_columns(controller)
-        # The modes in which the stall clock pauses, by index (a lookup, not a search).
-        paused_in = np.zeros(len(controller.modes), dtype=bool)
-        for name in progress.paused_modes if progress is not None else ():
-            if name in controller.modes:
-                paused_in[controller.modes.index(name)] = True
-        paused_codes = np.flatnonzero(paused_in)
-        state = None
-        if progress is not None:
-            state = progress.reset(end_errors(start_poses, goal_poses)[0])
+        checks = _Checks(progress, controller.modes, start_poses, goal_poses, backend.dt)
         if record:
             trace = BatchTrace(
                 goal_poses,
@@ -320,64 +303,37 @@ def drive_batch(
                 modes=controller.modes,
                 csv_layout=getattr(controller, "csv_layout", None),
             )
-        gx, gy = goal_poses[:, 0], goal_poses[:, 1]
-        period = np.asarray(backend.dt, dtype=float)  # 0-d: cheaper to combine than a float
         while True:
             poses, t = backend.localize(), backend.time
             truth = backend.ground_truth()  # read now: where a robot ends, its final pose
             extras = backend.extras()
             command = controller.step(poses, goal_poses)
+            live = ends.live
             reached = command.done & live
-            ending = reached
-            if progress is not None and state is not None:
-                distance = np.hypot(gx - poses[:, 0], gy - poses[:, 1])
-                law_dt = period * command.time_scale
-                paused = (
-                    command.mode == paused_codes[0]
-                    if len(paused_codes) == 1
-                    else paused_in[command.mode]
-                )
-                grew, stalled = progress.update(state, law_dt, distance, paused)
-                diverged = grew | stalled
-                if diverged.any() and (diverged := diverged & live & ~reached).any():
-                    for index in np.flatnonzero(diverged):
-                        reasons[index] = "diverged"
-                        details[index] = progress.why(
-                            state, bool(grew[index]), float(distance[index]), int(index)
-                        )
-                    ending = ending | diverged
+            ending = checks.diverged(poses, command, live & ~reached, ends) | reached
             if t >= time_limit - 1e-9:
                 timed_out = live & ~ending
-                reasons[timed_out] = "timeout"
-                for index in np.flatnonzero(timed_out):
-                    details[index] = f"time limit {time_limit:g} s reached"
+                ends.say(timed_out, "timeout", f"time limit {time_limit:g} s reached")
                 ending = ending | timed_out
-            any_ending = bool(ending.any())
-            if any_ending:
-                reasons[reached] = "reached"
-                end_time[ending] = t
-                steps[ending] = iteration
-                final[ending] = truth[ending]
-                still = live & ~ending
-                stopped = ending & ~reached  # a stop row: nothing commanded
+            if not ending.any():  # the usual step: everyone goes on
+                backend.command(command.wheels)
+                if trace is not None:
+                    trace.record(t, poses, command, extras, live)
+            else:
+                ends.say(reached, "reached", "")
+                still = ends.close(ending, t, iteration, truth)
                 if still.any():
                     backend.command(np.where(still[:, None], command.wheels, 0.0))
                 else:
                     backend.stop()
-            else:
-                still = live
-                backend.command(command.wheels)
-            if trace is not None:
-                if any_ending:  # end rows: nothing commanded, every rate zero
-                    trace.record(t, poses, _end_rows(command, ending, stopped, zeroed, stop_mode),
-                                 extras, live)  # fmt: skip
-                else:
-                    trace.record(t, poses, command, extras, live)
-            live = still
-            if any_ending and not live.any():
-                break
+                if trace is not None:  # end rows: nothing commanded, every rate zero
+                    stopped = ending & ~reached
+                    rows = _end_rows(command, ending, stopped, zeroed, stop_mode)
+                    trace.record(t, poses, rows, extras, live)
+                if not still.any():
+                    break
             if on_step is not None:
-                on_step(LoopStep(t, poses, goal_poses, command, controller.modes, live))
+                on_step(LoopStep(t, poses, goal_poses, command, controller.modes, ends.live))
             backend.step()
             iteration += 1
             if realtime:
@@ -392,27 +348,15 @@ def drive_batch(
         failure, exception = ("error", f"{type(error).__name__}: {error}"), error
     if failure is not None:
         _stop_quietly(backend)
-        reasons[live] = failure[0]
-        for index in np.flatnonzero(live):
-            details[index] = failure[1]
-        steps[live] = iteration
-        try:
-            np.copyto(final, backend.ground_truth(), where=live[:, None])
-        except Exception:  # a backend that cannot answer: the last pose it gave
-            if truth is not None:
-                np.copyto(final, truth, where=live[:, None])
-        try:
-            end_time[live] = backend.time
-        except Exception:
-            end_time[live] = iteration * backend.dt
+        ends.fail(backend, failure, iteration, truth)
     return BatchResult(
-        reason=reasons.astype(str),
-        detail=details,
-        time_s=end_time,
-        steps=steps,
+        reason=ends.reasons.astype(str),
+        detail=ends.details,
+        time_s=ends.end_time,
+        steps=ends.steps,
         start=start_poses,
         goal=goal_poses,
-        final=final,
+        final=ends.final,
         traces=trace,
         backend=backend.name,
         backend_info=_info(backend),
@@ -420,6 +364,107 @@ def drive_batch(
         wall_time_s=time.perf_counter() - wall_start,
         exception=exception,
     )
+
+
+@dataclass
+class _Ends:
+    """Each robot's end as far as it is known (arrays of shape (N,))."""
+
+    final: FloatArray
+    reasons: NDArray[np.object_]
+    details: list[str]
+    end_time: FloatArray
+    steps: NDArray[np.int64]
+    live: NDArray[np.bool_]
+
+    @classmethod
+    def of(cls, starts: FloatArray) -> _Ends:
+        n = len(starts)
+        return cls(
+            starts.copy(), np.full(n, "error", dtype=object), [""] * n, np.zeros(n),
+            np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool),
+        )  # fmt: skip
+
+    def say(self, robots: NDArray[np.bool_], reason: str, detail: str) -> None:
+        """The end reason and sentence of ``robots``."""
+        self.reasons[robots] = reason
+        for index in np.flatnonzero(robots):
+            self.details[index] = detail
+
+    def close(
+        self, ending: NDArray[np.bool_], t: float, steps: int, truth: FloatArray
+    ) -> NDArray[np.bool_]:
+        """End ``ending``'s runs at time ``t`` (s) after ``steps`` steps, at the ground
+        truth ``truth``; return the robots still running."""
+        self.end_time[ending] = t
+        self.steps[ending] = steps
+        self.final[ending] = truth[ending]
+        self.live = self.live & ~ending
+        return self.live
+
+    def fail(
+        self, backend: Backend, failure: tuple[str, str], steps: int, truth: FloatArray | None
+    ) -> None:
+        """End every robot still running with ``failure`` (reason, sentence)."""
+        live = self.live
+        self.say(live, *failure)
+        self.steps[live] = steps
+        try:
+            np.copyto(self.final, backend.ground_truth(), where=live[:, None])
+        except Exception:  # a backend that cannot answer: the last pose it gave
+            if truth is not None:
+                np.copyto(self.final, truth, where=live[:, None])
+        try:
+            self.end_time[live] = backend.time
+        except Exception:
+            self.end_time[live] = steps * backend.dt
+        self.live = np.zeros_like(live)
+
+
+class _Checks:
+    """The progress check of a batch, on the law's clock (none without a checker)."""
+
+    def __init__(
+        self,
+        progress: ProgressChecker | None,
+        modes: tuple[str, ...],
+        starts: FloatArray,
+        goals: FloatArray,
+        dt: float,
+    ) -> None:
+        self.progress = progress
+        self.goals = goals[:, 0], goals[:, 1]
+        self.period = np.asarray(dt, dtype=float)  # 0-d: cheaper to combine than a float
+        # The modes in which the stall clock pauses, by index (a lookup, not a search).
+        self.paused_in = np.zeros(len(modes), dtype=bool)
+        for name in progress.paused_modes if progress is not None else ():
+            if name in modes:
+                self.paused_in[modes.index(name)] = True
+        self.paused_codes = np.flatnonzero(self.paused_in)
+        self.state = progress.reset(end_errors(starts, goals)[0]) if progress else None
+
+    def diverged(
+        self, poses: FloatArray, command: Command, judged: NDArray[np.bool_], ends: _Ends
+    ) -> NDArray[np.bool_]:
+        """Account for one step; the robots among ``judged`` that diverged (their
+        reasons said to ``ends``)."""
+        progress, state = self.progress, self.state
+        if progress is None or state is None:
+            return np.zeros_like(judged)
+        gx, gy = self.goals
+        distance = np.hypot(gx - poses[:, 0], gy - poses[:, 1])
+        if len(self.paused_codes) == 1:
+            paused = command.mode == self.paused_codes[0]
+        else:
+            paused = self.paused_in[command.mode]
+        grew, stalled = progress.update(state, self.period * command.time_scale, distance, paused)
+        diverged = grew | stalled
+        if diverged.any() and (diverged := diverged & judged).any():
+            for index in np.flatnonzero(diverged):
+                why = progress.why(state, bool(grew[index]), float(distance[index]), int(index))
+                ends.reasons[index], ends.details[index] = "diverged", why
+            return diverged
+        return np.zeros_like(judged)
 
 
 def _end_rows(
