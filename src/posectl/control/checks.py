@@ -65,8 +65,9 @@ def progress_update(
 
     ``distance`` (m) to the goal; ``paused`` where the stall clock does not run (the
     robot turns in place inside the tolerance); ``limit`` (m) and ``stall_time`` (s)
-    infinite where a check is off. Returns the new (best, since) and whether the
-    distance grew past its limit, and whether it stalled (never both).
+    infinite where a check is off (``stall_time`` less 1e-9 s: sums of dt round down).
+    Returns the new (best, since) and whether the distance grew past its limit, and
+    whether it stalled (never both).
     """
     grew = distance > limit
     active = np.logical_not(grew | paused)
@@ -75,7 +76,7 @@ def progress_update(
     # The clock runs while active and restarts on a new best (exact: since >= 0, and
     # adding or multiplying by the masks' 0 or 1 rounds nothing).
     new_since = (since + active * law_dt) * np.logical_not(improved)
-    stalled = (stall_time <= new_since + 1e-9) & active  # 1e-9: sums of dt round down
+    stalled = (new_since >= stall_time) & active
     return new_best, new_since, grew, stalled
 
 
@@ -141,9 +142,10 @@ class ProgressChecker:
 
     @property
     def _stall_time(self) -> NDArray[np.float64]:
-        """The stall time the kernel checks against (s): infinite where the check is off."""
+        """The stall time the kernel checks against (s): less 1e-9 s, as sums of dt round
+        down; infinite where the check is off."""
         on = self.diverge_factor > 0.0 and self.stall_time > 0.0
-        return np.asarray(self.stall_time if on else np.inf, dtype=float)
+        return np.asarray(self.stall_time - 1e-9 if on else np.inf, dtype=float)
 
     def update(
         self, state: ProgressState, law_dt: Any, distance: Any, paused: Any
