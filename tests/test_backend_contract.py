@@ -13,7 +13,7 @@ from posectl.backends.check import BackendContractError, check_backend
 from posectl.backends.kinematic import KinematicBackend
 from posectl.geometry import Pose
 from posectl.robot import P3DX
-from posectl.testing.coppeliasim_standin import Standin
+from posectl.testing.coppeliasim import Standin
 
 
 @pytest.mark.parametrize(
