@@ -315,14 +315,15 @@ def drive_batch(
                 timed_out = live & ~ending
                 ends.say(timed_out, "timeout", f"time limit {time_limit:g} s reached")
                 ending = ending | timed_out
-            if not ending.any():  # the usual step: everyone goes on
+            # count_nonzero: cheaper than any() on small arrays
+            if not np.count_nonzero(ending):  # the usual step: everyone goes on
                 backend.command(command.wheels)
                 if trace is not None:
                     trace.record(t, poses, command, extras, live)
             else:
                 ends.say(reached, "reached", "")
                 still = ends.close(ending, t, iteration, truth)
-                if still.any():
+                if np.count_nonzero(still):
                     backend.command(np.where(still[:, None], command.wheels, 0.0))
                 else:
                     backend.stop()
@@ -330,7 +331,7 @@ def drive_batch(
                     stopped = ending & ~reached
                     rows = _end_rows(command, ending, stopped, zeroed, stop_mode)
                     trace.record(t, poses, rows, extras, live)
-                if not still.any():
+                if not np.count_nonzero(still):
                     break
             if on_step is not None:
                 on_step(LoopStep(t, poses, goal_poses, command, controller.modes, ends.live))
@@ -442,6 +443,7 @@ class _Checks:
                 self.paused_in[modes.index(name)] = True
         self.paused_codes = np.flatnonzero(self.paused_in)
         self.state = progress.reset(end_errors(starts, goals)[0]) if progress else None
+        self.nobody = np.zeros(len(starts), dtype=bool)
 
     def diverged(
         self, poses: FloatArray, command: Command, judged: NDArray[np.bool_], ends: _Ends
@@ -450,7 +452,7 @@ class _Checks:
         reasons said to ``ends``)."""
         progress, state = self.progress, self.state
         if progress is None or state is None:
-            return np.zeros_like(judged)
+            return self.nobody
         gx, gy = self.goals
         distance = np.hypot(gx - poses[:, 0], gy - poses[:, 1])
         if len(self.paused_codes) == 1:
@@ -459,12 +461,12 @@ class _Checks:
             paused = self.paused_in[command.mode]
         grew, stalled = progress.update(state, self.period * command.time_scale, distance, paused)
         diverged = grew | stalled
-        if diverged.any() and (diverged := diverged & judged).any():
+        if np.count_nonzero(diverged) and np.count_nonzero(diverged := diverged & judged):
             for index in np.flatnonzero(diverged):
                 why = progress.why(state, bool(grew[index]), float(distance[index]), int(index))
                 ends.reasons[index], ends.details[index] = "diverged", why
             return diverged
-        return np.zeros_like(judged)
+        return self.nobody
 
 
 def _end_rows(

@@ -89,11 +89,14 @@ class ProgressState:
     limit : distance past which a robot has diverged, m
     best : the closest each robot came, m
     since : law's seconds since ``best`` last improved
+    stall_time : the law's seconds without a new best that end a run (0-d; less 1e-9 s,
+        as sums of dt round down; infinite where the check is off)
     """
 
     limit: NDArray[np.float64]
     best: NDArray[np.float64]
     since: NDArray[np.float64]
+    stall_time: NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,14 +141,9 @@ class ProgressChecker:
         limit = self.diverge_factor * start + self.diverge_margin
         if self.diverge_factor <= 0.0:  # both checks off (a setting, not a value)
             limit = np.full_like(start, np.inf)
-        return ProgressState(limit, start.copy(), np.zeros_like(start))
-
-    @property
-    def _stall_time(self) -> NDArray[np.float64]:
-        """The stall time the kernel checks against (s): less 1e-9 s, as sums of dt round
-        down; infinite where the check is off."""
         on = self.diverge_factor > 0.0 and self.stall_time > 0.0
-        return np.asarray(self.stall_time - 1e-9 if on else np.inf, dtype=float)
+        stall_time = np.asarray(self.stall_time - 1e-9 if on else np.inf, dtype=float)
+        return ProgressState(limit, start.copy(), np.zeros_like(start), stall_time)
 
     def update(
         self, state: ProgressState, law_dt: Any, distance: Any, paused: Any
@@ -154,7 +152,7 @@ class ProgressChecker:
         return per robot whether the distance grew past its limit, and whether it
         stalled."""
         state.best, state.since, grew, stalled = progress_update(
-            distance, paused, law_dt, state.limit, state.best, state.since, self._stall_time
+            distance, paused, law_dt, state.limit, state.best, state.since, state.stall_time
         )
         return grew, stalled
 

@@ -51,10 +51,8 @@ def pose_control(
 ) -> tuple[Any, Any, Any]:
     """The commanded world velocity (xc_dot m/s, yc_dot m/s, yawc_dot rad/s) of a robot
     with heading ``yaw`` (rad); ``inside`` (bool) is the tolerance's regime decision."""
-    # select(inside, 0, K e) as exact arithmetic: x * 1 + 0 is x, x * 0 + 0 is +0.0.
-    outside = np.logical_not(inside)  # not ~: a Python bool would turn into -1
-    xc_dot = k1 * e_x * outside + 0.0
-    yc_dot = k2 * e_y * outside + 0.0
+    xc_dot = select(inside, 0.0, k1 * e_x)
+    yc_dot = select(inside, 0.0, k2 * e_y)
     yawc_dot = select(inside, k3 * e_yaw, wrap_angles(theta - yaw))
     return xc_dot, yc_dot, yawc_dot
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import csv
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -328,7 +328,14 @@ class BatchTrace:
                 self._data[name] = grown
         rows = slice(first, first + count)
         data = self._data
-        poses = np.array([step[1] for step in pending])  # (K, N, 3)
+        n = self.n
+
+        def block(values: list[NDArray[Any]], *shape: int) -> NDArray[Any]:
+            """K arrays of shape (N, ...) as one (K, N, ...) array (concatenate is the
+            cheapest way to join many small arrays)."""
+            return np.concatenate(values).reshape(count, n, *shape)
+
+        poses = block([step[1] for step in pending], 3)
         commands = [step[2] for step in pending]
         x, y, yaw = poses[..., 0], poses[..., 1], poses[..., 2]
         data["t"][rows] = np.array([step[0] for step in pending])[:, None]
@@ -336,19 +343,19 @@ class BatchTrace:
         data["e_x"][rows] = self.goals[:, 0] - x
         data["e_y"][rows] = self.goals[:, 1] - y
         data["e_yaw"][rows] = wrap_angles(self.goals[:, 2] - yaw)
-        wheels = np.array([command.wheels for command in commands])  # (K, N, 2)
+        wheels = block([command.wheels for command in commands], 2)
         data["phi_r_n"][rows], data["phi_l_n"][rows] = wheels[..., 0], wheels[..., 1]
-        data["v"][rows] = np.array([command.v for command in commands])
-        data["omega"][rows] = np.array([command.omega for command in commands])
-        data["mode"][rows] = np.array([command.mode for command in commands])
+        data["v"][rows] = block([command.v for command in commands])
+        data["omega"][rows] = block([command.omega for command in commands])
+        data["mode"][rows] = block([command.mode for command in commands])
         for name in self.columns[len(CORE_COLUMNS) :]:
-            data[name][rows] = np.array(
+            data[name][rows] = block(
                 [
                     step[2].columns[name] if name in step[2].columns else step[3][name]
                     for step in pending
                 ]
             )
-        lives = np.array([step[4] for step in pending])  # (K, N)
+        lives = block([step[4] for step in pending])
         seen = lives.any(axis=0)
         last = count - 1 - np.argmax(lives[::-1], axis=0)
         self._lengths[seen] = first + last[seen] + 1

@@ -119,7 +119,7 @@ def _attitude(quat: Sequence[float]) -> tuple[float, float, float]:
     Yaw is the heading of the body's x axis projected on the floor, so a few
     degrees of roll or pitch do not disturb it.
     """
-    w, x, y, z = np.asarray(quat, dtype=float).tolist()
+    w, x, y, z = (float(q) for q in quat)
     yaw = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - x * z))))
     roll = math.atan2(2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
@@ -261,21 +261,21 @@ class MujocoBackend(SingleRobotBackend):
         control loop reads each of them once per step; the pose-valued methods read
         the simulator afresh)."""
         data = self.data
-        chassis = data.qpos[self._free_qpos : self._free_qpos + 7]
-        yaw, pitch, roll = _attitude(chassis[3:7])
-        x, y, z = chassis[:3].tolist()
+        # One read of each MjData array (each access builds a view).
+        x, y, z, *quat = data.qpos[self._free_qpos : self._free_qpos + 7].tolist()
+        yaw, pitch, roll = _attitude(quat)
+        qvel, force = data.qvel, data.actuator_force
         right, left = self._wheel_dof
-        values = [float(data.qvel[right]), float(data.qvel[left]), float(data.actuator_force[0]),
-                  float(data.actuator_force[1]), z, roll, pitch]  # fmt: skip
+        values = [x, y, yaw, qvel[right], qvel[left], force[0], force[1], z, roll, pitch]
         if self.localization == "odometry":
-            odometry = self._odometry
-            self._seen_row = odometry.as_row()
+            self._seen_row = self._odometry.as_row()
             values += [x, y, yaw]
-        block = np.array([x, y, yaw, *values])[:, None]
-        self._truth_row = block[:3].T  # (1, 3)
+        block = np.array(values)
+        self._truth_row = block[None, :3]  # (1, 3)
         if self.localization == "truth":
             self._seen_row = self._truth_row
-        self._extras = dict(zip(self._extra_names, block[3:], strict=True))
+        column = block[3:, None]
+        self._extras = {name: column[index] for index, name in enumerate(self._extra_names)}
 
     def localize(self) -> NDArray[np.float64]:
         return self._seen_row
