@@ -21,7 +21,7 @@ kinematics matrix, so J^+ = M^-1 G^+ and the two agree (docs/derivation.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -36,9 +36,28 @@ __all__ = [
     "VelocityGenerator",
     "ik_wheels",
     "jacobian_pinv",
+    "pinv_apply",
+    "pinv_constants",
     "pinv_wheels",
     "wheel_jacobian",
 ]
+
+
+@jitable
+def pinv_constants(wheel_radius: Any, half_track: Any) -> tuple[Any, Any, Any, Any, Any]:
+    """The parts of J^+ = (J^T J)^-1 J^T that do not depend on the angle, for R and L (m):
+    (c, p02, p12, R/2, R/(2L)) with row 1 of J^+ = (c cos a, c sin a, p02) and row 2 =
+    (c cos a, c sin a, p12)."""
+    a = 0.5 * wheel_radius  # R/2
+    b = wheel_radius / (2.0 * half_track)  # R/(2L)
+    p = a * a + b * b  # J^T J = [[p, q], [q, p]], whatever the angle
+    q = a * a - b * b
+    det = p * p - q * q
+    i11, i12 = p / det, -q / det  # (J^T J)^-1 = [[i11, i12], [i12, i11]]
+    # J^T = [[a cos, a sin, b], [a cos, a sin, -b]]; row 1 of J^+ is i11 J^T_1 + i12 J^T_2,
+    # row 2 is i12 J^T_1 + i11 J^T_2: their first two entries are the same (a sum does
+    # not depend on its order, in floating point too).
+    return (i11 + i12) * a, (i11 - i12) * b, (i12 - i11) * b, a, b
 
 
 @jitable
@@ -47,18 +66,23 @@ def jacobian_pinv(
 ) -> tuple[Any, Any, Any, Any, Any, Any]:
     """The entries of J^+ = (J^T J)^-1 J^T on ``angle`` (rad), row by row:
     (p00, p01, p02, p10, p11, p12), so that phi_r = p00 xc + p01 yc + p02 yawc."""
-    a = 0.5 * wheel_radius  # R/2
-    b = wheel_radius / (2.0 * half_track)  # R/(2L)
-    p = a * a + b * b  # J^T J = [[p, q], [q, p]], whatever the angle
-    q = a * a - b * b
-    det = p * p - q * q
-    i11, i12 = p / det, -q / det  # (J^T J)^-1 = [[i11, i12], [i12, i11]]
-    # J^T = [[a cos, a sin, b], [a cos, a sin, -b]]; row 1 of J^+ is i11 J^T_1 + i12 J^T_2
-    along = (i11 + i12) * a
+    along, p02, p12, _, _ = pinv_constants(wheel_radius, half_track)
     p00, p01 = along * np.cos(angle), along * np.sin(angle)
-    # Row 2 is (i12 + i11) ac, (i12 + i11) as, (i12 - i11) b: its first two entries are
-    # row 1's (a sum does not depend on its order, in floating point too).
-    return p00, p01, (i11 - i12) * b, p00, p01, (i12 - i11) * b
+    return p00, p01, p02, p00, p01, p12
+
+
+@jitable
+def pinv_apply(
+    xc_dot: Any, yc_dot: Any, yawc_dot: Any, angle: Any,
+    along: Any, p02: Any, p12: Any, half_r: Any, spin: Any,
+) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    """Formulation 1 with the angle-free parts of J^+ given (:func:`pinv_constants`):
+    (phi_r, phi_l) rad/s and the body velocity (v m/s, omega rad/s) of those speeds."""
+    # Row 2's first two entries are row 1's: the first two terms are shared.
+    forward = along * np.cos(angle) * xc_dot + along * np.sin(angle) * yc_dot
+    phi_r = forward + p02 * yawc_dot
+    phi_l = forward + p12 * yawc_dot
+    return phi_r, phi_l, half_r * (phi_r + phi_l), spin * (phi_r - phi_l)
 
 
 @jitable
@@ -67,14 +91,8 @@ def pinv_wheels(
 ) -> tuple[Any, Any, Any, Any]:
     """Formulation 1: (phi_r, phi_l) = J^+ (xc_dot, yc_dot, yawc_dot), rad/s, with the body
     velocity (v m/s, omega rad/s) of those wheel speeds."""
-    p00, p01, p02, _p10, _p11, p12 = jacobian_pinv(angle, wheel_radius, half_track)
-    # p10, p11 are p00, p01 (see jacobian_pinv): the first two terms are shared.
-    forward = p00 * xc_dot + p01 * yc_dot
-    phi_r = forward + p02 * yawc_dot
-    phi_l = forward + p12 * yawc_dot
-    v = (0.5 * wheel_radius) * (phi_r + phi_l)
-    omega = (wheel_radius / (2.0 * half_track)) * (phi_r - phi_l)
-    return phi_r, phi_l, v, omega
+    along, p02, p12, half_r, spin = pinv_constants(wheel_radius, half_track)
+    return pinv_apply(xc_dot, yc_dot, yawc_dot, angle, along, p02, p12, half_r, spin)
 
 
 @jitable
@@ -84,10 +102,9 @@ def ik_wheels(
     """Formulation 2: v = cos a xc_dot + sin a yc_dot, omega = yawc_dot (G^+ = G^T), then
     phi_r = (v + L omega)/R, phi_l = (v - L omega)/R. Returns (phi_r, phi_l, v, omega)."""
     v = np.cos(angle) * xc_dot + np.sin(angle) * yc_dot
-    omega = yawc_dot + 0.0 * v  # the same shape as v
-    phi_r = (v + half_track * omega) / wheel_radius
-    phi_l = (v - half_track * omega) / wheel_radius
-    return phi_r, phi_l, v, omega
+    omega = yawc_dot
+    turn = half_track * omega
+    return (v + turn) / wheel_radius, (v - turn) / wheel_radius, v, omega
 
 
 def wheel_jacobian(robot: DiffDriveRobot, angle: Any) -> NDArray[np.float64]:
@@ -121,12 +138,17 @@ class PseudoInverseGenerator:
 
     robot: DiffDriveRobot
     name: str = "pinv"
+    _constants: tuple[Any, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # The angle-free parts of J^+, once (0-d arrays: cheap to combine with arrays).
+        constants = pinv_constants(self.robot.wheel_radius, self.robot.half_track)
+        object.__setattr__(self, "_constants", tuple(np.asarray(c) for c in constants))
 
     def __call__(
         self, xc_dot: Any, yc_dot: Any, yawc_dot: Any, angle: Any
     ) -> tuple[Any, Any, Any, Any]:
-        r = self.robot
-        return pinv_wheels(xc_dot, yc_dot, yawc_dot, angle, r.wheel_radius, r.half_track)
+        return pinv_apply(xc_dot, yc_dot, yawc_dot, angle, *self._constants)
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,9 +157,13 @@ class InverseKinematicsGenerator:
 
     robot: DiffDriveRobot
     name: str = "ik"
+    _lengths: tuple[Any, Any] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        r = self.robot  # R and L as 0-d arrays: cheap to combine with arrays
+        object.__setattr__(self, "_lengths", (np.asarray(r.wheel_radius), np.asarray(r.half_track)))
 
     def __call__(
         self, xc_dot: Any, yc_dot: Any, yawc_dot: Any, angle: Any
     ) -> tuple[Any, Any, Any, Any]:
-        r = self.robot
-        return ik_wheels(xc_dot, yc_dot, yawc_dot, angle, r.wheel_radius, r.half_track)
+        return ik_wheels(xc_dot, yc_dot, yawc_dot, angle, *self._lengths)
