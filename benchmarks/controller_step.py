@@ -8,7 +8,8 @@ kinematics), one robot per call (N = 1) and all of them in one call.
 
     .venv/bin/python benchmarks/controller_step.py [--robots 10000] [--repeats 7]
 
-Prints the best of ``--repeats`` timings in microseconds per robot-step.
+Prints the best of ``--repeats`` timings (CPU time of this process) in microseconds per
+robot-step.
 """
 
 from __future__ import annotations
@@ -48,16 +49,16 @@ def time_per_robot_step_us(
     batch: int,
     repeats: int,
 ) -> float:
-    """Best over ``repeats`` of the mean time of one robot's step, microseconds, stepping
-    ``batch`` robots per call."""
+    """Best over ``repeats`` of the mean CPU time of one robot's step, microseconds,
+    stepping ``batch`` robots per call."""
     best = math.inf
     chunks = [(at[i : i + batch], goals[i : i + batch]) for i in range(0, len(at), batch)]
     for _ in range(repeats):
-        start = time.perf_counter()
+        controller.reset(chunks[0][1])  # once, as in a run (the regime state carries over)
+        start = time.process_time()
         for pose, goal in chunks:
-            controller.reset(goal)
             controller.step(pose, goal)
-        best = min(best, (time.perf_counter() - start) / len(at))
+        best = min(best, (time.process_time() - start) / len(at))
     return best * 1e6
 
 

@@ -1,7 +1,7 @@
 """Episodes per second, control steps per second and real-time factor of a backend.
 
 Runs a suite's cases one after the other in this process through
-:func:`posectl.run.run` (the same path as ``posectl run``, on any backend), and
+:func:`posectl.jobs.run` (the same path as ``posectl run``, on any backend), and
 divides: episodes / wall time, control steps / wall time, and simulated time /
 wall time (the real-time factor).
 

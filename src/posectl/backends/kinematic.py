@@ -130,8 +130,11 @@ class KinematicBackend(Backend):
             self._wheels = self._target
         v, omega = self.robot.forward(self._wheels[:, 0], self._wheels[:, 1])
         pose = self._pose
-        x, y, yaw = arc_step(pose[:, 0], pose[:, 1], pose[:, 2], v, omega, self.dt)
-        self._pose = np.stack([x, y, yaw], axis=1)
+        moved = np.empty_like(pose)  # a new array: the loop may hold the last one
+        moved[:, 0], moved[:, 1], moved[:, 2] = arc_step(
+            pose[:, 0], pose[:, 1], pose[:, 2], v, omega, self.dt
+        )
+        self._pose = moved
         self._steps += 1
         self._observe()
 
