@@ -85,6 +85,10 @@ class Backend(ABC):
 
     Failures raise :class:`posectl.errors.BackendError`; a simulator that ends
     the run by itself raises :class:`RunEnded` from :meth:`step`.
+
+    The arrays a backend returns (poses, extras) are not changed afterwards: the
+    trace keeps them by reference until it files them away (a backend makes new
+    arrays at each step rather than writing into the old ones).
     """
 
     name: str

@@ -54,6 +54,9 @@ class Command:
     columns : mapping of str to ndarray, shape (N,)
         The controller's own per-step quantities for the trace, named by
         :attr:`Controller.columns` (SI units and radians).
+
+    A command's arrays are not changed after it is returned (the trace keeps them by
+    reference for a while).
     """
 
     wheels: FloatArray
@@ -84,6 +87,12 @@ class Controller(Protocol):
         otherwise, wheels zero) among them.
     columns : tuple of str
         The names of its own trace columns, in the order they are written.
+
+    Two attributes are optional, read by the loop where present:
+    ``kept_when_stopped`` (tuple of str, the columns a robot's last row keeps; the
+    others are zeroed there) and ``csv_layout`` (the trace file's layout, see
+    :data:`posectl.record.trace.LECTURE_CSV`). The stall clock of the progress check
+    pauses in the modes named ``rotate`` (``ProgressChecker.paused_modes``).
     """
 
     name: str

@@ -99,8 +99,6 @@ class LectureController:
     columns: tuple[str, ...] = LECTURE_COLUMNS
     kept_when_stopped: tuple[str, ...] = ("theta",)
     """Columns a stop row keeps (the loop zeroes the others: nothing is commanded)."""
-    paused_modes: tuple[str, ...] = ("rotate",)
-    """Modes in which the progress check's stall clock pauses (turning in place)."""
     csv_layout = LECTURE_CSV
 
     def __init__(
