@@ -23,6 +23,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -30,8 +31,7 @@ from ..geometry import Pose
 from ..record.files import prepare_out_dir
 from ..record.summary import _json_safe
 from ..version import __version__
-from .aggregate import SettingAggregate
-from .execute import BenchResult, safe_name
+from .aggregate import BenchRecord, SettingAggregate
 from .metrics import METRICS, CaseMetrics, Metric
 from .settings import BenchSetting, differences
 
@@ -45,6 +45,7 @@ __all__ = [
     "case_records",
     "external_notes",
     "markdown_report",
+    "safe_name",
     "setting_file_names",
     "setting_rows",
     "write_bench",
@@ -57,6 +58,11 @@ SETTINGS_DIR = "settings"
 
 _POSE_COLUMNS = ("start_x", "start_y", "start_yaw_deg", "goal_x", "goal_y", "goal_yaw_deg")
 _RUN_POSE_COLUMNS = tuple(f"run_{name}" for name in _POSE_COLUMNS)
+
+
+def safe_name(text: str) -> str:
+    """``text`` made safe as a file or folder name (letters, digits, ``._=+-``)."""
+    return re.sub(r"[^A-Za-z0-9._=+-]+", "_", text).strip(".") or "_"
 
 
 def setting_file_names(settings: tuple[BenchSetting, ...]) -> dict[str, str]:
@@ -73,7 +79,7 @@ def setting_file_names(settings: tuple[BenchSetting, ...]) -> dict[str, str]:
     return names
 
 
-def case_records(bench: BenchResult) -> list[dict[str, Any]]:
+def case_records(bench: BenchRecord) -> list[dict[str, Any]]:
     """One flat record per (setting, case), in result order (NaN where undefined)."""
     records = []
     for result in bench.results:
@@ -126,7 +132,7 @@ def _write_json(path: Path, content: Any) -> None:
     path.write_text(json.dumps(_json_safe(content), indent=2, ensure_ascii=False) + "\n")
 
 
-def _backends(bench: BenchResult) -> list[str]:
+def _backends(bench: BenchRecord) -> list[str]:
     return sorted({setting.config.run.backend for setting in bench.settings})
 
 
@@ -166,7 +172,7 @@ def _differences_text(setting: BenchSetting) -> str:
     return ", ".join(f"{key} = {json.dumps(value)}" for key, value in changed.items())
 
 
-def external_notes(bench: BenchResult) -> list[str]:
+def external_notes(bench: BenchRecord) -> list[str]:
     """A sentence per setting whose simulator lives outside this process (its cases
     ran one at a time, whatever the number of jobs)."""
     return [
@@ -178,7 +184,7 @@ def external_notes(bench: BenchResult) -> list[str]:
 
 
 def markdown_report(
-    bench: BenchResult,
+    bench: BenchRecord,
     aggregates: list[SettingAggregate],
     figures: list[Path] | None = None,
 ) -> str:
@@ -239,7 +245,7 @@ def markdown_report(
 
 def write_bench(
     out_dir: Path,
-    bench: BenchResult,
+    bench: BenchRecord,
     aggregates: list[SettingAggregate],
     *,
     figures: list[Path] | None = None,

@@ -1,0 +1,97 @@
+"""Results that show themselves in a notebook: the figure and the key numbers as HTML.
+
+Jupyter calls an object's ``_repr_html_`` to display it; the run result (and the bench's)
+hand themselves to the functions here, which draw with the same figures as the files
+(``plot.png``, ``histograms.png``) and the same words as the command line.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+from collections.abc import Sequence
+
+from matplotlib.figure import Figure
+
+from ..geometry import Pose
+from ..record.outcome import GoalCheck
+from ..record.summary import RunSummary
+from ..record.trace import Trace
+from .scene import pose_label
+
+__all__ = ["NOTEBOOK_DPI", "figure_png", "html_block", "html_table", "run_html", "run_rows"]
+
+NOTEBOOK_DPI = 72
+"""The figures' resolution in a notebook: plot.png's 14 x 8.5 in at 1008 x 612 px."""
+
+
+def figure_png(figure: Figure, dpi: float = NOTEBOOK_DPI) -> bytes:
+    """``figure`` as PNG bytes."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi)
+    return buffer.getvalue()
+
+
+def html_table(rows: Sequence[Sequence[str]], header: Sequence[str] = ()) -> str:
+    """An HTML table of text cells (escaped); the first column as row headings."""
+    left = "text-align:left;padding-right:1em"
+    head = "".join(f'<th style="{left}">{html.escape(cell)}</th>' for cell in header)
+    body = "".join(
+        f'<tr><th style="{left}">{html.escape(row[0])}</th>'
+        + "".join(f'<td style="{left}">{html.escape(cell)}</td>' for cell in row[1:])
+        + "</tr>"
+        for row in rows
+    )
+    return f"<table>{f'<tr>{head}</tr>' if head else ''}{body}</table>"
+
+
+def html_block(
+    headline: str, tables: Sequence[str], pngs: Sequence[bytes] = (), *, ok: bool
+) -> str:
+    """A headline (green when ``ok``, red otherwise), tables (:func:`html_table`) and
+    images, as one HTML block."""
+    color = "#2ca02c" if ok else "#d62728"
+    images = "".join(
+        f'<img src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}" '
+        'style="max-width:100%"/>'
+        for png in pngs
+    )
+    return (
+        f'<div class="posectl"><p style="font-weight:bold;color:{color}">{html.escape(headline)}'
+        f"</p>{''.join(tables)}{images}</div>"
+    )
+
+
+def run_rows(summary: RunSummary) -> tuple[str, list[tuple[str, str]]]:
+    """The headline and the key numbers of a run, in the command line's words."""
+    where = f"on {summary.backend}, formulation {summary.formulation}"
+    if summary.reached:
+        headline = f"reached the goal in {summary.time_s:.2f} s ({summary.steps} steps) {where}"
+    else:
+        headline = f"not reached: {summary.reason} at {summary.time_s:.2f} s {where}"
+    check = GoalCheck.of(summary)
+
+    def pose(p: Pose) -> str:
+        return pose_label(p.x, p.y, p.yaw_deg)
+
+    rows = [
+        ("start → goal", f"{pose(summary.start)} → {pose(summary.goal)}"),
+        ("goal check", check.rule()),
+        ("position error", check.position_text(summary.position_error_m, summary.reached)),
+        ("heading error", check.heading_text(summary.heading_error_deg)),
+        ("path length", f"{summary.path_length_m:.3f} m"),
+        ("max wheel speed", f"{summary.max_wheel_speed_rad_s:.2f} rad/s"),
+    ]
+    if summary.detail and not summary.reached:
+        rows.insert(0, ("detail", summary.detail))
+    return headline, rows
+
+
+def run_html(trace: Trace, summary: RunSummary) -> str:
+    """A run in a notebook: the headline, the key numbers and its figure (plot.png's)."""
+    from .plot import make_figure
+
+    headline, rows = run_rows(summary)
+    pngs = [figure_png(make_figure(trace, summary))] if len(trace) else []
+    return html_block(headline, [html_table(rows)], pngs, ok=summary.reached)
