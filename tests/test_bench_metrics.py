@@ -18,8 +18,9 @@ from posectl.bench.metrics import (
     rms_jerk,
     total_rotation,
 )
+from posectl.control.lecture import LECTURE_MODES
 from posectl.geometry import Pose, wrap_angle
-from posectl.record.trace import LECTURE_MODES, Trace, path_deviation
+from posectl.record.trace import Trace, path_deviation
 from posectl.robot import P3DX, DiffDriveRobot
 
 # Round numbers: v = R (phi_r + phi_l) / 2, omega = R (phi_r - phi_l) / (2 L) = (phi_r - phi_l) / 4.

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from posectl import load_config
+from posectl.control.lecture import LECTURE_CSV
 from posectl.jobs import run, summary_of
 from posectl.record.files import load_run, write_run
 from posectl.record.summary import RunSummary
-from posectl.record.trace import CORE_COLUMNS, LECTURE_CSV, Trace
+from posectl.record.trace import CORE_COLUMNS, Trace
 
 # Three rows of a trace.csv written before the contract redesign (commit 883680f).
 OLD_TRACE = """\

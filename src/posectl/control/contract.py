@@ -91,7 +91,7 @@ class Controller(Protocol):
     Two attributes are optional, read by the loop where present:
     ``kept_when_stopped`` (tuple of str, the columns a robot's last row keeps; the
     others are zeroed there) and ``csv_layout`` (the trace file's layout, see
-    :data:`posectl.record.trace.LECTURE_CSV`). The stall clock of the progress check
+    :data:`posectl.control.lecture.LECTURE_CSV`). The stall clock of the progress check
     pauses in the modes named ``rotate`` (``ProgressChecker.paused_modes``).
     """
 

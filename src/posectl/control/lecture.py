@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from ..record.trace import LECTURE_CSV
 from ..robot import DiffDriveRobot
 from .checks import GoalChecker
 from .contract import Command, FloatArray
@@ -28,6 +27,7 @@ from .tolerance import LatchedTolerance, PositionTolerance, SquareTolerance
 __all__ = [
     "FORMULATIONS",
     "LECTURE_COLUMNS",
+    "LECTURE_CSV",
     "LECTURE_MODES",
     "PROJECTIONS",
     "TOLERANCES",
@@ -54,7 +54,22 @@ stay in the rotate regime once inside, until the error leaves a hysteresis band.
 _ZERO = np.zeros(())  # 0-d: adding it costs less than adding the float 0.0
 
 LECTURE_MODES = ("translate", "rotate", "reached", "stop")
-"""The lecture controller's regimes, indexed by ``Command.mode``."""
+"""The lecture controller's regimes, indexed by ``Command.mode``: the names in the
+``mode`` column of its trace.csv."""
+
+LECTURE_CSV: tuple[tuple[str, str], ...] = (
+    ("t", "t"), ("x", "x"), ("y", "y"), ("yaw", "yaw"),
+    ("e_x", "e_x"), ("e_y", "e_y"), ("e_yaw", "e_yaw"), ("theta", "theta"),
+    ("xc_dot", "xc_dot"), ("yc_dot", "yc_dot"), ("yawc_dot", "yawc_dot"),
+    ("v", "v_gen"), ("omega", "omega_gen"),  # the generator's v, omega (before normalization)
+    ("phi_r", "phi_r"), ("phi_l", "phi_l"), ("phi_r_n", "phi_r_n"), ("phi_l_n", "phi_l_n"),
+    ("mode", "mode"),
+)  # fmt: skip
+"""The lecture's ``trace.csv`` layout, (CSV header, trace column) in order, as it has
+always been written; the backend's columns follow. Its ``v``/``omega`` are the velocity
+generator's (the trace's ``v_gen``/``omega_gen``), not the sent ones: those are the
+forward kinematics of ``phi_r_n``/``phi_l_n`` (``posectl.record.trace.Trace.sent_velocity``)."""
+
 
 LECTURE_COLUMNS = (
     "theta",  # bearing to the goal, rad
@@ -90,7 +105,7 @@ class LectureController:
     gives them.
 
     Its trace file keeps the lecture's ``trace.csv`` layout (:attr:`csv_layout`,
-    :data:`posectl.record.trace.LECTURE_CSV`): there ``v`` and ``omega`` are the
+    :data:`LECTURE_CSV`): there ``v`` and ``omega`` are the
     generator's (before normalization), i.e. the columns ``v_gen``/``omega_gen``.
     """
 

@@ -9,8 +9,8 @@ Every trace has the :data:`CORE_COLUMNS`; the controller's own columns
 kept as a small int and named by the controller's ``modes``.
 
 The CSV file's columns are the trace's, unless a layout says otherwise: the lecture
-controller's ``trace.csv`` keeps the layout it always had (:data:`LECTURE_CSV`), and
-reading such a file maps it back.
+controller's ``trace.csv`` keeps the layout it always had (its
+:data:`~posectl.control.lecture.LECTURE_CSV`), and reading such a file maps it back.
 """
 
 from __future__ import annotations
@@ -23,13 +23,12 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from ..control.lecture import LECTURE_CSV, LECTURE_MODES
 from ..geometry import wrap_angles
 from ..robot import DiffDriveRobot
 
 __all__ = [
     "CORE_COLUMNS",
-    "LECTURE_CSV",
-    "LECTURE_MODES",
     "BatchTrace",
     "Trace",
     "path_deviation",
@@ -47,22 +46,6 @@ CORE_COLUMNS = (
     "mode",  # the controller's regime (an index into its modes)
 )  # fmt: skip
 """The columns every trace has, in order."""
-
-LECTURE_MODES = ("translate", "rotate", "reached", "stop")
-"""The lecture controller's modes: the names in the ``mode`` column of its trace.csv."""
-
-LECTURE_CSV: tuple[tuple[str, str], ...] = (
-    ("t", "t"), ("x", "x"), ("y", "y"), ("yaw", "yaw"),
-    ("e_x", "e_x"), ("e_y", "e_y"), ("e_yaw", "e_yaw"), ("theta", "theta"),
-    ("xc_dot", "xc_dot"), ("yc_dot", "yc_dot"), ("yawc_dot", "yawc_dot"),
-    ("v", "v_gen"), ("omega", "omega_gen"),  # the generator's v, omega (before normalization)
-    ("phi_r", "phi_r"), ("phi_l", "phi_l"), ("phi_r_n", "phi_r_n"), ("phi_l_n", "phi_l_n"),
-    ("mode", "mode"),
-)  # fmt: skip
-"""The lecture's ``trace.csv`` layout, (CSV header, trace column) in order, as it has
-always been written; the backend's columns follow. Its ``v``/``omega`` are the velocity
-generator's (the trace's ``v_gen``/``omega_gen``), not the sent ones: those are the
-forward kinematics of ``phi_r_n``/``phi_l_n`` (:meth:`Trace.sent_velocity`)."""
 
 
 class Trace:

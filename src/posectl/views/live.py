@@ -19,14 +19,17 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from ..geometry import Pose, wrap_angle
-from ..loop import LoopStep
 from ..robot import DiffDriveRobot
 from .scene import FIGSIZE_IN, FrameState, RunScene, SceneSpec, world_extent
+
+if TYPE_CHECKING:  # the loop hands its steps in; the view needs only their shape
+    from ..loop import LoopStep
 
 __all__ = [
     "MAX_RATE_HZ",
