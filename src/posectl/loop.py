@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -25,7 +25,7 @@ from .backends.base import Backend, RunEnded, as_poses
 from .control.checks import ProgressChecker
 from .control.contract import Command, Controller
 from .errors import BackendError
-from .geometry import Pose, end_errors, wrap_angles
+from .geometry import Pose, end_errors
 from .record.trace import BatchTrace, Trace
 from .robot import DiffDriveRobot
 
@@ -294,111 +294,68 @@ def drive_batch(
     n = len(starts) if starts is not None else (len(goals) if goals is not None else backend.n)
     start_poses = np.zeros((n, 3)) if starts is None else as_poses(starts)
     goal_poses = np.zeros((n, 3)) if goals is None else as_poses(goals, "goals")
-    final = start_poses.copy()
-    reasons = np.full(n, "error", dtype=object)
-    details = [""] * n
-    end_time = np.zeros(n)
-    steps = np.zeros(n, dtype=np.int64)
-    live = np.ones(n, dtype=bool)
+    ends = _Ends.of(start_poses)
     trace: BatchTrace | None = None
     exception: BaseException | None = None
     failure: tuple[str, str] | None = None
+    truth: FloatArray | None = None
+    iteration = 0  # control steps advanced
     try:
         backend.reset(starts)
         start_poses = np.array(backend.ground_truth(), dtype=float)
-        n = len(start_poses)
         if goals is None:
             scene_goal = backend.scene_goal()
             if scene_goal is None:
                 raise BackendError("no goal given and the scene defines none")
             goal_poses = as_poses(scene_goal, "goals")
-        if len(goal_poses) != n:
-            raise ValueError(f"{len(goal_poses)} goals for {n} robots")
-        final = start_poses.copy()
-        reasons = np.full(n, "error", dtype=object)
-        details = [""] * n
-        end_time, steps, live = np.zeros(n), np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool)
+        if len(goal_poses) != len(start_poses):
+            raise ValueError(f"{len(goal_poses)} goals for {len(start_poses)} robots")
+        ends = _Ends.of(start_poses)
         controller.reset(goal_poses)
         stop_mode = controller.modes.index("stop")
         zeroed = _stop_columns(controller)
-        # Per mode: does the stall clock pause in it (a lookup, not a search per step)?
-        paused_in = np.zeros(len(controller.modes), dtype=bool)
-        for name in progress.paused_modes if progress is not None else ():
-            if name in controller.modes:
-                paused_in[controller.modes.index(name)] = True
-        state = None
-        if progress is not None:
-            state = progress.reset(end_errors(start_poses, goal_poses)[0])
+        checks = _Checks(progress, controller.modes, start_poses, goal_poses, backend.dt)
         if record:
             trace = BatchTrace(
-                n,
+                goal_poses,
                 (*controller.columns, *backend.extras()),
                 modes=controller.modes,
                 csv_layout=getattr(controller, "csv_layout", None),
             )
-        gx, gy, gyaw = goal_poses[:, 0], goal_poses[:, 1], goal_poses[:, 2]
         while True:
             poses, t = backend.localize(), backend.time
-            np.copyto(final, backend.ground_truth(), where=live[:, None])
+            truth = backend.ground_truth()  # read now: where a robot ends, its final pose
             extras = backend.extras()
             command = controller.step(poses, goal_poses)
-            e_x, e_y = gx - poses[:, 0], gy - poses[:, 1]
-            ending = command.done & live
-            reached = ending.copy()
-            if progress is not None and state is not None:
-                distance = np.hypot(e_x, e_y)
-                law_dt = backend.dt * command.time_scale
-                verdict = progress.update(state, law_dt, distance, paused_in[command.mode])
-                diverged = (verdict != 0) & live & ~reached
-                if diverged.any():
-                    for index in np.flatnonzero(diverged):
-                        reasons[index] = "diverged"
-                        details[index] = progress.why(
-                            state, int(verdict[index]), float(distance[index]), int(index)
-                        )
-                    ending |= diverged
+            live = ends.live
+            reached = command.done & live
+            ending = checks.diverged(poses, command, live & ~reached, ends) | reached
             if t >= time_limit - 1e-9:
                 timed_out = live & ~ending
-                reasons[timed_out] = "timeout"
-                for index in np.flatnonzero(timed_out):
-                    details[index] = f"time limit {time_limit:g} s reached"
-                ending |= timed_out
-            any_ending = bool(ending.any())
-            if any_ending:
-                reasons[reached] = "reached"
-                end_time[ending] = t
-                still = live & ~ending
-                stopped = ending & ~reached  # a stop row: nothing commanded
-                if still.any():
+                ends.say(timed_out, "timeout", f"time limit {time_limit:g} s reached")
+                ending = ending | timed_out
+            # count_nonzero: cheaper than any() on small arrays
+            if not np.count_nonzero(ending):  # the usual step: everyone goes on
+                backend.command(command.wheels)
+                if trace is not None:
+                    trace.record(t, poses, command, extras, live)
+            else:
+                ends.say(reached, "reached", "")
+                still = ends.close(ending, t, iteration, truth)
+                if np.count_nonzero(still):
                     backend.command(np.where(still[:, None], command.wheels, 0.0))
                 else:
                     backend.stop()
-            else:
-                still = live
-                backend.command(command.wheels)
-            if trace is not None:
-                row: dict[str, Any] = {
-                    "t": t, "x": poses[:, 0], "y": poses[:, 1], "yaw": poses[:, 2],
-                    "e_x": e_x, "e_y": e_y, "e_yaw": wrap_angles(gyaw - poses[:, 2]),
-                    "v": command.v, "omega": command.omega,
-                    "phi_r_n": command.wheels[:, 0], "phi_l_n": command.wheels[:, 1],
-                    "mode": command.mode,
-                }  # fmt: skip
-                row.update(command.columns)
-                row.update(extras)
-                if any_ending:  # end rows: nothing commanded, every rate zero
-                    keep = ~ending
-                    for name in ("v", "omega", "phi_r_n", "phi_l_n", *zeroed):
-                        row[name] = np.where(keep, row[name], 0.0)
-                    row["mode"] = np.where(stopped, stop_mode, command.mode)
-                trace.record(row, live)
-            live = still
-            if any_ending and not live.any():
-                break
+                if trace is not None:  # end rows: nothing commanded, every rate zero
+                    stopped = ending & ~reached
+                    rows = _end_rows(command, ending, stopped, zeroed, stop_mode)
+                    trace.record(t, poses, rows, extras, live)
+                if not np.count_nonzero(still):
+                    break
             if on_step is not None:
-                on_step(LoopStep(t, poses, goal_poses, command, controller.modes, live))
+                on_step(LoopStep(t, poses, goal_poses, command, controller.modes, ends.live))
             backend.step()
-            steps += live
+            iteration += 1
             if realtime:
                 backend.pace(wall_start)
     except KeyboardInterrupt:
@@ -411,29 +368,150 @@ def drive_batch(
         failure, exception = ("error", f"{type(error).__name__}: {error}"), error
     if failure is not None:
         _stop_quietly(backend)
-        reasons[live] = failure[0]
-        for index in np.flatnonzero(live):
-            details[index] = failure[1]
-        with contextlib.suppress(Exception):  # keep the last pose recorded
-            np.copyto(final, backend.ground_truth(), where=live[:, None])
-        try:
-            end_time[live] = backend.time
-        except Exception:
-            end_time[live] = steps[live] * backend.dt
+        ends.fail(backend, failure, iteration, truth)
     return BatchResult(
-        reason=reasons.astype(str),
-        detail=details,
-        time_s=end_time,
-        steps=steps,
+        reason=ends.reasons.astype(str),
+        detail=ends.details,
+        time_s=ends.end_time,
+        steps=ends.steps,
         start=start_poses,
         goal=goal_poses,
-        final=final,
+        final=ends.final,
         traces=trace,
         backend=backend.name,
         backend_info=_info(backend),
         robot=backend.robot,
         wall_time_s=time.perf_counter() - wall_start,
         exception=exception,
+    )
+
+
+@dataclass
+class _Ends:
+    """Each robot's end as far as it is known (arrays of shape (N,))."""
+
+    final: FloatArray
+    reasons: NDArray[np.object_]
+    details: list[str]
+    end_time: FloatArray
+    steps: NDArray[np.int64]
+    live: NDArray[np.bool_]
+
+    @classmethod
+    def of(cls, starts: FloatArray) -> _Ends:
+        n = len(starts)
+        return cls(
+            starts.copy(), np.full(n, "error", dtype=object), [""] * n, np.zeros(n),
+            np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool),
+        )  # fmt: skip
+
+    def say(self, robots: NDArray[np.bool_], reason: str, detail: str) -> None:
+        """The end reason and sentence of ``robots``."""
+        self.reasons[robots] = reason
+        for index in np.flatnonzero(robots):
+            self.details[index] = detail
+
+    def close(
+        self, ending: NDArray[np.bool_], t: float, steps: int, truth: FloatArray
+    ) -> NDArray[np.bool_]:
+        """End ``ending``'s runs at time ``t`` (s) after ``steps`` steps, at the ground
+        truth ``truth``; return the robots still running."""
+        self.end_time[ending] = t
+        self.steps[ending] = steps
+        self.final[ending] = truth[ending]
+        self.live = self.live & ~ending
+        return self.live
+
+    def fail(
+        self, backend: Backend, failure: tuple[str, str], steps: int, truth: FloatArray | None
+    ) -> None:
+        """End every robot still running with ``failure`` (reason, sentence)."""
+        live = self.live
+        self.say(live, *failure)
+        self.steps[live] = steps
+        try:
+            np.copyto(self.final, backend.ground_truth(), where=live[:, None])
+        except Exception:  # a backend that cannot answer: the last pose it gave
+            if truth is not None:
+                np.copyto(self.final, truth, where=live[:, None])
+        try:
+            self.end_time[live] = backend.time
+        except Exception:
+            self.end_time[live] = steps * backend.dt
+        self.live = np.zeros_like(live)
+
+
+class _Checks:
+    """The progress check of a batch, on the law's clock (none without a checker)."""
+
+    def __init__(
+        self,
+        progress: ProgressChecker | None,
+        modes: tuple[str, ...],
+        starts: FloatArray,
+        goals: FloatArray,
+        dt: float,
+    ) -> None:
+        self.progress = progress
+        self.goals = goals[:, 0], goals[:, 1]
+        self.period = np.asarray(dt, dtype=float)  # 0-d: cheaper to combine than a float
+        # The modes in which the stall clock pauses, by index (a lookup, not a search).
+        self.paused_in = np.zeros(len(modes), dtype=bool)
+        for name in progress.paused_modes if progress is not None else ():
+            if name in modes:
+                self.paused_in[modes.index(name)] = True
+        self.paused_codes = np.flatnonzero(self.paused_in)
+        self.state = progress.reset(end_errors(starts, goals)[0]) if progress else None
+        self.nobody = np.zeros(len(starts), dtype=bool)
+
+    def diverged(
+        self, poses: FloatArray, command: Command, judged: NDArray[np.bool_], ends: _Ends
+    ) -> NDArray[np.bool_]:
+        """Account for one step; the robots among ``judged`` that diverged (their
+        reasons said to ``ends``)."""
+        progress, state = self.progress, self.state
+        if progress is None or state is None:
+            return self.nobody
+        gx, gy = self.goals
+        distance = np.hypot(gx - poses[:, 0], gy - poses[:, 1])
+        if len(self.paused_codes) == 1:
+            paused = command.mode == self.paused_codes[0]
+        else:
+            paused = self.paused_in[command.mode]
+        grew, stalled = progress.update(state, self.period * command.time_scale, distance, paused)
+        diverged = grew | stalled
+        if np.count_nonzero(diverged) and np.count_nonzero(diverged := diverged & judged):
+            for index in np.flatnonzero(diverged):
+                why = progress.why(state, bool(grew[index]), float(distance[index]), int(index))
+                ends.reasons[index], ends.details[index] = "diverged", why
+            return diverged
+        return self.nobody
+
+
+def _end_rows(
+    command: Command,
+    ending: NDArray[np.bool_],
+    stopped: NDArray[np.bool_],
+    zeroed: tuple[str, ...],
+    stop_mode: int,
+) -> Command:
+    """``command`` as the trace records it where robots end: wheels, v, omega and the
+    ``zeroed`` columns zero; ``stop_mode`` where they stopped without reaching."""
+    keep = ~ending
+
+    def zero(values: FloatArray) -> FloatArray:
+        return np.where(keep, values, 0.0)
+
+    return replace(
+        command,
+        wheels=np.where(keep[:, None], command.wheels, 0.0),
+        v=zero(command.v),
+        omega=zero(command.omega),
+        mode=np.where(stopped, stop_mode, command.mode).astype(np.int8),
+        columns={
+            name: zero(values) if name in zeroed else values
+            for name, values in command.columns.items()
+        },
     )
 
 
