@@ -26,7 +26,8 @@ def _numpy_loop(starts, goals, params, settings):  # type: ignore[no-untyped-def
     count = np.zeros(n)
     metrics = metrics_start(np.zeros(n))
     start_distance = np.hypot(gx - x, gy - y)
-    limit = factor * start_distance + margin
+    limit = np.where(factor > 0.0, factor * start_distance + margin, np.inf)
+    threshold = np.where((factor > 0.0) & (stall > 0.0), stall - 1e-9, np.inf)
     best, since = start_distance.copy(), np.zeros(n)
     running = np.ones(n, dtype=bool)
     steps, reason = np.zeros(n), np.zeros(n)
@@ -36,9 +37,9 @@ def _numpy_loop(starts, goals, params, settings):  # type: ignore[no-untyped-def
         t = steps * dt
         phi_r, phi_l, mode, done, scale, count, _ = toy_step(x, y, yaw, gx, gy, gyaw, count,
                                                              *params.T)  # fmt: skip
-        new_best, new_since, verdict = progress_update(np.hypot(gx - x, gy - y), resting[mode],
-            dt * scale, limit, best, since, factor, stall)  # fmt: skip
-        diverged = verdict != 0
+        new_best, new_since, grew, stalled = progress_update(np.hypot(gx - x, gy - y),
+            resting[mode], dt * scale, limit, best, since, threshold)  # fmt: skip
+        diverged = grew | stalled
         end = np.where(done, 1, np.where(diverged, 3, np.where(t >= time_limit - 1e-9, 2, 0)))
         end = np.where(running, end, 0)
         best = np.where(running & ~done, new_best, best)

@@ -42,8 +42,8 @@ def fmod(x: Any, y: Any) -> Any:
     """``np.fmod(x, y)`` (the remainder with the sign of ``x``), elementwise. Compiled by
     numba for ``y > 0`` on floats it takes an exact shortcut for |x| < 2y, where the
     remainder is ``x`` or ``x -+ y`` (exact by Sterbenz' lemma), and calls fmod
-    otherwise: the same numbers, bit for bit, at a third of libm's cost (wrapping an
-    angle is the commonest use)."""
+    otherwise: the same numbers, bit for bit, at a third of libm's cost (wrapping
+    angles is the commonest use)."""
     return np.fmod(x, y)
 
 

@@ -27,10 +27,10 @@ import re
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
 from ..geometry import Pose
 from ..record.files import prepare_out_dir
 from ..record.summary import _json_safe
+from ..version import __version__
 from .aggregate import BenchRecord, SettingAggregate
 from .metrics import METRICS, CaseMetrics, Metric
 from .settings import BenchSetting, differences

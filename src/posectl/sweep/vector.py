@@ -138,12 +138,15 @@ _LANE_STEP = """        if not active_L and following < n:
             gx_L, gy_L, gyaw_L = goals[i_L, 0], goals[i_L, 1], goals[i_L, 2]
             dt_L, limit_time_L, factor_L, stall_L = (
                 settings[i_L, 0], settings[i_L, 1], settings[i_L, 2], settings[i_L, 3])
+            # as ProgressChecker.reset: a check that is off has an infinite threshold
+            checking = factor_L > 0.0
+            stall_L = stall_L - 1e-9 if checking and stall_L > 0.0 else np.inf
             margin_L, radius_L, half_L = settings[i_L, 4], settings[i_L, 5], settings[i_L, 6]
 {params_load}
 {state_load}
             metrics_L = metrics_start(0.0)
             best_L = np.hypot(gx_L - x_L, gy_L - y_L)
-            limit_L = factor_L * best_L + margin_L
+            limit_L = factor_L * best_L + margin_L if checking else np.inf
             since_L = 0.0
             steps_L = 0
             active_L = True
@@ -156,10 +159,10 @@ _LANE_STEP = """        if not active_L and following < n:
             if done:
                 reason = 1
             else:
-                best_L, since_L, verdict = progress_update(
+                best_L, since_L, grew, stalled = progress_update(
                     np.hypot(gx_L - x_L, gy_L - y_L), RESTING[mode], dt_L * scale, limit_L,
-                    best_L, since_L, factor_L, stall_L)
-                if verdict != 0:
+                    best_L, since_L, stall_L)
+                if grew or stalled:
                     reason = 3
                 elif t >= limit_time_L - 1e-9:
                     reason = 2

@@ -17,6 +17,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
 from ...errors import ConfigError
 from ...geometry import Pose
@@ -207,6 +208,8 @@ class MujocoBackend(SingleRobotBackend):
         self._odometry = Pose(0.0, 0.0, 0.0)
         self._last_angles = (0.0, 0.0)
         self._closed = False
+        self._extra_names = tuple(self.extra_values())
+        self._measure()
 
     def reset_pose(self, start: Pose | None) -> Pose:
         where = self.ground_truth_pose() if start is None else start
@@ -233,6 +236,7 @@ class MujocoBackend(SingleRobotBackend):
         self._steps = 0
         self._odometry = self.ground_truth_pose()
         self._last_angles = self._wheel_angles()
+        self._measure()
         return self.localize_pose()
 
     def _place(self, x: float, y: float, z: float, yaw: float) -> None:
@@ -266,6 +270,44 @@ class MujocoBackend(SingleRobotBackend):
         self._steps += 1
         if self.localization == "odometry":
             self._dead_reckon()
+        self._measure()
+
+    def _measure(self) -> None:
+        """Read the step's pose and extras once, as the arrays the loop asks for (the
+        control loop reads each of them once per step; the pose-valued methods read
+        the simulator afresh)."""
+        data = self.data
+        # One read of each MjData array (each access builds a view).
+        x, y, z, *quat = data.qpos[self._free_qpos : self._free_qpos + 7].tolist()
+        yaw, pitch, roll = _attitude(quat)
+        qvel, force = data.qvel, data.actuator_force
+        right, left = self._wheel_dof
+        values = [x, y, yaw, qvel[right], qvel[left], force[0], force[1], z, roll, pitch]
+        if self.localization == "odometry":
+            self._seen_row = self._odometry.as_row()
+            values += [x, y, yaw]
+        block = np.array(values)
+        self._truth_row = block[None, :3]  # (1, 3)
+        if self.localization == "truth":
+            self._seen_row = self._truth_row
+        column = block[3:, None]
+        self._extras = {name: column[index] for index, name in enumerate(self._extra_names)}
+
+    def localize(self) -> NDArray[np.float64]:
+        return self._seen_row
+
+    def ground_truth(self) -> NDArray[np.float64]:
+        return self._truth_row
+
+    def extras(self) -> Mapping[str, NDArray[np.float64]]:
+        return self._extras
+
+    def command(self, wheels: NDArray[np.float64]) -> None:
+        if wheels.shape != (1, 2):
+            super().command(wheels)  # the one-robot check and its error
+        elif not self._closed:
+            # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
+            self.data.ctrl[:] = wheels[0]
 
     def _dead_reckon(self) -> None:
         """Advance the odometry pose by the wheel rotations of the last control period.
