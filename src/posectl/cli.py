@@ -256,6 +256,9 @@ from .bench.command import bench_command  # noqa: E402 - it builds on the option
 
 cli.add_command(bench_command())
 cli.add_command(doctor_command)
+from .sweep.command import sweep_command  # noqa: E402 - as bench_command
+
+cli.add_command(sweep_command())
 
 
 def main(argv: Sequence[str] | None = None) -> int:

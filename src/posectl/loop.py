@@ -352,6 +352,7 @@ def drive_batch(
                     trace.record(t, poses, rows, extras, live)
                 if not np.count_nonzero(still):
                     break
+                backend.retire(~still)  # a batch backend may stop simulating them
             if on_step is not None:
                 on_step(LoopStep(t, poses, goal_poses, command, controller.modes, ends.live))
             backend.step()

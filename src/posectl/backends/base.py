@@ -169,6 +169,11 @@ class Backend(ABC):
         if lag > 0.0:
             time.sleep(lag)
 
+    def retire(self, ended: NDArray[np.bool_]) -> None:  # noqa: B027 - a hint, may be ignored
+        """The runs of the robots where ``ended`` holds are over: a backend may stop
+        simulating them (their poses are not read again for their runs). Called by the
+        loop each time robots end while others go on."""
+
     def stop(self) -> None:
         """Command every wheel to zero. Must not raise for a backend already closed."""
         self.command(np.zeros((self.n, 2)))

@@ -1,0 +1,99 @@
+"""The runs of a chunk in batches: runs that share everything but per-robot values.
+
+The batch engines step many robots together; what may differ from robot to robot is
+what the controller takes as arrays (the gains, tolerances and phi_norm: per-robot
+parameters of the contract) and, for the vectorized engine, what its loop takes per
+robot (time limit, progress check, dt, R and L). Every other setting (formulation,
+projection, tolerance policy, backend settings) must be the same within a batch: the
+runs are grouped by it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..cases import Case
+from ..config import Config
+from .axes import point_config
+from .plan import Chunk
+
+__all__ = ["CONTROLLER_ARRAYS", "Batch", "batches", "poses_of"]
+
+CONTROLLER_ARRAYS = (
+    ("control", "k1"), ("control", "k2"), ("control", "k3"), ("control", "e_tol"),
+    ("control", "yaw_tol"), ("control", "phi_norm"), ("control", "hysteresis"),
+)  # fmt: skip
+"""The settings a lecture controller takes per robot (arrays of shape (N,))."""
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Runs of a chunk that one batch can run.
+
+    Attributes
+    ----------
+    offsets : ndarray of int
+        Positions of the runs within the chunk.
+    configs : list of Config
+        Each run's configuration: its point's (start and goal are the case's).
+    cases : list of Case
+        Each run's case.
+    """
+
+    offsets: NDArray[np.int64]
+    configs: list[Config]
+    cases: list[Case]
+
+    @property
+    def config(self) -> Config:
+        """The first run's configuration: what the runs share."""
+        return self.configs[0]
+
+    def values(self, section: str, key: str) -> NDArray[np.float64]:
+        """Each run's ``[section] key``, shape (N,)."""
+        return np.array([getattr(getattr(c, section), key) for c in self.configs], dtype=float)
+
+
+def _shared(config: Config, per_robot: Sequence[tuple[str, str]]) -> str:
+    table = config.to_dict()
+    for section, key in per_robot:
+        table[section].pop(key, None)
+    table["run"].pop("start", None)
+    table["run"].pop("goal", None)
+    return json.dumps(table, sort_keys=True)
+
+
+def batches(chunk: Chunk, per_robot: Sequence[tuple[str, str]], size: int = 0) -> Iterator[Batch]:
+    """The chunk's runs grouped by everything but ``per_robot``, in batches of at most
+    ``size`` runs (0: no limit), each in run order."""
+    points: dict[int, tuple[Config, str]] = {}
+    groups: dict[str, list[tuple[int, Config, Case]]] = {}
+    for offset, run in enumerate(range(chunk.start, chunk.stop)):
+        point = chunk.point_of(run)
+        if point not in points:  # once per point: building a configuration is slow
+            config = point_config(chunk.base, chunk.axes, chunk.values[point - chunk.first_point])
+            points[point] = (config, _shared(config, per_robot))
+        config, key = points[point]
+        groups.setdefault(key, []).append((offset, config, chunk.case_of(run)))
+    for members in groups.values():
+        step = size or len(members)
+        for first in range(0, len(members), step):
+            part = members[first : first + step]
+            yield Batch(
+                np.array([m[0] for m in part], dtype=np.int64),
+                [m[1] for m in part],
+                [m[2] for m in part],
+            )
+
+
+def poses_of(cases: Sequence[Case]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Starts and goals of ``cases`` as (N, 3) arrays (m, m, rad)."""
+    starts = np.array([[c.start[0], c.start[1], math.radians(c.start[2])] for c in cases])
+    goals = np.array([[c.goal[0], c.goal[1], math.radians(c.goal[2])] for c in cases])
+    return starts.reshape(-1, 3), goals.reshape(-1, 3)

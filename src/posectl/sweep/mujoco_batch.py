@@ -1,0 +1,79 @@
+"""The ``mujoco-batch`` engine: a chunk's MuJoCo runs stepped together.
+
+The runs of a chunk that share their settings but for the controller's per-robot
+values (:mod:`posectl.sweep.groups`) go as one batch through the one loop
+(:func:`posectl.loop.drive_batch`) on :class:`~posectl.backends.mujoco.batch.MujocoBatchBackend`,
+with one lecture controller whose gains are arrays; each run's metrics are then taken
+from its trace as the bench takes them (:func:`posectl.bench.metrics.measure`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..backends.mujoco import from_config
+from ..backends.mujoco.batch import MujocoBatchBackend
+from ..bench.metrics import measure
+from ..control.lecture import LectureController
+from ..jobs import make_progress
+from ..loop import drive_batch
+from .chunks import METRIC_COLUMNS, empty_columns, run_single
+from .groups import CONTROLLER_ARRAYS, Batch, batches, poses_of
+from .plan import Chunk
+from .vector import lecture_law
+
+__all__ = ["BATCH_ROBOTS", "batch_controller", "mujoco_batch_engine"]
+
+BATCH_ROBOTS = 128
+"""Robots stepped together at most (a chunk's runs in batches of this many)."""
+
+
+def batch_controller(batch: Batch, robot: object) -> LectureController:
+    """One lecture controller for every run of ``batch``, its gains as arrays."""
+    c = batch.config.control
+    return LectureController.from_settings(
+        robot,  # type: ignore[arg-type]
+        k1=batch.values("control", "k1"),
+        k2=batch.values("control", "k2"),
+        k3=batch.values("control", "k3"),
+        e_tol=batch.values("control", "e_tol"),
+        yaw_tol=np.radians(batch.values("control", "yaw_tol")),
+        phi_norm=batch.values("control", "phi_norm"),
+        formulation=c.formulation,
+        projection=c.projection,
+        tolerance=c.tolerance,
+        hysteresis=batch.values("control", "hysteresis"),
+    )
+
+
+def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
+    """Run a chunk's runs in MuJoCo batches; the metric columns."""
+    columns = empty_columns(chunk.runs)
+    for batch in batches(chunk, CONTROLLER_ARRAYS, BATCH_ROBOTS):
+        config = batch.config
+        if not (lecture_law(config) and config.mujoco.localization == "truth"):
+            for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
+                run_single(columns, int(offset), batch.cases[i], batch.configs[i])
+            continue
+        starts, goals = poses_of(batch.cases)
+        began = time.perf_counter()
+        backend = MujocoBatchBackend(len(batch.cases), from_config(config))
+        try:
+            result = drive_batch(
+                backend, batch_controller(batch, backend.robot), goals, starts=starts,
+                time_limit=config.run.time_limit, progress=make_progress(config), record=True,
+            )  # fmt: skip
+        finally:
+            backend.close()
+        per_step_us = 1e6 * (time.perf_counter() - began) / max(1, int(result.steps.sum()))
+        for i, offset in enumerate(batch.offsets):
+            limit = min(batch.configs[i].control.phi_norm, batch.configs[i].robot.max_wheel_speed)
+            metrics = measure(result.run(i), limit, per_step_us)
+            for name, _ in METRIC_COLUMNS:
+                columns[name][offset] = getattr(metrics, name)
+            columns["wall_time_s"][offset] = math.nan  # runs share their batch's time
+    return columns
