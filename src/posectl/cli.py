@@ -188,8 +188,11 @@ def cli() -> None:
 @config_options
 @click.option("--realtime", is_flag=True, default=None,
               help="Pace an embedded simulator to the wall clock, for watching.")  # fmt: skip
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
-              help="Results folder. Default: a new timestamped folder under runs/.")  # fmt: skip
+@click.option("--out", "out_dir", type=str, default=None,
+              help="Results folder: new or empty (docs/results.md). Default: a new "
+              "timestamped folder under runs/.")  # fmt: skip
+@click.option("--overwrite", is_flag=True,
+              help="Replace an earlier posectl result in --out (only the files it wrote).")
 @click.option("--strict", is_flag=True, help="Refuse gains outside the law's safe range.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress and no summary; errors only.")
 @click.option("--animate", is_flag=True,
@@ -200,7 +203,8 @@ def cli() -> None:
 def run_command(
     config_file: Path | None,
     realtime: bool | None,
-    out_dir: Path | None,
+    out_dir: str | None,
+    overwrite: bool,
     strict: bool,
     quiet: bool,
     animate: bool,
@@ -215,7 +219,8 @@ def run_command(
     """
     from .backends import make_backend
     from .cli_viz import Watch
-    from .record.files import default_run_dir, write_run
+    from .record.files import default_run_dir, note_missing, write_run
+    from .record.outdir import OutputFolder
     from .record.summary import make_summary
     from .run import config_warnings, run
 
@@ -237,26 +242,33 @@ def run_command(
     if not quiet:
         for message in warnings:
             _warn(message)
-    out = out_dir or default_run_dir()
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {str(out)!r}: exists and is not a folder")
-    backend = make_backend(config)  # connects: a simulator that is not there fails here
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        watch.start(config, backend)
-        with _Progress(config, quiet) as progress:
-            result = run(config, backend=backend, on_step=watch.chain(progress.update))
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        backend.close()
-    summary = make_summary(result, config, warnings)
-    write_run(out, summary, result.trace)
-    if not quiet:
-        _print_summary(summary, out)
-    watch.finish(out, summary, result.trace)
+    # The folder is claimed (checked, locked) before any work: nothing runs for nothing.
+    with OutputFolder.claim(
+        default_run_dir() if out_dir is None else out_dir, kind="run", overwrite=overwrite
+    ) as folder:
+        out = folder.folder
+        backend = make_backend(config)  # connects: a simulator that is not there fails here
+        previous = signal.signal(signal.SIGTERM, _terminate)
+        try:
+            watch.start(config, backend)
+            with _Progress(config, quiet) as progress:
+                result = run(config, backend=backend, on_step=watch.chain(progress.update))
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+            backend.close()
+        summary = make_summary(result, config, warnings)
+        write_run(folder, summary, result.trace)
+        if not quiet:
+            _print_summary(summary, out)
+        watch.finish(folder, summary, result.trace)
+        if folder.missing:
+            note_missing(folder, summary)
+            folder.check()  # one line naming the file and the cause, exit 2
     if result.reason == "interrupted":
         console.err.print(
-            f"posectl: interrupted; wheels stopped, results written to {out}", markup=False
+            f"posectl: {result.detail or 'interrupted'}; wheels stopped, results written to "
+            f"{out}",
+            markup=False,
         )
         return EXIT_INTERRUPTED
     if isinstance(result.exception, BackendError):

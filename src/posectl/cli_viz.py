@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from .control.controller import ControlStep
     from .geometry import Pose
     from .loop import StepCallback
+    from .record.outdir import ResultFiles
     from .record.trace import Trace
     from .views.animate import AnimationResult
     from .views.live import LiveView
@@ -33,16 +34,17 @@ def _note(message: str) -> None:
 
 
 def write_animation_files(
-    trace: Trace, summary: dict[str, Any], folder: Path, *, speed: float = 1.0,
+    trace: Trace, summary: dict[str, Any], files: ResultFiles, *, speed: float = 1.0,
     fps: int = 20, fmt: str = "both", quiet: bool = False,
 ) -> AnimationResult:  # fmt: skip
-    """Write the animation of a run into ``folder`` and say what was written."""
+    """Write the animation of a run into ``files.folder`` and say what was written; a
+    file that could not be written is recorded in ``files.missing``."""
     from .views.animate import write_animation
 
-    try:
-        result = write_animation(trace, summary, folder, speed=speed, fps=fps, fmt=fmt)
-    except OSError as exc:
-        raise ConfigError(f"cannot write the animation into {str(folder)!r}: {exc}") from None
+    result = write_animation(trace, summary, files.folder, speed=speed, fps=fps, fmt=fmt)
+    files.record(result.paths)
+    for path, cause in result.failed.items():
+        files.fail(path, cause)
     if not quiet:
         for message in result.notes:
             _note(message)
@@ -76,9 +78,12 @@ def animate_command(run_dir: Path, speed: float, fps: int, fmt: str) -> int:
     (the readout shows the speed used).
     """
     from .record.files import load_run
+    from .record.outdir import OutputFolder
 
     saved = load_run(run_dir)
-    write_animation_files(saved.trace, saved.summary, run_dir, speed=speed, fps=fps, fmt=fmt)
+    with OutputFolder.update(run_dir) as folder:
+        write_animation_files(saved.trace, saved.summary, folder, speed=speed, fps=fps, fmt=fmt)
+        folder.check()
     return 0
 
 
@@ -139,8 +144,9 @@ class Watch:
 
         return both
 
-    def finish(self, out: Path, summary: dict[str, Any], trace: Trace) -> None:
-        """After the run: the animation if asked for, and the window held open."""
+    def finish(self, out: ResultFiles, summary: dict[str, Any], trace: Trace) -> None:
+        """After the run: the animation if asked for (a file that cannot be written is
+        recorded in ``out.missing``), and the window held open."""
         if self.animate:
             try:
                 write_animation_files(trace, summary, out, quiet=self.quiet)

@@ -1,7 +1,9 @@
 """A run folder: ``summary.json``, ``trace.csv`` and ``plot.png``.
 
-The summary and the trace are written first, the figure last, so that a run whose
-plotting fails still leaves its numbers behind.
+The trace and the summary are written first, the figure last, so that a run whose
+plotting fails still leaves its numbers behind; each file is written atomically
+(:mod:`posectl.record.outdir`) and ``summary.json`` lists in ``missing_files`` what
+could not be written, and why.
 """
 
 from __future__ import annotations
@@ -13,7 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from .trace import Trace
+from .outdir import ResultFiles
+from .readback import read_summary, read_trace_table
+from .trace import CORE_COLUMNS, Trace
 
 __all__ = ["RunFiles", "default_run_dir", "load_run", "prepare_out_dir", "write_run"]
 
@@ -55,27 +59,33 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
+def summary_text(summary: dict[str, Any]) -> str:
+    """``summary.json``'s text (JSON has no NaN or infinity: null for them)."""
+    return json.dumps(_json_safe(summary), indent=2) + "\n"
+
+
 def write_run(
-    out_dir: Path, summary: dict[str, Any], trace: Trace, *, plot: bool = True
+    out: ResultFiles | Path, summary: dict[str, Any], trace: Trace, *, plot: bool = True
 ) -> list[Path]:
-    """Write the run folder; returns the files written. A failing plot is reported in
-    ``summary.json`` (``plot_error``) instead of losing the rest."""
-    out_dir = prepare_out_dir(out_dir)
-    trace.write_csv(out_dir / TRACE)
-    written = [out_dir / TRACE]
-    summary_path = out_dir / SUMMARY
-    summary_path.write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
-    written.append(summary_path)
+    """Write the run folder; returns the files written. A file that cannot be written
+    (a full disk, a failing plot) is recorded in ``out.missing`` and in the summary's
+    ``missing_files`` instead of losing the rest; call ``out.check()`` to raise it."""
+    files = out if isinstance(out, ResultFiles) else ResultFiles(prepare_out_dir(out))
+    files.attempt(TRACE, trace.write_csv)
+    summary["missing_files"] = files.missing_names()
+    files.text(SUMMARY, summary_text(summary))
     if plot:
         from ..views.plot import plot_run
 
-        try:
-            plot_run(trace, summary, out_dir / PLOT)
-            written.append(out_dir / PLOT)
-        except Exception as exc:
-            summary["plot_error"] = f"{type(exc).__name__}: {exc}"
-            summary_path.write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
-    return written
+        if not files.attempt(PLOT, lambda temp: plot_run(trace, summary, temp)):
+            note_missing(files, summary)
+    return list(files.written)
+
+
+def note_missing(files: ResultFiles, summary: dict[str, Any]) -> None:
+    """Rewrite ``summary.json`` with the files that are missing now."""
+    summary["missing_files"] = files.missing_names()
+    files.text(SUMMARY, summary_text(summary))
 
 
 class RunFiles:
@@ -94,12 +104,8 @@ def load_run(folder: Path) -> RunFiles:
     for name in (SUMMARY, TRACE):
         if not (folder / name).is_file():
             raise ConfigError(f"run folder {str(folder)!r}: no {name} (not a posectl run folder?)")
-    try:
-        summary = json.loads((folder / SUMMARY).read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{str(folder / SUMMARY)!r}: not valid JSON ({exc})") from None
-    try:
-        trace = Trace.read_csv(folder / TRACE)
-    except (ValueError, StopIteration, IndexError) as exc:
-        raise ConfigError(f"{str(folder / TRACE)!r}: not a posectl trace ({exc})") from None
+    summary = read_summary(folder / SUMMARY)
+    table = read_trace_table(folder / TRACE)
+    trace = Trace(table.columns[len(CORE_COLUMNS) :])
+    trace._rows = table.rows
     return RunFiles(summary, trace, folder)

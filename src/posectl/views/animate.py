@@ -17,7 +17,10 @@ come, so memory does not grow with the run's length:
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import shutil
 import struct
 import time
 from collections.abc import Callable, Iterator
@@ -32,6 +35,7 @@ from numpy.typing import NDArray
 from PIL import GifImagePlugin, Image
 
 from ..errors import ConfigError
+from ..record.outdir import commit, os_cause, temp_path
 from ..record.trace import Trace
 from .scene import FIGSIZE_IN, FrameState, RunScene, SceneSpec, pose_label, world_extent
 
@@ -293,9 +297,11 @@ def mp4_encoder() -> str | None:
     except ImportError:
         return None
     try:
-        return str(imageio_ffmpeg.get_ffmpeg_exe())
+        exe = str(imageio_ffmpeg.get_ffmpeg_exe())
     except RuntimeError:
         return None
+    # IMAGEIO_FFMPEG_EXE is taken as given by imageio-ffmpeg: check that it runs.
+    return exe if shutil.which(exe) else None
 
 
 def _gif_durations_ms(count: int, fps: int, hold_s: float) -> list[int]:
@@ -422,6 +428,126 @@ class _Palette:
         return result
 
 
+class _Output:
+    """One animation file being written to its temporary name."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.temp = temp_path(path)
+        self.error = "not written"
+        self.alive = True
+        self.done = False
+
+    def fail(self, exc: BaseException) -> None:
+        self.error = os_cause(exc)
+        if _disk_full(self.path.parent):
+            self.error = "disk full (No space left on device)"
+        self.alive = False
+        with contextlib.suppress(Exception):  # the first failure is the one to report
+            self.close()
+
+    def close(self) -> None:
+        """Close the stream or the encoder (nothing to write any more)."""
+
+    def finish(self) -> None:
+        """Complete the file and put it in place."""
+        if not self.alive:
+            return
+        try:
+            self.close()
+            if not self.temp.is_file() or self.temp.stat().st_size == 0:
+                raise OSError(f"{self.path.name}: the encoder produced no file")
+            commit(self.temp, self.path)
+            self.done = True
+        except Exception as exc:
+            self.fail(exc)
+
+    def discard(self) -> None:
+        """Remove what is left of the temporary file."""
+        self.alive = False
+        with contextlib.suppress(Exception):
+            self.close()
+        if not self.done:
+            self.temp.unlink(missing_ok=True)
+
+
+class _GifOutput(_Output):
+    def __init__(self, path: Path) -> None:
+        super().__init__(path)
+        self.file: BinaryIO | None = None
+        self.stream: _GifStream | None = None
+
+    def open(self, size: tuple[int, int], palette: _Palette) -> None:
+        try:
+            self.file = self.temp.open("wb")
+            self.stream = _GifStream(self.file, size, palette)
+        except OSError as exc:
+            self.fail(exc)
+
+    def add(self, frame: NDArray[np.uint8], duration_ms: int) -> None:
+        if self.alive and self.stream is not None:
+            try:
+                self.stream.add(frame, duration_ms)
+            except OSError as exc:
+                self.fail(exc)
+
+    def close(self) -> None:
+        stream, file, self.stream, self.file = self.stream, self.file, None, None
+        try:
+            if stream is not None and self.alive:
+                stream.close()
+        finally:
+            if file is not None:
+                file.close()
+
+
+class _VideoOutput(_Output):
+    def __init__(self, path: Path, ffmpeg: str, size: tuple[int, int], fps: int) -> None:
+        super().__init__(path)
+        self.ffmpeg, self.size, self.fps = ffmpeg, size, fps
+        self.writer: Any = None
+
+    def open(self) -> None:
+        import imageio_ffmpeg
+
+        try:
+            # "veryfast" halves the encoding time of these flat frames (and the file came
+            # out 7 % smaller); macro_block_size 2 keeps 540 rows instead of padding to
+            # 544. ffmpeg says nothing ("quiet"): a failure is reported as one line.
+            self.writer = imageio_ffmpeg.write_frames(
+                str(self.temp), self.size, fps=self.fps, codec="libx264",
+                macro_block_size=2, ffmpeg_log_level="quiet", quality=7,
+                output_params=["-preset", "veryfast"],
+            )  # fmt: skip
+            self.writer.send(None)
+        except Exception as exc:
+            self.fail(exc)
+
+    def add(self, frame: NDArray[np.uint8], repeat: int) -> None:
+        """Send ``frame`` ``repeat`` times (the hold at the end as repeated frames:
+        ffmpeg's tpad filter would do it, but only from ffmpeg 4.2)."""
+        if not self.alive or self.writer is None:
+            return
+        rgb = np.ascontiguousarray(frame[..., :3])
+        try:
+            for _ in range(repeat):
+                self.writer.send(rgb)
+        except Exception as exc:
+            self.fail(exc)
+
+    def close(self) -> None:
+        writer, self.writer = self.writer, None
+        if writer is not None:
+            writer.close()
+
+
+def _disk_full(folder: Path) -> bool:
+    try:
+        return os.statvfs(folder).f_bavail == 0
+    except OSError:
+        return False
+
+
 @dataclass
 class AnimationResult:
     """What :func:`write_animation` wrote.
@@ -446,6 +572,9 @@ class AnimationResult:
         Wall time of the whole call, seconds (rendering, palette, encoding).
     notes : list of str
         Sentences for the user (a capped speed, no MP4 encoder).
+    failed : dict of Path to str
+        Files that could not be written, with the cause (the file as it was before,
+        if any, is left untouched).
     """
 
     paths: list[Path]
@@ -457,6 +586,7 @@ class AnimationResult:
     render_s: float
     total_s: float
     notes: list[str] = field(default_factory=list)
+    failed: dict[Path, str] = field(default_factory=dict)
 
     @property
     def render_fps(self) -> float:
@@ -518,57 +648,41 @@ def write_animation(
     scene = run_scene(scene_spec(trace, summary))
     width, height = int(scene.figure.bbox.width), int(scene.figure.bbox.height)
     render_s = 0.0
-    paths: list[Path] = []
     gif_path, mp4_path = out_dir / ANIMATION_GIF, out_dir / ANIMATION_MP4
-    gif: _GifStream | None = None
-    gif_file: BinaryIO | None = None
-    video: Any = None
+    # Each file goes to a temporary name and replaces the old one only when complete:
+    # a failing encoder or a full disk never leaves a half animation, nor destroys a
+    # good one written before.
+    gif = _GifOutput(gif_path) if fmt in ("gif", "both") else None
+    video = _VideoOutput(mp4_path, ffmpeg, (width, height), fps) if ffmpeg is not None else None
+    outputs = [o for o in (gif, video) if o is not None]
     try:
-        if fmt in ("gif", "both"):
+        if gif is not None:
             picks = np.unique(np.linspace(0, len(plan) - 1, _PALETTE_SAMPLES).astype(int))
             sample_plan = FramePlan(plan.rows[picks], plan.times[picks], fps, plan.speed, speed)
             samples = render_frames(trace, summary, sample_plan, scene=scene, copy=False)
-            palette = _Palette([sample.copy() for sample in samples])
-            gif_file = gif_path.open("wb")
-            gif = _GifStream(gif_file, (width, height), palette)
-            paths.append(gif_path)
-        if ffmpeg is not None:
-            import imageio_ffmpeg
-
-            # "veryfast" halves the encoding time of these flat frames (and the file came
-            # out 7 % smaller); macro_block_size 2 keeps 540 rows instead of padding to 544.
-            video = imageio_ffmpeg.write_frames(
-                str(mp4_path), (width, height), fps=fps, codec="libx264",
-                macro_block_size=2, ffmpeg_log_level="error", quality=7,
-                output_params=["-preset", "veryfast"],
-            )  # fmt: skip
-            video.send(None)
-            paths.append(mp4_path)
+            gif.open((width, height), _Palette([sample.copy() for sample in samples]))
+        if video is not None:
+            video.open()
         durations = _gif_durations_ms(len(plan), fps, HOLD_S)
         frames = render_frames(trace, summary, plan, scene=scene, copy=False)
         for index in range(len(plan)):
+            if not any(o.alive for o in outputs):
+                break
             tick = time.perf_counter()
             frame = next(frames)  # RGBA, the canvas's own buffer
             render_s += time.perf_counter() - tick
             if gif is not None:
                 gif.add(frame, durations[index])
             if video is not None:
-                rgb = np.ascontiguousarray(frame[..., :3])
-                video.send(rgb)
-        if video is not None:
-            # The hold as repeated frames: ffmpeg's tpad filter would do it, but only
-            # from ffmpeg 4.2 (imageio-ffmpeg 0.4.0 bundles 4.1).
-            for _ in range(round(HOLD_S * fps)):
-                video.send(rgb)
+                video.add(frame, 1 if index < len(plan) - 1 else 1 + round(HOLD_S * fps))
+        for output in outputs:
+            output.finish()
     finally:
-        if gif is not None:
-            gif.close()
-        if gif_file is not None:
-            gif_file.close()
-        if video is not None:
-            video.close()
+        for output in outputs:
+            output.discard()
     return AnimationResult(
-        paths=paths,
+        paths=[o.path for o in outputs if o.done],
+        failed={o.path: o.error for o in outputs if not o.done},
         frames=len(plan),
         size=(width, height),
         fps=fps,
