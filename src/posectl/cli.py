@@ -191,8 +191,11 @@ def cli() -> None:
 @click.option("--out", "out_dir", type=str, default=None,
               help="Results folder: new or empty (docs/results.md). Default: a new "
               "timestamped folder under runs/.")  # fmt: skip
-@click.option("--overwrite", is_flag=True,
-              help="Replace an earlier posectl result in --out (only the files it wrote).")
+@click.option(
+    "--overwrite",
+    is_flag=True,
+    help="Replace an earlier posectl result in --out (only the files it wrote).",
+)
 @click.option("--strict", is_flag=True, help="Refuse gains outside the law's safe range.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress and no summary; errors only.")
 @click.option("--animate", is_flag=True,
@@ -266,8 +269,7 @@ def run_command(
             folder.check()  # one line naming the file and the cause, exit 2
     if result.reason == "interrupted":
         console.err.print(
-            f"posectl: {result.detail or 'interrupted'}; wheels stopped, results written to "
-            f"{out}",
+            f"posectl: {result.detail or 'interrupted'}; wheels stopped, results written to {out}",
             markup=False,
         )
         return EXIT_INTERRUPTED

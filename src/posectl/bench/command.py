@@ -22,12 +22,12 @@ from rich.text import Text
 from .. import console
 from ..config import load_config
 from ..console import ProgressLine
-from ..errors import ConfigError
 from .settings import named_variants
 
 if TYPE_CHECKING:
+    from ..record.outdir import ResultFiles
     from .aggregate import SettingAggregate
-    from .execute import CaseResult
+    from .execute import BenchResult, CaseResult
 
 __all__ = ["bench_command", "command_line_overrides"]
 
@@ -81,9 +81,12 @@ def bench_command() -> click.Command:
     @click.option("--jobs", "-j", type=click.IntRange(min=1), default=None,
                   help="Worker processes. Default: one per CPU; 1 runs everything in this "
                   "process.")  # fmt: skip
-    @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
-                  help="Results folder. Default: a new timestamped folder under "
-                  "runs/bench/.")  # fmt: skip
+    @click.option("--out", "out_dir", type=str, default=None,
+                  help="Results folder: new or empty (docs/results.md). Default: a new "
+                  "timestamped folder under runs/bench/.")  # fmt: skip
+    @click.option("--overwrite", is_flag=True,
+                  help="Replace an earlier posectl result in --out (only the files it "
+                  "wrote).")  # fmt: skip
     @click.option("--traces", is_flag=True,
                   help="Also keep every run's summary.json and trace.csv under "
                   "OUT/runs/SETTING/CASE (for posectl plot).")  # fmt: skip
@@ -101,7 +104,8 @@ def _bench(
     cases_file: Path | None,
     specs: tuple[str, ...],
     jobs: int | None,
-    out_dir: Path | None,
+    out_dir: str | None,
+    overwrite: bool,
     traces: bool,
     no_plots: bool,
     quiet: bool,
@@ -116,9 +120,11 @@ def _bench(
     Exit status: 0 every run reached its goal, 1 some did not, 2 bad input or
     simulator failure, 130 interrupted.
     """
-    from ..record.files import default_run_dir, prepare_out_dir
+    from ..record.files import default_run_dir
+    from ..record.outdir import OutputFolder
     from ..run import config_warnings
     from . import aggregate_bench, parse_settings, resolve_suite, run_bench
+    from .execute import capped_jobs
     from .report import write_bench
     from .settings import identical_settings
 
@@ -131,43 +137,57 @@ def _bench(
         for setting in settings:
             for message in config_warnings(setting.config):
                 _warn(f"setting {setting.label!r}: {message}")
-    out = out_dir or default_run_dir(Path("runs") / "bench")
-    if out.exists() and not out.is_dir():  # found now rather than after every run
-        raise ConfigError(f"--out {str(out)!r}: exists and is not a folder")
-    total = len(settings) * len(chosen.cases)
-    with _Progress(total, quiet) as progress:
-        bench = run_bench(
-            chosen,
-            settings,
-            jobs=jobs,
-            trace_dir=out / "runs" if traces else None,
-            on_result=progress.update,
-        )
-    aggregates = aggregate_bench(bench)
-    prepare_out_dir(out)
-    figures: list[Path] = []
-    if not no_plots:
-        from .plots import write_figures
-
-        try:
-            figures = write_figures(out, bench)
-        except Exception as exc:  # the numbers matter more than the pictures
-            _warn(f"figures not written: {type(exc).__name__}: {exc}")
-    write_bench(out, bench, aggregates, figures=figures)
-    if not quiet:
-        for aggregate in aggregates:
-            _print_setting(aggregate)
-        console.out.print(
-            f"posectl bench: {bench.suite.name}, {len(bench.results)} runs in "
-            f"{bench.wall_time_s:.1f} s with {bench.jobs} job{'s' if bench.jobs > 1 else ''}; "
-            f"results in {out}",
-            markup=False,
-        )
+    workers, capped = capped_jobs(jobs)
+    if capped and not quiet:
+        _note(capped)
+    # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
+    default = default_run_dir(Path("runs") / "bench")
+    with OutputFolder.claim(
+        default if out_dir is None else out_dir, kind="bench", overwrite=overwrite
+    ) as folder:
+        out = folder.folder
+        total = len(settings) * len(chosen.cases)
+        with _Progress(total, quiet) as progress:
+            bench = run_bench(
+                chosen,
+                settings,
+                jobs=workers,
+                trace_dir=out / "runs" if traces else None,
+                on_result=progress.update,
+            )
+        for result in bench.results:
+            folder.record(result.files)
+            for path, cause in result.missing:
+                folder.fail(path, cause)
+        aggregates = aggregate_bench(bench)
+        figures = [] if no_plots else _figures(folder, bench)
+        write_bench(folder, bench, aggregates, figures=figures)
+        if not quiet:
+            for aggregate in aggregates:
+                _print_setting(aggregate)
+            console.out.print(
+                f"posectl bench: {bench.suite.name}, {len(bench.results)} runs in "
+                f"{bench.wall_time_s:.1f} s with {bench.jobs} "
+                f"job{'s' if bench.jobs > 1 else ''}; results in {out}",
+                markup=False,
+            )
+        folder.check()  # a file that could not be written: one line, exit 2
     return 0 if all(a.reached == a.cases for a in aggregates) else 1
 
 
 def _warn(message: str) -> None:
     console.err.print(f"posectl: warning: {message}", markup=False)
+
+
+def _note(message: str) -> None:
+    console.err.print(f"posectl: note: {message}", markup=False)
+
+
+def _figures(folder: ResultFiles, bench: BenchResult) -> list[Path]:
+    """The figures written (a figure that fails is recorded as missing in ``folder``)."""
+    from .plots import write_figures
+
+    return write_figures(folder, bench)
 
 
 def _print_setting(aggregate: SettingAggregate) -> None:

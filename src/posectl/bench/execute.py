@@ -36,6 +36,7 @@ from ..errors import PosectlError
 from ..geometry import Pose
 from ..record.trace import Trace
 from ..run import run
+from .hygiene import die_with_parent, quiet_numerics
 from .metrics import CaseMetrics, measure, measure_trace
 from .settings import BenchSetting
 from .suites import Suite
@@ -45,11 +46,14 @@ __all__ = [
     "BenchResult",
     "CaseResult",
     "CaseTask",
+    "available_cores",
+    "capped_jobs",
     "case_config",
     "default_jobs",
     "run_bench",
     "run_case",
     "safe_name",
+    "unique_safe_names",
 ]
 
 
@@ -68,8 +72,8 @@ class CaseTask:
     config : Config
         The setting's configuration with the case's start and goal.
     trace_dir : Path or None
-        Folder under which to write the run's ``summary.json`` and ``trace.csv``
-        (``trace_dir/SETTING/CASE``), or None.
+        The folder to write the run's ``summary.json`` and ``trace.csv`` into
+        (``TRACES/SETTING/CASE``, names unique after :func:`safe_name`), or None.
     """
 
     index: int
@@ -97,6 +101,10 @@ class CaseResult:
         What the run used: the ground-truth pose after the reset, and the goal it
         drove to. They are the case's own (to the simulator's precision) unless the
         scene defines the goal (``[coppeliasim] goal_object``).
+    files : tuple of Path
+        The run's files written (with ``trace_dir``).
+    missing : tuple of (Path, str)
+        The run's files that could not be written, with the cause.
     """
 
     setting: str
@@ -105,6 +113,8 @@ class CaseResult:
     path: NDArray[np.float64]
     start: Pose
     goal: Pose
+    files: tuple[Path, ...] = ()
+    missing: tuple[tuple[Path, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -150,11 +160,42 @@ def safe_name(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._=+-]+", "_", text).strip(".") or "_"
 
 
-def default_jobs() -> int:
+def unique_safe_names(texts: Sequence[str]) -> list[str]:
+    """:func:`safe_name` of each text, made unique (compared case-blind, as some file
+    systems do) by a suffix ``-2``, ``-3``, ...: cases ``a/b`` and ``a_b`` get folders
+    ``a_b`` and ``a_b-2`` instead of one overwriting the other."""
+    taken: set[str] = set()
+    names = []
+    for text in texts:
+        name = base = safe_name(text)
+        index = 1
+        while name.lower() in taken:
+            index += 1
+            name = f"{base}-{index}"
+        taken.add(name.lower())
+        names.append(name)
+    return names
+
+
+def available_cores() -> int:
     """The number of CPUs this process may use."""
     if hasattr(os, "sched_getaffinity"):
         return max(1, len(os.sched_getaffinity(0)))
     return max(1, os.cpu_count() or 1)
+
+
+def default_jobs() -> int:
+    """The number of worker processes by default: one per CPU this process may use."""
+    return available_cores()
+
+
+def capped_jobs(jobs: int | None) -> tuple[int, str]:
+    """The worker processes to start for ``jobs`` asked (None: the default), at most one
+    per CPU (each worker holds ~50 MB and a CPU-bound run), and a note when capped."""
+    cores = available_cores()
+    if jobs is None or jobs <= cores:
+        return jobs or cores, ""
+    return cores, f"--jobs {jobs}: capped at {cores}, the number of CPUs this process may use"
 
 
 def case_config(config: Config, case: Case) -> Config:
@@ -194,15 +235,21 @@ def run_case(task: CaseTask) -> CaseResult:
     finally:
         backend.close()
     metrics = measure(result, _wheel_speed_limit(config), backend.compute_time_us)
+    files: tuple[Path, ...] = ()
+    missing: tuple[tuple[Path, str], ...] = ()
     if task.trace_dir is not None:
         from ..record.files import write_run
+        from ..record.outdir import ResultFiles
         from ..record.summary import make_summary
 
-        folder = task.trace_dir / safe_name(task.setting) / safe_name(task.case.name)
-        write_run(folder, make_summary(result, config), result.trace, plot=False)
+        written = ResultFiles(task.trace_dir)
+        write_run(written, make_summary(result, config), result.trace, plot=False)
+        files, missing = tuple(written.written), tuple(written.missing.items())
     x, y, _ = result.trace.true_pose()
     path = np.column_stack([x, y]).reshape(-1, 2)
-    return CaseResult(task.setting, task.case, metrics, path, result.start, result.goal)
+    return CaseResult(
+        task.setting, task.case, metrics, path, result.start, result.goal, files, missing
+    )
 
 
 def _failed(task: CaseTask, reason: str, detail: str) -> CaseResult:
@@ -241,7 +288,8 @@ def _pool_context() -> multiprocessing.context.BaseContext:
     loads posectl once, so each worker starts in milliseconds."""
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload([__name__])
+        # hygiene first: the forkserver dies with the bench (PR_SET_PDEATHSIG)
+        context.set_forkserver_preload([f"{__package__}._forkserver"])
         return context
     return multiprocessing.get_context("spawn")
 
@@ -278,20 +326,23 @@ def run_bench(
     """
     wall_start = time.perf_counter()
     cases = suite.cases
+    setting_dirs = unique_safe_names([setting.label for setting in settings])
+    case_dirs = unique_safe_names([case.name for case in cases])
     tasks = [
         CaseTask(
-            s * len(cases) + c, setting.label, case, case_config(setting.config, case), trace_dir
+            s * len(cases) + c, setting.label, case, case_config(setting.config, case),
+            None if trace_dir is None else trace_dir / setting_dirs[s] / case_dirs[c],
         )
         for s, setting in enumerate(settings)
         for c, case in enumerate(cases)
-    ]
+    ]  # fmt: skip
     external = tuple(
         setting.label
         for s, setting in enumerate(settings)
         if cases and _external(tasks[s * len(cases)].config)
     )
     pooled = [task for task in tasks if task.setting not in external]
-    workers = min(jobs or default_jobs(), len(pooled))
+    workers = min(capped_jobs(jobs)[0], len(pooled))
     if workers <= 1:
         pooled, workers = [], 1
     results: list[CaseResult | None] = [None] * len(tasks)
@@ -319,8 +370,12 @@ def run_bench(
 
 def _start_worker() -> None:
     """Ctrl-C reaches the workers too (the whole process group gets it): an idle
-    worker ignores it, instead of dying with a traceback."""
+    worker ignores it, instead of dying with a traceback. A worker dies with its
+    parent (the forkserver, which dies with the bench): a killed bench leaves no
+    worker behind."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()
+    quiet_numerics()
 
 
 def _run_in_worker(task: CaseTask) -> CaseResult:

@@ -3,6 +3,7 @@ and errors with the settings overlaid."""
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,6 +17,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 
+from ..record.outdir import ResultFiles, result_files
 from .execute import BenchResult, CaseResult
 from .report import setting_file_names
 
@@ -122,23 +124,23 @@ def plot_histograms(bench: BenchResult, path: Path) -> None:
         plt.close(figure)
 
 
-def write_figures(out_dir: Path, bench: BenchResult) -> list[Path]:
-    """Write ``paths-SETTING.png`` for every setting and ``histograms.png`` into
-    ``out_dir``; returns the files written."""
+def write_figures(out: ResultFiles | Path, bench: BenchResult) -> list[Path]:
+    """Write ``paths-SETTING.png`` for every setting and ``histograms.png`` into ``out``
+    (a folder or its :class:`ResultFiles`), each atomically; returns the figures
+    written (one that fails is recorded in ``out.missing``)."""
+    files = result_files(out)
     names = setting_file_names(bench.settings)
     written = []
     for setting in bench.settings:
         results = bench.of(setting.label)
         reached = sum(1 for r in results if r.metrics.reached)
-        target = out_dir / f"paths-{names[setting.label]}.png"
-        plot_paths(
-            results,
+        title = (
             f"posectl bench · {bench.suite.name} · setting {setting.label} · "
-            f"{reached}/{len(results)} reached",
-            target,
+            f"{reached}/{len(results)} reached"
         )
-        written.append(target)
-    target = out_dir / "histograms.png"
-    plot_histograms(bench, target)
-    written.append(target)
+        name = f"paths-{names[setting.label]}.png"
+        if files.attempt(name, functools.partial(plot_paths, results, title)):
+            written.append(files.folder / name)
+    if files.attempt("histograms.png", lambda p: plot_histograms(bench, p)):
+        written.append(files.folder / "histograms.png")
     return written

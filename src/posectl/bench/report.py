@@ -28,9 +28,10 @@ from typing import Any
 
 from .. import __version__
 from ..geometry import Pose
-from ..record.files import _json_safe, prepare_out_dir
+from ..record.files import _json_safe
+from ..record.outdir import ResultFiles, result_files
 from .aggregate import SettingAggregate
-from .execute import BenchResult, safe_name
+from .execute import BenchResult, unique_safe_names
 from .metrics import METRICS, CaseMetrics, Metric
 from .settings import BenchSetting, differences
 
@@ -61,15 +62,8 @@ _RUN_POSE_COLUMNS = tuple(f"run_{name}" for name in _POSE_COLUMNS)
 def setting_file_names(settings: tuple[BenchSetting, ...]) -> dict[str, str]:
     """``{label: name}``: a file-safe name per setting, unique even when two labels
     differ only in characters a file name cannot hold."""
-    names: dict[str, str] = {}
-    for setting in settings:
-        name = base = safe_name(setting.label)
-        index = 1
-        while name in names.values():
-            index += 1
-            name = f"{base}-{index}"
-        names[setting.label] = name
-    return names
+    labels = [setting.label for setting in settings]
+    return dict(zip(labels, unique_safe_names(labels), strict=True))
 
 
 def case_records(bench: BenchResult) -> list[dict[str, Any]]:
@@ -237,42 +231,42 @@ def markdown_report(
 
 
 def write_bench(
-    out_dir: Path,
+    out: ResultFiles | Path,
     bench: BenchResult,
     aggregates: list[SettingAggregate],
     *,
     figures: list[Path] | None = None,
 ) -> list[Path]:
-    """Write the bench's files into ``out_dir`` (created); returns the files written.
+    """Write the bench's files into ``out`` (a folder, or the :class:`ResultFiles` of
+    one); returns the files written. Each file is written atomically; one that cannot
+    be written is recorded in ``out.missing`` and the others are still written.
 
-    ``figures`` are image files already in ``out_dir`` for the report to show.
+    ``figures`` are image files already in the folder for the report to show.
     """
-    out_dir = prepare_out_dir(out_dir)
+    files = result_files(out)
     names = setting_file_names(bench.settings)
-    written = []
     cases = case_records(bench)
     columns = ["setting", "case", *_POSE_COLUMNS, *_RUN_POSE_COLUMNS, *CaseMetrics.columns()]
-    _write_csv(out_dir / CASES_CSV, cases, columns)
-    _write_json(out_dir / CASES_JSON, {"suite": bench.suite.name, "results": cases})
-    written += [out_dir / CASES_CSV, out_dir / CASES_JSON]
+    files.attempt(CASES_CSV, lambda p: _write_csv(p, cases, columns))
+    files.attempt(CASES_JSON, lambda p: _write_json(p, {"suite": bench.suite.name,
+                                                         "results": cases}))  # fmt: skip
     summaries = aggregate_records(aggregates)
-    _write_csv(out_dir / AGGREGATES_CSV, summaries, list(summaries[0]) if summaries else [])
-    settings_dir = out_dir / SETTINGS_DIR
-    settings_dir.mkdir(exist_ok=True)
+    files.attempt(AGGREGATES_CSV, lambda p: _write_csv(p, summaries, list(summaries[0])
+                                                       if summaries else []))  # fmt: skip
     described = []
     for setting, aggregate in zip(bench.settings, aggregates, strict=True):
-        toml_path = settings_dir / f"{names[setting.label]}.toml"
-        toml_path.write_text(
+        toml_name = f"{names[setting.label]}.toml"
+        files.text(
+            f"{SETTINGS_DIR}/{toml_name}",
             f"# posectl bench setting {setting.label!r} (--setting {setting.spec!r}); "
-            "[run] start and goal come from each case\n" + setting.config.to_toml()
+            "[run] start and goal come from each case\n" + setting.config.to_toml(),
         )
-        written.append(toml_path)
         described.append(
             {
                 "label": setting.label,
                 "spec": setting.spec,
                 "differences": differences(setting.config),
-                "config_file": f"{SETTINGS_DIR}/{toml_path.name}",
+                "config_file": f"{SETTINGS_DIR}/{toml_name}",
                 "cases": aggregate.cases,
                 "reached": aggregate.reached,
                 "success_rate": aggregate.success_rate,
@@ -287,24 +281,19 @@ def write_bench(
                 "config": setting.config.to_dict(),
             }
         )
-    _write_json(
-        out_dir / AGGREGATES_JSON,
-        {
-            "suite": bench.suite.name,
-            "cases": [
-                {"name": c.name, "start": list(c.start), "goal": list(c.goal)}
-                for c in bench.suite.cases
-            ],
-            "backends": _backends(bench),
-            "jobs": bench.jobs,
-            "external": list(bench.external),
-            "wall_time_s": bench.wall_time_s,
-            "version": __version__,
-            "settings": described,
-        },
-    )
-    written += [out_dir / AGGREGATES_CSV, out_dir / AGGREGATES_JSON]
-    report = out_dir / REPORT_MD
-    report.write_text(markdown_report(bench, aggregates, figures))
-    written.append(report)
-    return written
+    aggregates_content = {
+        "suite": bench.suite.name,
+        "cases": [
+            {"name": c.name, "start": list(c.start), "goal": list(c.goal)}
+            for c in bench.suite.cases
+        ],
+        "backends": _backends(bench),
+        "jobs": bench.jobs,
+        "external": list(bench.external),
+        "wall_time_s": bench.wall_time_s,
+        "version": __version__,
+        "settings": described,
+    }
+    files.attempt(AGGREGATES_JSON, lambda p: _write_json(p, aggregates_content))
+    files.text(REPORT_MD, markdown_report(bench, aggregates, figures))
+    return list(files.written)

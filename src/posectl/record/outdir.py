@@ -24,7 +24,7 @@ import fcntl
 import json
 import os
 from collections.abc import Callable, Iterator
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
@@ -41,6 +41,7 @@ __all__ = [
     "atomic_path",
     "commit",
     "os_cause",
+    "result_files",
     "temp_path",
     "write_text",
 ]
@@ -151,7 +152,7 @@ class ResultFiles:
         self.written: list[Path] = []
         self.missing: dict[Path, str] = {}
 
-    def attempt(self, name: str | Path, write: Callable[[Path], None]) -> bool:
+    def attempt(self, name: str | Path, write: Callable[[Path], object]) -> bool:
         """Write the file ``folder/name`` with ``write(temporary_path)``; True when it
         was written. A failure of any kind is recorded in :attr:`missing` (the
         previous file, if any, stays as it was)."""
@@ -220,6 +221,11 @@ class ResultFiles:
 
     def _changed(self) -> None:
         """Hook: the list of written or missing files changed."""
+
+
+def result_files(out: ResultFiles | Path) -> ResultFiles:
+    """``out`` itself, or a :class:`ResultFiles` writing into the folder ``out``."""
+    return out if isinstance(out, ResultFiles) else ResultFiles(Path(out))
 
 
 class OutputFolder(ResultFiles):
@@ -295,7 +301,7 @@ class OutputFolder(ResultFiles):
         content = {
             "kind": self.kind,
             "version": __version__,
-            "updated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "updated": datetime.now(UTC).isoformat(timespec="seconds"),
             "files": sorted({self._relative(p) for p in self.written}),
             "missing": self.missing_names(),
         }
@@ -451,7 +457,7 @@ def _remove_listed(folder: Path, manifest: dict[str, Any], flag: str) -> None:
             target = folder / name
             if target.is_file() or target.is_symlink():
                 target.unlink()
-        for root, dirs, files in os.walk(folder, topdown=False):
+        for root, _dirs, files in os.walk(folder, topdown=False):
             for name in files:
                 if _TEMP_MARK in name:
                     (Path(root) / name).unlink()

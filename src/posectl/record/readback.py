@@ -81,9 +81,8 @@ def _check_summary(summary: Any, path: Path) -> dict[str, Any]:
         if not isinstance(control, Mapping):
             raise ConfigError(f"{where}: 'config' must be an object with a 'control' object")
         for key, value in control.items():
-            if isinstance(value, int | float) and not isinstance(value, bool):
-                if not math.isfinite(value):
-                    raise ConfigError(f"{where}: config control {key!r} is not finite")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ConfigError(f"{where}: config control {key!r} is not finite")
     return summary
 
 
@@ -117,7 +116,7 @@ def read_trace_table(path: Path) -> TraceTable:
     except OSError as exc:
         raise ConfigError(f"{_where(path)}: cannot be read ({exc.strerror})") from None
     if cut is not None:
-        raise ConfigError(f"{_where(path, cut)}: cut mid-row (the file does not end with a line end)")
+        raise ConfigError(f"{_where(path, cut)}: cut mid-row (no line end at the end of the file)")
     return table
 
 
@@ -160,9 +159,7 @@ def _read_rows(reader: Any, path: Path) -> TraceTable:
             else:
                 shown = "not finite"
             if not math.isfinite(number):
-                raise ConfigError(
-                    f"{_where(path, line)}: {columns[index]} = {text!r} is {shown}"
-                )
+                raise ConfigError(f"{_where(path, line)}: {columns[index]} = {text!r} is {shown}")
             values.append(number)
         rows.append(tuple(values))
     if not rows:
