@@ -27,7 +27,7 @@ from . import __version__, console
 from .config import Config, RunSettings, load_config, parse_pose_text, setting_of
 from .console import ProgressLine
 from .control.controller import ControlStep
-from .errors import BackendError, ConfigError, PosectlError
+from .errors import BackendError, ConfigError, PosectlError, Terminated
 from .geometry import Pose
 
 __all__ = ["main"]
@@ -222,6 +222,7 @@ def run_command(
     """
     from .backends import make_backend
     from .cli_viz import Watch
+    from .guards import distance_warnings, unused_option_warnings
     from .record.files import default_run_dir, note_missing, write_run
     from .record.outdir import OutputFolder
     from .record.summary import make_summary
@@ -230,7 +231,10 @@ def run_command(
     watch = Watch(animate, show, quiet)
     extra = {"run": {"realtime": True}} if realtime or watch.realtime else None
     config = build_config(config_file, values, extra)
-    warnings = config_warnings(config)
+    warnings = config_warnings(config) + distance_warnings(config)
+    warnings += unused_option_warnings(
+        config.run.backend, values, [(o.flag, o.param, o.section) for o in CONFIG_OPTIONS]
+    )
     if warnings and strict:
         raise ConfigError(f"refused (--strict): {warnings[0]}")
     if (
@@ -285,7 +289,7 @@ def run_command(
 
 def _terminate(signum: int, frame: FrameType | None) -> None:
     """SIGTERM ends a run like Ctrl-C: wheels stopped, results written."""
-    raise KeyboardInterrupt
+    raise Terminated()
 
 
 class _Progress(ProgressLine):
@@ -323,6 +327,7 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
     console.out.print(
         f"posectl: {head} in {summary['time_s']:.2f} s ({summary['steps']} steps) on "
         f"{summary['backend']}, formulation {summary['formulation']}",
+        markup=True,  # the colours; the reason and names are posectl's own words
     )
     if summary.get("detail") and not reached:
         console.out.print(f"  {summary['detail']}", markup=False)
@@ -388,15 +393,16 @@ def config_command(config_file: Path | None, **values: Any) -> int:
 @cli.command("plot")
 @click.argument("run_dir", type=click.Path(path_type=Path))
 @click.option("--output", "-o", type=click.Path(path_type=Path), default=None,
-              help="Image to write. Default: RUN_DIR/plot.png.")  # fmt: skip
+              help="Image file to write (.png, .pdf, .svg, ...) or a folder for "
+              "plot.png. Default: RUN_DIR/plot.png.")  # fmt: skip
 def plot_command(run_dir: Path, output: Path | None) -> int:
-    """Redraw the figure of a saved run folder (path, errors, wheel speeds, v and ω)."""
-    from .record.files import PLOT, load_run
-    from .views.plot import plot_run
+    """Redraw the figure of a saved run folder (path, errors, wheel speeds, v and ω).
 
-    saved = load_run(run_dir)
-    target = output or run_dir / PLOT
-    plot_run(saved.trace, saved.summary, target)
+    -o may be an image file (its suffix names the format: .png, .pdf, .svg, ...) or an
+    existing folder (plot.png inside)."""
+    from .cli_viz import plot_saved_run
+
+    target = plot_saved_run(run_dir, output)
     console.out.print(f"posectl: wrote {target}", markup=False)
     return EXIT_OK
 
@@ -412,9 +418,12 @@ cli.add_command(bench_command())
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``posectl`` console command; returns the exit status."""
+    from .guards import quiet_numerics
+
     try:
-        status = cli.main(args=list(argv) if argv is not None else None, prog_name="posectl",
-                          standalone_mode=False)  # fmt: skip
+        with quiet_numerics():
+            status = cli.main(args=list(argv) if argv is not None else None,
+                              prog_name="posectl", standalone_mode=False)  # fmt: skip
     except click.exceptions.UsageError as exc:
         console.err.print(f"posectl: error: {exc.format_message()}", markup=False)
         return EXIT_USAGE
@@ -424,8 +433,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PosectlError as exc:
         console.err.print(f"posectl: error: {exc}", markup=False)
         return exc.exit_code
-    except KeyboardInterrupt:
-        console.err.print("posectl: interrupted")
+    except KeyboardInterrupt as interrupt:
+        console.err.print(f"posectl: {interrupt or 'interrupted'}")
         return EXIT_INTERRUPTED
     return int(status or 0)
 

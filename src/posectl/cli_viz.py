@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from .views.animate import AnimationResult
     from .views.live import LiveView
 
-__all__ = ["Watch", "animate_command", "write_animation_files"]
+__all__ = ["Watch", "animate_command", "image_target", "plot_saved_run", "write_animation_files"]
 
 
 def _note(message: str) -> None:
@@ -57,6 +57,52 @@ def write_animation_files(
                 markup=False,
             )
     return result
+
+
+def image_target(output: Path | None, run_dir: Path) -> Path:
+    """Where ``posectl plot RUN_DIR -o OUTPUT`` writes, checked before anything is
+    drawn: an existing folder gets ``plot.png`` inside; otherwise the folder must exist
+    and the suffix be a format matplotlib writes."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    from .record.files import PLOT
+
+    if output is None:
+        return run_dir / PLOT
+    if output.is_dir():
+        return output / PLOT
+    if not output.parent.is_dir():
+        raise ConfigError(f"--output {str(output)!r}: no such folder {str(output.parent)!r}")
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = output.suffix.lower().lstrip(".")
+    if suffix not in formats:
+        shown = repr(output.suffix) if output.suffix else "no suffix"
+        raise ConfigError(
+            f"--output {str(output)!r}: {shown} is not an image format; expected one of "
+            + ", ".join(f".{name}" for name in sorted(formats))
+        )
+    return output
+
+
+def plot_saved_run(run_dir: Path, output: Path | None) -> Path:
+    """Redraw a saved run's figure (``posectl plot``): the folder and ``-o`` are checked
+    first, the image is written atomically; returns the file written."""
+    from .record.files import load_run
+    from .record.outdir import MANIFEST, OutputFolder, ResultFiles
+    from .views.plot import plot_run
+
+    saved = load_run(run_dir)
+    target = image_target(output, run_dir)
+    # Into a posectl results folder: hold it and list the image in its manifest.
+    ours = target.parent.resolve() == run_dir.resolve() or (target.parent / MANIFEST).exists()
+    files = OutputFolder.update(target.parent) if ours else ResultFiles(target.parent)
+    try:
+        files.attempt(target.name, lambda temp: plot_run(saved.trace, saved.summary, temp))
+        files.check()
+    finally:
+        if isinstance(files, OutputFolder):
+            files.release()
+    return target
 
 
 @click.command("animate")

@@ -21,6 +21,7 @@ from typing import Any
 from .control.controller import FORMULATIONS, PROJECTIONS, TOLERANCES
 from .errors import ConfigError
 from .geometry import Pose
+from .guards import LIMIT, pose_out_of_range
 from .robot import P3DX, DiffDriveRobot
 
 __all__ = [
@@ -76,7 +77,7 @@ class Setting:
         if self.kind == "choice":
             return "one of " + ", ".join(self.choices)
         if self.kind == "pose":
-            return "x,y,yaw_deg: three finite numbers (metres, metres, degrees)"
+            return f"x,y,yaw_deg: three numbers (metres, metres, degrees), each within +-{LIMIT:g}"
         if self.kind in ("bool", "str"):
             return {"bool": "true or false", "str": "a string"}[self.kind]
         noun = "an integer" if self.kind == "int" else "a finite number"
@@ -148,6 +149,9 @@ def _check_pose(value: Any, label: str, setting: Setting) -> tuple[float, float,
                 f"{label} {shown}: {item!r} is not a finite number; expected {setting.allowed()}"
             )
         numbers.append(float(item))
+    problem = pose_out_of_range(numbers)
+    if problem:
+        raise ConfigError(f"{label} {shown}: {problem}; expected {setting.allowed()}")
     return numbers[0], numbers[1], numbers[2]
 
 
@@ -168,6 +172,9 @@ def parse_pose_text(text: str, label: str) -> tuple[float, float, float]:
         if not math.isfinite(number):
             raise ConfigError(f"{label} {text!r}: {part!r} is not finite; expected {allowed}")
         numbers.append(number)
+    problem = pose_out_of_range(numbers)
+    if problem:
+        raise ConfigError(f"{label} {text!r}: {problem}; expected {allowed}")
     return numbers[0], numbers[1], numbers[2]
 
 
@@ -179,11 +186,11 @@ def _setting(default: Any, kind: str, unit: str, help: str, **limits: Any) -> An
 
 
 def _positive(default: float, unit: str, help: str) -> Any:
-    return _setting(default, "float", unit, help, minimum=0.0, exclusive=True)
+    return _setting(default, "float", unit, help, minimum=0.0, exclusive=True, maximum=LIMIT)
 
 
 def _nonnegative(default: float, unit: str, help: str) -> Any:
-    return _setting(default, "float", unit, help, minimum=0.0)
+    return _setting(default, "float", unit, help, minimum=0.0, maximum=LIMIT)
 
 
 @dataclass(frozen=True)
@@ -209,6 +216,7 @@ class RunSettings:
         "the run has diverged when the distance grows past this factor "
         "times the start distance plus 1 m; 0 disables divergence detection",
         minimum=0.0,
+        maximum=LIMIT,
     )
     stall_time: float = _nonnegative(
         15.0,
@@ -480,7 +488,7 @@ def read_toml(path: Path) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigError(f"config file {str(path)!r}: cannot be read ({exc.strerror})") from None
     try:
-        return tomllib.loads(text.decode("utf-8"))
+        return tomllib.loads(text.decode("utf-8-sig"))  # a byte-order mark is accepted
     except UnicodeDecodeError:
         raise ConfigError(f"config file {str(path)!r}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:

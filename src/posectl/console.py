@@ -11,11 +11,13 @@ from rich.progress import Progress, ProgressColumn
 __all__ = ["ProgressLine", "err", "out"]
 
 # soft_wrap: a line is never cut or broken by rich (paths, commands to copy); the
-# terminal wraps it if it must. Tables still lay out to the width.
-out = Console(highlight=False, soft_wrap=True)
+# terminal wraps it if it must. Tables still lay out to the width. Text is plain: no
+# markup and no emoji codes are interpreted (a folder named runs/:smile: or a case
+# named [red] prints as typed); a line that means markup says so (markup=True).
+out = Console(highlight=False, soft_wrap=True, markup=False, emoji=False)
 """Results and summaries (stdout)."""
 
-err = Console(stderr=True, highlight=False, soft_wrap=True)
+err = Console(stderr=True, highlight=False, soft_wrap=True, markup=False, emoji=False)
 """Errors, warnings, notes and progress (stderr), so stdout stays clean for pipes."""
 
 

@@ -7,7 +7,7 @@ traceback and exits with ``exit_code``.
 
 from __future__ import annotations
 
-__all__ = ["BackendError", "ConfigError", "PosectlError"]
+__all__ = ["BackendError", "ConfigError", "PosectlError", "Terminated"]
 
 
 class PosectlError(Exception):
@@ -33,3 +33,11 @@ class BackendError(PosectlError):
     def __init__(self, message: str, reason: str = "backend-error") -> None:
         super().__init__(message)
         self.reason = reason
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C would be: the run ends the same way (wheels
+    stopped, results kept), and its detail says ``terminated (SIGTERM)``."""
+
+    def __init__(self, message: str = "terminated (SIGTERM)") -> None:
+        super().__init__(message)

@@ -185,8 +185,8 @@ def drive(
                 lag = wall_start + backend.time - time.perf_counter()
                 if lag > 0.0:
                     time.sleep(lag)
-    except KeyboardInterrupt:
-        reason, detail = "interrupted", "interrupted by the user (Ctrl-C)"
+    except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM as errors.Terminated
+        reason, detail = "interrupted", str(interrupt) or "interrupted by the user (Ctrl-C)"
         _stop_quietly(backend)
     except RunEnded as ended:
         reason, detail = ended.reason, str(ended)

@@ -13,6 +13,7 @@ from .backends import Backend, make_backend
 from .config import Config
 from .control.checks import ProgressChecker
 from .control.controller import PoseController, stability_warnings
+from .guards import resolution_warnings
 from .loop import RunResult, StepCallback, drive
 from .robot import DiffDriveRobot
 
@@ -59,6 +60,7 @@ def config_warnings(config: Config) -> list[str]:
     """Why settings in ``config`` are outside the safe range, one sentence each."""
     c = config.control
     warnings = stability_warnings(c.k1, c.k2, c.k3, control_period(config), c.projection)
+    warnings += resolution_warnings(config)
     if c.phi_norm > config.robot.max_wheel_speed:
         warnings.append(
             f"phi_norm = {c.phi_norm:g} rad/s is above the wheels' limit "

@@ -16,6 +16,7 @@ and put back where it stood after the run.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import re
@@ -34,9 +35,10 @@ from ..cases import Case
 from ..config import Config
 from ..errors import PosectlError
 from ..geometry import Pose
+from ..guards import quiet_numerics
 from ..record.trace import Trace
 from ..run import run
-from .hygiene import die_with_parent, quiet_numerics
+from .hygiene import die_with_parent
 from .metrics import CaseMetrics, measure, measure_trace
 from .settings import BenchSetting
 from .suites import Suite
@@ -368,6 +370,9 @@ def run_bench(
     return BenchResult(suite, tuple(settings), complete, workers, wall_time, external)
 
 
+_QUIET = contextlib.ExitStack()
+
+
 def _start_worker() -> None:
     """Ctrl-C reaches the workers too (the whole process group gets it): an idle
     worker ignores it, instead of dying with a traceback. A worker dies with its
@@ -375,7 +380,7 @@ def _start_worker() -> None:
     worker behind."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent()
-    quiet_numerics()
+    _QUIET.enter_context(quiet_numerics())  # for the worker's life
 
 
 def _run_in_worker(task: CaseTask) -> CaseResult:

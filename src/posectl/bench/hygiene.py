@@ -17,9 +17,8 @@ import signal
 import sys
 import threading
 import time
-import warnings
 
-__all__ = ["die_with_parent", "quiet_numerics"]
+__all__ = ["die_with_parent"]
 
 _PR_SET_PDEATHSIG = 1
 _POLL_S = 1.0
@@ -49,12 +48,3 @@ def die_with_parent() -> None:
         threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     if parent == 1 or os.getppid() != parent:  # the parent died before we asked
         os._exit(1)
-
-
-def quiet_numerics() -> None:
-    """No numpy or matplotlib warning reaches the user: values are bounded where they
-    are read (docs/results.md), and a warning left would only be noise on a terminal."""
-    import numpy as np
-
-    np.seterr(all="ignore")
-    warnings.simplefilter("ignore")

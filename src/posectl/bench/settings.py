@@ -122,6 +122,11 @@ def _part(part: str, spec: str) -> dict[str, dict[str, Any]]:
                     + f"); write section.{name}=VALUE"
                 )
             section, key = sections[0], name
+        if (section, key) in (("run", "start"), ("run", "goal")):
+            raise ConfigError(
+                f"{where}: [run] {key} is set by each case of the suite, so it would do "
+                "nothing; give the cases with --cases FILE instead"
+            )
         return {section: {key: _value(text)}}
     variants = named_variants()
     if part in variants:

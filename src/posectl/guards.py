@@ -1,0 +1,113 @@
+"""Extreme values and settings that make a run meaningless: the bounds every number
+is checked against, and the warnings for tolerances and options that cannot do what
+they say (docs/results.md, "Bounds").
+
+Numbers are bounded where they are read, so that the arithmetic of a run stays
+finite: every coordinate of a pose and every positive setting (gains, tolerances,
+times, speeds) lies within :data:`LIMIT`. No numpy or matplotlib warning is then
+left to reach the user.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .config import Config
+
+__all__ = [
+    "LIMIT",
+    "POSITION_RESOLUTION_M",
+    "distance_warnings",
+    "pose_out_of_range",
+    "quiet_numerics",
+    "resolution_warnings",
+    "unused_option_warnings",
+]
+
+LIMIT = 1e6
+"""The largest magnitude of a pose coordinate (m, m, degrees) and of every positive
+setting: a robot 1000 km from its goal driven with a gain of 10⁶ 1/s still computes
+wheel speeds far inside float range (~1e13 rad/s before the normalization)."""
+
+POSITION_RESOLUTION_M = {"kinematic": 1e-7, "mujoco": 1e-4, "coppeliasim": 1e-4}
+"""The smallest e_tol each backend was measured to reach on the default case
+(docs/results.md): kinematic reaches 1e-7 m and ends "diverged" at 1e-9 m (45 nm
+closest); MuJoCo reaches 1e-4 m and ends "diverged" from 1e-5 m (wheel slip of the
+contact model). CoppeliaSim's is taken as MuJoCo's (both are physics engines)."""
+
+
+def pose_out_of_range(values: Sequence[float]) -> str:
+    """Why a pose ``(x m, y m, yaw deg)`` is out of bounds, or ""."""
+    for name, value in zip(("x", "y", "yaw_deg"), values, strict=False):
+        if abs(value) > LIMIT:
+            return f"{name} = {value:g} is out of range"
+    return ""
+
+
+def resolution_warnings(config: Config) -> list[str]:
+    """A warning for an e_tol below what the chosen backend resolves (measured,
+    :data:`POSITION_RESOLUTION_M`): the run would end "diverged" close to the goal."""
+    floor = POSITION_RESOLUTION_M.get(config.run.backend, 0.0)
+    e_tol = config.control.e_tol
+    if e_tol >= floor:
+        return []
+    return [
+        f"e_tol = {e_tol:g} m is below what the {config.run.backend} backend resolves "
+        f"(about {floor:g} m, measured): the run will likely end 'diverged' close to the "
+        "goal instead of reaching it"
+    ]
+
+
+def distance_warnings(config: Config) -> list[str]:
+    """A warning for an e_tol not smaller than the distance from the start to the goal:
+    the start already counts as reached (on CoppeliaSim only when the robot is placed
+    at the start; otherwise it starts where it stands)."""
+    if config.run.backend == "coppeliasim" and not config.coppeliasim.place_robot:
+        return []
+    sx, sy, _ = config.run.start
+    gx, gy, _ = config.run.goal
+    distance = math.hypot(gx - sx, gy - sy)
+    e_tol = config.control.e_tol
+    if distance == 0.0 or e_tol < distance:
+        return []
+    return [
+        f"e_tol = {e_tol:g} m is not smaller than the distance to the goal "
+        f"({distance:.3g} m): the start already counts as reached, only the heading is turned"
+    ]
+
+
+_BACKEND_SECTIONS = {"coppeliasim": "coppeliasim"}
+"""Sections whose settings only the backend of the same name reads."""
+
+
+def unused_option_warnings(
+    backend: str, given: Mapping[str, Any], options: Sequence[tuple[str, str, str]]
+) -> list[str]:
+    """Warnings for command-line options given that the chosen backend does not use.
+
+    ``given`` maps option parameter names to the values typed (None: not given);
+    ``options`` are (flag, parameter, section) of every configuration option.
+    """
+    warnings = []
+    for flag, param, section in options:
+        owner = _BACKEND_SECTIONS.get(section)
+        if owner is not None and owner != backend and given.get(param) is not None:
+            warnings.append(f"{flag} is only used on the {owner} backend; ignored on {backend}")
+    return warnings
+
+
+@contextlib.contextmanager
+def quiet_numerics() -> Iterator[None]:
+    """No numpy or matplotlib warning reaches the user of the command line: numbers are
+    bounded where they are read (:data:`LIMIT`), and what a warning would say is then
+    noise on the terminal (a library caller keeps seeing them)."""
+    import numpy as np
+
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        yield
