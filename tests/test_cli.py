@@ -212,9 +212,12 @@ def test_interrupt_stops_and_writes_results(tmp_path: Path, sig: signal.Signals)
     process.send_signal(sig)
     _, stderr = process.communicate(timeout=30)
     assert process.returncode == 130, stderr
-    assert "interrupted; wheels stopped" in stderr and "Traceback" not in stderr
+    said = "terminated (SIGTERM)" if sig == signal.SIGTERM else "interrupted"
+    assert f"posectl: {said}; wheels stopped" in stderr and "Traceback" not in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["reason"] == "interrupted" and summary["reached"] is False
+    detail = "terminated (SIGTERM)" if sig == signal.SIGTERM else "interrupted by the user (Ctrl-C)"
+    assert summary["detail"] == detail
     assert 0.0 < summary["time_s"] < 15.0
     rows = (out / "trace.csv").read_text().splitlines()
     assert len(rows) > 2

@@ -273,7 +273,7 @@ def run_command(
             folder.check()  # one line naming the file and the cause, exit 2
     if result.reason == "interrupted":
         console.err.print(
-            f"posectl: {result.detail or 'interrupted'}; wheels stopped, results written to {out}",
+            f"posectl: {_interrupted_by(result.detail)}; wheels stopped, results written to {out}",
             markup=False,
         )
         return EXIT_INTERRUPTED
@@ -285,6 +285,12 @@ def run_command(
         )
         return EXIT_NOT_REACHED
     return EXIT_OK if result.reached else EXIT_NOT_REACHED
+
+
+def _interrupted_by(detail: str) -> str:
+    """ "interrupted" (Ctrl-C), or "terminated (SIGTERM)"."""
+    sigterm = str(Terminated())
+    return sigterm if detail == sigterm else "interrupted"
 
 
 def _terminate(signum: int, frame: FrameType | None) -> None:

@@ -344,7 +344,7 @@ def run_bench(
         if cases and _external(tasks[s * len(cases)].config)
     )
     pooled = [task for task in tasks if task.setting not in external]
-    workers = min(capped_jobs(jobs)[0], len(pooled))
+    workers = min(jobs or default_jobs(), len(pooled))
     if workers <= 1:
         pooled, workers = [], 1
     results: list[CaseResult | None] = [None] * len(tasks)

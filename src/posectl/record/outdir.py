@@ -236,9 +236,12 @@ class OutputFolder(ResultFiles):
     block) gives the folder up.
     """
 
-    def __init__(self, folder: Path, kind: str, lock: int, earlier: dict[str, Any]) -> None:
+    def __init__(
+        self, folder: Path, kind: str, lock: int, earlier: dict[str, Any], created: Path | None
+    ) -> None:
         super().__init__(folder)
         self.kind = kind
+        self._created = created
         self._lock: int | None = lock
         self._earlier = earlier
         if earlier.get("files"):
@@ -259,37 +262,50 @@ class OutputFolder(ResultFiles):
             use by another posectl command, holds an earlier result (without
             ``overwrite``), or holds files posectl did not write.
         """
-        folder = _folder_of(path, flag)
-        lock = _lock(folder, flag)
+        folder, created = _folder_of(path, flag)
+        try:
+            lock = _lock(folder, flag)
+        except BaseException:
+            _remove_created(folder, created)
+            raise
         try:
             manifest = _read_manifest(folder, flag)
             _check_contents(folder, manifest, overwrite, flag)
             if overwrite:
                 _remove_listed(folder, manifest, flag)
-            claimed = cls(folder, kind, lock, {})
+            claimed = cls(folder, kind, lock, {}, created)
             claimed._changed()
         except BaseException:
             _unlock(folder, lock)
+            _remove_created(folder, created)
             raise
         return claimed
 
     @classmethod
     def update(cls, path: Path, *, kind: str = "run", flag: str = "run folder") -> OutputFolder:
         """Hold the existing result folder ``path`` to add or replace files in it."""
-        folder = _folder_of(path, flag, create=False)
+        folder, _ = _folder_of(path, flag, create=False)
         lock = _lock(folder, flag)
         try:
             manifest = _read_manifest(folder, flag, damaged_ok=True)
         except BaseException:
             _unlock(folder, lock)
             raise
-        return cls(folder, str(manifest.get("kind", kind)), lock, manifest)
+        return cls(folder, str(manifest.get("kind", kind)), lock, manifest, None)
 
     def release(self) -> None:
-        """Give the folder up (the lock file is removed)."""
-        if self._lock is not None:
-            _unlock(self.folder, self._lock)
-            self._lock = None
+        """Give the folder up (the lock file is removed). A folder this command created
+        and wrote nothing into (the command failed before: a simulator missing) is
+        removed again, with the parents it created."""
+        if self._lock is None:
+            return
+        if not self.written and not self.missing and self._created is not None:
+            with contextlib.suppress(OSError):
+                (self.folder / MANIFEST).unlink()
+        _unlock(self.folder, self._lock)
+        self._lock = None
+        if not self.written and not self.missing:
+            _remove_created(self.folder, self._created)
 
     def __enter__(self) -> OutputFolder:
         return self
@@ -311,7 +327,8 @@ class OutputFolder(ResultFiles):
             write_text(self.folder / MANIFEST, json.dumps(content, indent=1) + "\n", sync=False)
 
 
-def _folder_of(path: str | Path, flag: str, *, create: bool = True) -> Path:
+def _folder_of(path: str | Path, flag: str, *, create: bool = True) -> tuple[Path, Path | None]:
+    """The folder, checked (and created); with the topmost folder created, or None."""
     text = str(path)
     if not text.strip():
         raise ConfigError(f"{flag} {text!r}: empty; expected a folder path")
@@ -321,12 +338,26 @@ def _folder_of(path: str | Path, flag: str, *, create: bool = True) -> Path:
     if not create:
         if not folder.is_dir():
             raise ConfigError(f"{flag} {text!r}: no such folder")
-        return folder
+        return folder, None
+    missing = [p for p in (folder, *folder.parents) if not p.exists()]
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"{flag} {text!r}: cannot create the folder ({os_cause(exc)})") from None
-    return folder
+    return folder, (missing[-1] if missing else None)
+
+
+def _remove_created(folder: Path, created: Path | None) -> None:
+    """Remove ``folder`` and its parents up to ``created`` when they are empty."""
+    if created is None:
+        return
+    for path in (folder, *folder.parents):
+        try:
+            path.rmdir()
+        except OSError:
+            return
+        if path == created:
+            return
 
 
 def _lock(folder: Path, flag: str) -> int:
