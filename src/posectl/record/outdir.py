@@ -68,7 +68,7 @@ def os_cause(exc: BaseException) -> str:
     """The cause of a failed write in a few words ("disk full", "permission denied")."""
     if isinstance(exc, OSError):
         named = {
-            errno.ENOSPC: "disk full",
+            errno.ENOSPC: "disk full (no space left on device)",
             errno.EDQUOT: "disk quota exceeded",
             errno.EACCES: "permission denied",
             errno.EPERM: "permission denied",
@@ -78,9 +78,10 @@ def os_cause(exc: BaseException) -> str:
             errno.ENOTDIR: "not a folder",
         }
         if exc.errno in named:
-            return f"{named[exc.errno]} ({os.strerror(exc.errno or 0)})"
-        return exc.strerror or str(exc) or type(exc).__name__
-    return f"{type(exc).__name__}: {exc}".rstrip(": ")
+            return named[exc.errno]
+        return (exc.strerror or str(exc) or type(exc).__name__).splitlines()[0]
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
 
 
 def temp_path(path: Path) -> Path:
@@ -243,9 +244,8 @@ class OutputFolder(ResultFiles):
         self.kind = kind
         self._created = created
         self._lock: int | None = lock
-        self._earlier = earlier
-        if earlier.get("files"):
-            self.written = [folder / name for name in earlier["files"]]
+        # the files of an earlier result this command adds to (they stay listed)
+        self._kept = {str(name) for name in earlier.get("files", [])}
 
     # -- claiming ------------------------------------------------------------
 
@@ -318,7 +318,10 @@ class OutputFolder(ResultFiles):
             "kind": self.kind,
             "version": __version__,
             "updated": datetime.now(UTC).isoformat(timespec="seconds"),
-            "files": sorted({self._relative(p) for p in self.written}),
+            "files": sorted(
+                {self._relative(p) for p in self.written}
+                | {name for name in self._kept if (self.folder / name).exists()}
+            ),
             "missing": self.missing_names(),
         }
         # Not flushed to the disk each time (it is rewritten after every file); a

@@ -441,7 +441,7 @@ class _Output:
     def fail(self, exc: BaseException) -> None:
         self.error = os_cause(exc)
         if _disk_full(self.path.parent):
-            self.error = "disk full (No space left on device)"
+            self.error = "disk full (no space left on device)"
         self.alive = False
         with contextlib.suppress(Exception):  # the first failure is the one to report
             self.close()
