@@ -705,3 +705,43 @@ def test_options_the_backend_does_not_use_are_warned(
         "suite, so it would do nothing; give the cases with --cases FILE instead"
     )
     assert not (tmp_path / "b").exists()
+
+
+# -- bounded work -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["--time-limit", "1e6"], "time limit 1e+06 s at a control period of 0.05 s is "
+         "20,000,000 control steps, more than the 1,000,000 allowed ([run] max_steps); "
+         "shorten --time-limit, lengthen the period, or give --max-steps 20000000"),
+        (["--config", "DT"], "time limit 120 s at a control period of 1e-06 s is "
+         "120,000,000 control steps"),
+    ],
+)  # fmt: skip
+@pytest.mark.parametrize("command", ["run", "bench"])
+def test_a_run_longer_than_the_step_cap_is_refused_before_it_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], expected: str,
+    command: str,
+) -> None:  # fmt: skip
+    dt = tmp_path / "dt.toml"
+    dt.write_text("[kinematic]\ndt = 1e-6\n")
+    args = [str(dt) if arg == "DT" else arg for arg in args]
+    out = tmp_path / "out"
+    status, _, err = run_cli([command, *KINEMATIC, *args, "--out", str(out)], capsys)
+    assert status == 2
+    assert expected in one_error(err)
+    assert not out.exists()
+
+
+def test_max_steps_lets_a_long_run_go(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    dt = tmp_path / "dt.toml"
+    dt.write_text("[kinematic]\ndt = 1e-4\n")
+    out = tmp_path / "run"
+    args = ["run", *KINEMATIC, "--config", str(dt), "--time-limit", "200", "--quiet"]
+    status, _, err = run_cli([*args, "--out", str(out)], capsys)
+    assert status == 2 and "give --max-steps 2000000" in one_error(err)
+    status, _, err = run_cli([*args, "--max-steps", "2000000", "--out", str(out)], capsys)
+    assert status == 0, err
+    assert json.loads((out / "summary.json").read_text())["steps"] > 100_000

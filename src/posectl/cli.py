@@ -56,6 +56,7 @@ CONFIG_OPTIONS = (
     _Option("--goal", "run", "goal"),
     _Option("--time-limit", "run", "time_limit"),
     _Option("--seed", "run", "seed"),
+    _Option("--max-steps", "run", "max_steps"),
     _Option("--formulation", "control", "formulation"),
     _Option("--k1", "control", "k1"),
     _Option("--k2", "control", "k2"),
@@ -222,7 +223,7 @@ def run_command(
     """
     from .backends import make_backend
     from .cli_viz import Watch
-    from .guards import distance_warnings, unused_option_warnings
+    from .guards import check_step_budget, distance_warnings, unused_option_warnings
     from .record.files import default_run_dir, note_missing, write_run
     from .record.outdir import OutputFolder
     from .record.summary import make_summary
@@ -231,6 +232,7 @@ def run_command(
     watch = Watch(animate, show, quiet)
     extra = {"run": {"realtime": True}} if realtime or watch.realtime else None
     config = build_config(config_file, values, extra)
+    check_step_budget(config)
     warnings = config_warnings(config) + distance_warnings(config)
     warnings += unused_option_warnings(
         config.run.backend, values, [(o.flag, o.param, o.section) for o in CONFIG_OPTIONS]

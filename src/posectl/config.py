@@ -21,7 +21,7 @@ from typing import Any
 from .control.controller import FORMULATIONS, PROJECTIONS, TOLERANCES
 from .errors import ConfigError
 from .geometry import Pose
-from .guards import LIMIT, pose_out_of_range
+from .guards import LIMIT, MAX_STEPS, pose_out_of_range
 from .robot import P3DX, DiffDriveRobot
 
 __all__ = [
@@ -227,6 +227,10 @@ class RunSettings:
         False, "bool", "", "pace an embedded simulator to the wall clock, for watching"
     )
     seed: int = _setting(0, "int", "", "seed of every random draw (noise)", minimum=0)
+    max_steps: int = _setting(
+        MAX_STEPS, "int", "", "most control steps a run may take: a time_limit / dt above it "
+        "is refused (raise it to run longer)", minimum=1, maximum=1e9,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)

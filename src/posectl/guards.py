@@ -21,7 +21,10 @@ if TYPE_CHECKING:
 
 __all__ = [
     "LIMIT",
+    "MAX_STEPS",
     "POSITION_RESOLUTION_M",
+    "check_step_budget",
+    "control_period_s",
     "distance_warnings",
     "pose_out_of_range",
     "quiet_numerics",
@@ -33,6 +36,11 @@ LIMIT = 1e6
 """The largest magnitude of a pose coordinate (m, m, degrees) and of every positive
 setting: a robot 1000 km from its goal driven with a gain of 10⁶ 1/s still computes
 wheel speeds far inside float range (~1e13 rad/s before the normalization)."""
+
+MAX_STEPS = 1_000_000
+"""The most control steps a run may take by default (``[run] max_steps``): 14 h of
+simulated time at the default 50 ms, or 1 s at ``dt = 1e-6``. A time limit needing more
+is refused before the run, with the numbers, instead of running for hours."""
 
 POSITION_RESOLUTION_M = {"kinematic": 1e-7, "mujoco": 1e-4, "coppeliasim": 1e-4}
 """The smallest e_tol each backend was measured to reach on the default case
@@ -47,6 +55,31 @@ def pose_out_of_range(values: Sequence[float]) -> str:
         if abs(value) > LIMIT:
             return f"{name} = {value:g} is out of range"
     return ""
+
+
+def control_period_s(config: Config) -> float:
+    """The control period the chosen backend will use, s (CoppeliaSim's default 0.05 s
+    where the scene decides)."""
+    return {"kinematic": config.kinematic.dt, "mujoco": config.mujoco.dt}.get(
+        config.run.backend, 0.05
+    )
+
+
+def check_step_budget(config: Config, where: str = "") -> None:
+    """Refuse a run whose time limit needs more control steps than ``[run] max_steps``
+    (ConfigError naming both and the way out)."""
+    from .errors import ConfigError
+
+    dt = control_period_s(config)
+    steps = math.ceil(config.run.time_limit / dt - 1e-9)
+    cap = config.run.max_steps
+    if steps <= cap:
+        return
+    raise ConfigError(
+        f"{where}time limit {config.run.time_limit:g} s at a control period of {dt:g} s is "
+        f"{steps:,} control steps, more than the {cap:,} allowed ([run] max_steps); shorten "
+        f"--time-limit, lengthen the period, or give --max-steps {steps}"
+    )
 
 
 def resolution_warnings(config: Config) -> list[str]:

@@ -13,7 +13,7 @@ from .backends import Backend, make_backend
 from .config import Config
 from .control.checks import ProgressChecker
 from .control.controller import PoseController, stability_warnings
-from .guards import resolution_warnings
+from .guards import control_period_s, resolution_warnings
 from .loop import RunResult, StepCallback, drive
 from .robot import DiffDriveRobot
 
@@ -45,21 +45,10 @@ def make_progress(config: Config) -> ProgressChecker | None:
     return ProgressChecker(config.run.diverge_factor, config.run.stall_time)
 
 
-def control_period(config: Config) -> float:
-    """The control period the chosen embedded backend will use, seconds (CoppeliaSim's
-    default 0.05 s when the scene decides)."""
-    backend = config.run.backend
-    if backend == "kinematic":
-        return config.kinematic.dt
-    if backend == "mujoco":
-        return config.mujoco.dt
-    return 0.05
-
-
 def config_warnings(config: Config) -> list[str]:
     """Why settings in ``config`` are outside the safe range, one sentence each."""
     c = config.control
-    warnings = stability_warnings(c.k1, c.k2, c.k3, control_period(config), c.projection)
+    warnings = stability_warnings(c.k1, c.k2, c.k3, control_period_s(config), c.projection)
     warnings += resolution_warnings(config)
     if c.phi_norm > config.robot.max_wheel_speed:
         warnings.append(

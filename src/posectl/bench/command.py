@@ -120,6 +120,7 @@ def _bench(
     Exit status: 0 every run reached its goal, 1 some did not, 2 bad input or
     simulator failure, 130 interrupted.
     """
+    from ..guards import check_step_budget
     from ..record.files import default_run_dir
     from ..record.outdir import OutputFolder
     from ..run import config_warnings
@@ -131,6 +132,8 @@ def _bench(
     chosen = resolve_suite(suite, cases_file)
     base = load_config(config_file)
     settings = parse_settings(specs, base, command_line_overrides(values))
+    for setting in settings:
+        check_step_budget(setting.config, f"setting {setting.label!r}: ")
     if not quiet:
         for first, second in identical_settings(settings):
             _warn(f"settings {first!r} and {second!r} are the same configuration")
