@@ -30,8 +30,8 @@ POSECTL = [sys.executable, "-m", "posectl.cli"]
 
 def _command(steps: int, out: Path) -> list[str]:
     limit = steps * 0.05
-    return [*POSECTL, "run", "--backend", "kinematic", "--goal", "100000,0,0",
-            "--time-limit", f"{limit:g}", "--max-steps", str(steps + 1), "--out", str(out)]  # fmt: skip
+    return [*POSECTL, "run", "--backend", "kinematic", "--goal", "100000,0,0", "--time-limit",
+            f"{limit:g}", "--max-steps", str(steps + 1), "--out", str(out)]  # fmt: skip
 
 
 def peak_of_run(steps: int, root: Path) -> tuple[float, float, int]:
