@@ -296,7 +296,7 @@ def test_a_folder_with_other_files_is_refused_even_with_overwrite(
     for extra in ([], ["--overwrite"]):
         status, _, err = run_cli(["run", *KINEMATIC, "--out", str(out), *extra], capsys)
         assert status == 2
-        assert "holds files posectl did not write (notes.txt)" in one_error(err)
+        assert "holds other files than a posectl result (notes.txt)" in one_error(err)
     assert files_in(out) == {"notes.txt": 9}
 
 
@@ -745,3 +745,14 @@ def test_max_steps_lets_a_long_run_go(tmp_path: Path, capsys: pytest.CaptureFixt
     status, _, err = run_cli([*args, "--max-steps", "2000000", "--out", str(out)], capsys)
     assert status == 0, err
     assert json.loads((out / "summary.json").read_text())["steps"] > 100_000
+
+
+def test_a_run_folder_from_before_manifests_counts_as_an_earlier_result(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], saved_run: Path
+) -> None:
+    folder = copy_of(saved_run, tmp_path)
+    (folder / MANIFEST).unlink()
+    status, _, err = run_cli(["run", *KINEMATIC, "--out", str(folder)], capsys)
+    assert status == 2 and "holds an earlier posectl run result" in one_error(err)
+    assert main(["run", *KINEMATIC, "--quiet", "--overwrite", "--out", str(folder)]) == 0
+    assert set(files_in(folder)) == {"summary.json", "trace.csv", "plot.png", MANIFEST}

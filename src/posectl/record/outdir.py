@@ -422,10 +422,27 @@ def _unlock(folder: Path, fd: int) -> None:
         os.close(fd)
 
 
+_RUN_FILES = ("summary.json", "trace.csv", "plot.png", "animation.gif", "animation.mp4")
+"""The files of a run folder written before posectl kept a manifest."""
+
+
+def _unlisted_run(folder: Path) -> dict[str, Any]:
+    """A manifest for a run folder from before manifests: nothing but a run's files, and
+    a summary.json that posectl wrote (it records posectl's version); else {}."""
+    try:
+        names = {entry.name for entry in folder.iterdir()} - {LOCK}
+        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    if not names <= set(_RUN_FILES) or not isinstance(summary, dict) or "version" not in summary:
+        return {}
+    return {"kind": "run", "files": sorted(names)}
+
+
 def _read_manifest(folder: Path, flag: str, *, damaged_ok: bool = False) -> dict[str, Any]:
     path = folder / MANIFEST
     if not path.exists():
-        return {}
+        return _unlisted_run(folder)
     try:
         content = json.loads(path.read_text(encoding="utf-8"))
         files = content["files"]
@@ -471,7 +488,7 @@ def _check_contents(folder: Path, manifest: dict[str, Any], overwrite: bool, fla
     where = repr(str(folder))
     if others:
         raise ConfigError(
-            f"{flag} {where}: holds files posectl did not write ({_names(others)}); choose "
+            f"{flag} {where}: holds other files than a posectl result ({_names(others)}); choose "
             "an empty or new folder"
         )
     present = sorted(name for name in listed if (folder / name).exists())
