@@ -756,3 +756,30 @@ def test_a_run_folder_from_before_manifests_counts_as_an_earlier_result(
     assert status == 2 and "holds an earlier posectl run result" in one_error(err)
     assert main(["run", *KINEMATIC, "--quiet", "--overwrite", "--out", str(folder)]) == 0
     assert set(files_in(folder)) == {"summary.json", "trace.csv", "plot.png", MANIFEST}
+
+
+def test_an_interrupted_bench_lists_the_traces_it_kept(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "bench"
+    bench = subprocess.Popen(
+        [*POSECTL, "bench", "--backend", "mujoco", "--suite", "random:40:0", "--jobs", "1",
+         "--traces", "--out", str(out)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert bench.stderr is not None
+    line = bench.stderr.readline()
+    assert line.startswith("posectl bench: 1/40 runs"), line
+    bench.send_signal(signal.SIGINT)
+    _, err = bench.communicate(timeout=60)
+    assert bench.returncode == 130, err
+    assert "Traceback" not in err
+    kept = {name for name in files_in(out) if name.startswith("runs/")}
+    assert kept and kept <= set(json.loads((out / MANIFEST).read_text())["files"])
+    assert_whole(out)
+    # what it kept is an earlier result: replaced with --overwrite, refused without
+    args = ["bench", *KINEMATIC, "--suite", "random:2:0", "--quiet", "--out", str(out)]
+    status, _, err = run_cli(args, capsys)
+    assert status == 2 and "holds an earlier posectl bench result" in one_error(err)
+    assert main([*args, "--overwrite"]) == 0
+    assert not (out / "runs").exists()

@@ -151,17 +151,21 @@ def _bench(
         out = folder.folder
         total = len(settings) * len(chosen.cases)
         with _Progress(total, quiet) as progress:
+
+            def finished(result: CaseResult, done: int, total: int) -> None:
+                # listed as they come: an interrupted bench leaves its traces listed
+                folder.record(result.files)
+                for path, cause in result.missing:
+                    folder.fail(path, cause)
+                progress.update(result, done, total)
+
             bench = run_bench(
                 chosen,
                 settings,
                 jobs=workers,
                 trace_dir=out / "runs" if traces else None,
-                on_result=progress.update,
+                on_result=finished,
             )
-        for result in bench.results:
-            folder.record(result.files)
-            for path, cause in result.missing:
-                folder.fail(path, cause)
         aggregates = aggregate_bench(bench)
         figures = [] if no_plots else _figures(folder, bench)
         write_bench(folder, bench, aggregates, figures=figures)
