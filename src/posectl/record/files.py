@@ -16,8 +16,8 @@ from typing import Any
 
 from ..errors import ConfigError
 from .outdir import ResultFiles
-from .readback import read_summary, read_trace_table
-from .trace import CORE_COLUMNS, Trace
+from .readback import check_trace_csv, read_summary
+from .trace import Trace
 
 __all__ = ["RunFiles", "default_run_dir", "load_run", "prepare_out_dir", "write_run"]
 
@@ -105,7 +105,5 @@ def load_run(folder: Path) -> RunFiles:
         if not (folder / name).is_file():
             raise ConfigError(f"run folder {str(folder)!r}: no {name} (not a posectl run folder?)")
     summary = read_summary(folder / SUMMARY)
-    table = read_trace_table(folder / TRACE)
-    trace = Trace(table.columns[len(CORE_COLUMNS) :])
-    trace._rows = table.rows
-    return RunFiles(summary, trace, folder)
+    check_trace_csv(folder / TRACE)
+    return RunFiles(summary, Trace.read_csv(folder / TRACE), folder)

@@ -1,4 +1,4 @@
-"""Reading a run folder back, checked: a damaged ``summary.json`` or ``trace.csv`` gives
+"""Checking a run folder before it is read back: a damaged ``summary.json`` or ``trace.csv`` gives
 one line naming the file, the line and the problem (:class:`~posectl.errors.ConfigError`,
 exit status 2), never a traceback from deep inside a figure.
 
@@ -13,28 +13,19 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
 from .trace import CORE_COLUMNS, MODES
 
-__all__ = ["TraceTable", "read_summary", "read_trace_table"]
+__all__ = ["check_trace_csv", "read_summary"]
 
 _POSES = ("start", "goal", "final")
 _NUMBERS = ("time_s", "position_error_m", "heading_error_deg", "path_length_m", "wall_time_s")
 _STRINGS = ("reason", "detail", "backend", "formulation")
 _ROBOT = ("wheel_radius_m", "half_track_m", "max_wheel_speed_rad_s")
-
-
-class TraceTable:
-    """A trace as read from ``trace.csv``: its columns, in order, and its rows (floats,
-    and the regime as text)."""
-
-    def __init__(self, columns: tuple[str, ...], rows: list[tuple[float | str, ...]]) -> None:
-        self.columns = columns
-        self.rows = rows
 
 
 def _where(path: Path, line: int | None = None) -> str:
@@ -103,11 +94,13 @@ def read_summary(path: Path) -> dict[str, Any]:
     return _check_summary(content, path)
 
 
-def read_trace_table(path: Path) -> TraceTable:
-    """``trace.csv`` read and checked, row by row."""
+def check_trace_csv(path: Path, modes: Sequence[str] = MODES) -> None:
+    """Check ``trace.csv`` row by row (nothing is kept: a long trace costs no memory
+    here), before the trace is read; ``modes`` are the names the ``mode`` column may
+    hold."""
     try:
         with path.open(newline="", encoding="utf-8-sig") as stream:
-            table = _read_rows(csv.reader(stream), path)
+            _check_rows(csv.reader(stream), path, tuple(modes))
         cut = _ends_cleanly(path)
     except UnicodeDecodeError:
         raise ConfigError(f"{_where(path)}: not UTF-8 text") from None
@@ -117,10 +110,9 @@ def read_trace_table(path: Path) -> TraceTable:
         raise ConfigError(f"{_where(path)}: cannot be read ({exc.strerror})") from None
     if cut is not None:
         raise ConfigError(f"{_where(path, cut)}: cut mid-row (no line end at the end of the file)")
-    return table
 
 
-def _read_rows(reader: Any, path: Path) -> TraceTable:
+def _check_rows(reader: Any, path: Path, modes: tuple[str, ...]) -> None:
     header = next(reader, None)
     if header is None:
         raise ConfigError(f"{_where(path)}: empty; expected a header and one row per step")
@@ -132,7 +124,7 @@ def _read_rows(reader: Any, path: Path) -> TraceTable:
         )
     columns = tuple(header)
     mode_index = columns.index("mode")
-    rows: list[tuple[float | str, ...]] = []
+    rows = 0
     for row in reader:
         line = reader.line_num
         if not row:
@@ -142,14 +134,12 @@ def _read_rows(reader: Any, path: Path) -> TraceTable:
                 f"{_where(path, line)}: {len(row)} values, expected {len(columns)} "
                 "(the file is cut or damaged)"
             )
-        values: list[float | str] = []
         for index, text in enumerate(row):
             if index == mode_index:
-                if text not in MODES:
+                if text not in modes:
                     raise ConfigError(
-                        f"{_where(path, line)}: mode {text!r} is not one of {', '.join(MODES)}"
+                        f"{_where(path, line)}: mode {text!r} is not one of {', '.join(modes)}"
                     )
-                values.append(text)
                 continue
             try:
                 number = float(text)
@@ -160,11 +150,9 @@ def _read_rows(reader: Any, path: Path) -> TraceTable:
                 shown = "not finite"
             if not math.isfinite(number):
                 raise ConfigError(f"{_where(path, line)}: {columns[index]} = {text!r} is {shown}")
-            values.append(number)
-        rows.append(tuple(values))
+        rows += 1
     if not rows:
         raise ConfigError(f"{_where(path)}: no rows (the run recorded no step)")
-    return TraceTable(columns, rows)
 
 
 def _ends_cleanly(path: Path) -> int | None:
