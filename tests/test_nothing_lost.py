@@ -783,3 +783,20 @@ def test_an_interrupted_bench_lists_the_traces_it_kept(
     assert status == 2 and "holds an earlier posectl bench result" in one_error(err)
     assert main([*args, "--overwrite"]) == 0
     assert not (out / "runs").exists()
+
+
+def test_overwrite_keeps_the_earlier_result_when_the_run_cannot_start(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], saved_run: Path
+) -> None:
+    folder = copy_of(saved_run, tmp_path)
+    before = {name: digest(folder / name) for name in files_in(folder) if name != MANIFEST}
+    status, _, err = run_cli(
+        ["run", "--backend", "coppeliasim", "--port", "1", "--connect-timeout", "0.2",
+         "--overwrite", "--out", str(folder)],
+        capsys,
+    )  # fmt: skip
+    assert status == 2, err
+    one_error(err)
+    assert {name: digest(folder / name) for name in before} == before
+    status, _, err = run_cli(["run", *KINEMATIC, "--out", str(folder)], capsys)
+    assert status == 2 and "holds an earlier posectl run result" in one_error(err)

@@ -150,6 +150,8 @@ def _bench(
     ) as folder:
         out = folder.folder
         total = len(settings) * len(chosen.cases)
+        if traces:
+            folder.prepare()  # the workers write the traces: the earlier result goes first
         with _Progress(total, quiet) as progress:
 
             def finished(result: CaseResult, done: int, total: int) -> None:

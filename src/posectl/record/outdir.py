@@ -159,6 +159,7 @@ class ResultFiles:
         previous file, if any, stays as it was)."""
         path = self.folder / name
         try:
+            self.prepare()
             path.parent.mkdir(parents=True, exist_ok=True)
             with atomic_path(path) as temp:
                 write(temp)
@@ -176,6 +177,9 @@ class ResultFiles:
         """Write a text file (UTF-8); see :meth:`attempt`."""
 
         return self.attempt(name, lambda temp: temp.write_text(text, encoding="utf-8"))
+
+    def prepare(self) -> None:
+        """Make the folder ready for the first file (called before every write)."""
 
     def fail(self, path: Path, cause: str) -> None:
         """Count ``path`` as missing for ``cause`` (written elsewhere, and failed)."""
@@ -238,14 +242,17 @@ class OutputFolder(ResultFiles):
     """
 
     def __init__(
-        self, folder: Path, kind: str, lock: int, earlier: dict[str, Any], created: Path | None
-    ) -> None:
+        self, folder: Path, kind: str, lock: int, earlier: dict[str, Any], created: Path | None,
+        *, replace: bool = False,
+    ) -> None:  # fmt: skip
         super().__init__(folder)
         self.kind = kind
         self._created = created
         self._lock: int | None = lock
-        # the files of an earlier result this command adds to (they stay listed)
+        # The files of an earlier result: kept and listed (plot, animate add to it), or,
+        # with ``replace``, listed until the first file of the new result is written.
         self._kept = {str(name) for name in earlier.get("files", [])}
+        self._replace = replace
 
     # -- claiming ------------------------------------------------------------
 
@@ -271,9 +278,10 @@ class OutputFolder(ResultFiles):
         try:
             manifest = _read_manifest(folder, flag)
             _check_contents(folder, manifest, overwrite, flag)
-            if overwrite:
-                _remove_listed(folder, manifest, flag)
-            claimed = cls(folder, kind, lock, {}, created)
+            # With overwrite, the earlier result goes when the new one writes its first
+            # file, not before: a run that cannot start (no simulator) loses nothing.
+            claimed = cls(folder, kind, lock, manifest if overwrite else {}, created,
+                          replace=overwrite)  # fmt: skip
             claimed._changed()
         except BaseException:
             _unlock(folder, lock)
@@ -306,6 +314,14 @@ class OutputFolder(ResultFiles):
         self._lock = None
         if not self.written and not self.missing:
             _remove_created(self.folder, self._created)
+
+    def prepare(self) -> None:
+        """Remove the earlier result being replaced (``--overwrite``), once."""
+        if not self._replace:
+            return
+        self._replace = False
+        _remove_listed(self.folder, {"files": sorted(self._kept)}, "--out")
+        self._kept = set()
 
     def __enter__(self) -> OutputFolder:
         return self
@@ -515,7 +531,6 @@ def _remove_listed(folder: Path, manifest: dict[str, Any], flag: str) -> None:
             if Path(root) != folder:
                 with contextlib.suppress(OSError):
                     Path(root).rmdir()  # only when empty
-        (folder / MANIFEST).unlink(missing_ok=True)
     except OSError as exc:
         raise ConfigError(
             f"{flag} {str(folder)!r}: cannot remove the earlier result ({os_cause(exc)})"
