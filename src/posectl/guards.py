@@ -24,7 +24,6 @@ __all__ = [
     "MAX_STEPS",
     "POSITION_RESOLUTION_M",
     "check_step_budget",
-    "control_period_s",
     "distance_warnings",
     "pose_out_of_range",
     "quiet_numerics",
@@ -57,20 +56,13 @@ def pose_out_of_range(values: Sequence[float]) -> str:
     return ""
 
 
-def control_period_s(config: Config) -> float:
-    """The control period the chosen backend will use, s (CoppeliaSim's default 0.05 s
-    where the scene decides)."""
-    return {"kinematic": config.kinematic.dt, "mujoco": config.mujoco.dt}.get(
-        config.run.backend, 0.05
-    )
-
-
 def check_step_budget(config: Config, where: str = "") -> None:
     """Refuse a run whose time limit needs more control steps than ``[run] max_steps``
     (ConfigError naming both and the way out)."""
+    from .backends import control_period
     from .errors import ConfigError
 
-    dt = control_period_s(config)
+    dt = control_period(config) or 0.05  # CoppeliaSim: the scene's step, 50 ms by default
     steps = math.ceil(config.run.time_limit / dt - 1e-9)
     cap = config.run.max_steps
     if steps <= cap:

@@ -28,8 +28,8 @@ from typing import Any
 
 from .. import __version__
 from ..geometry import Pose
-from ..record.files import _json_safe
 from ..record.outdir import ResultFiles, result_files
+from ..record.summary import _json_safe
 from .aggregate import SettingAggregate
 from .execute import BenchResult, unique_safe_names
 from .metrics import METRICS, CaseMetrics, Metric

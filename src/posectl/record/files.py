@@ -1,25 +1,35 @@
 """A run folder: ``summary.json``, ``trace.csv`` and ``plot.png``.
 
-The trace and the summary are written first, the figure last, so that a run whose
-plotting fails still leaves its numbers behind; each file is written atomically
-(:mod:`posectl.record.outdir`) and ``summary.json`` lists in ``missing_files`` what
-could not be written, and why.
+The trace and the summary are written first, the figure (by the views, above the
+record) last, so that a run whose plotting fails still leaves its numbers behind. Each
+file is written whole or not at all (:mod:`posectl.record.outdir`); ``summary.json``
+lists in ``missing_files`` what could not be written, and why.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from datetime import datetime
 from pathlib import Path
-from typing import Any
 
 from ..errors import ConfigError
-from .outdir import ResultFiles
+from .outdir import ResultFiles, result_files
 from .readback import check_trace_csv, read_summary
+from .summary import RunSummary
 from .trace import Trace
 
-__all__ = ["RunFiles", "default_run_dir", "load_run", "prepare_out_dir", "write_run"]
+__all__ = [
+    "PLOT",
+    "SUMMARY",
+    "TRACE",
+    "RunFiles",
+    "default_run_dir",
+    "load_run",
+    "note_missing",
+    "prepare_out_dir",
+    "write_run",
+    "write_summary",
+]
 
 SUMMARY, TRACE, PLOT = "summary.json", "trace.csv", "plot.png"
 
@@ -48,50 +58,42 @@ def prepare_out_dir(path: Path) -> Path:
     return path
 
 
-def _json_safe(value: Any) -> Any:
-    """JSON has no NaN or infinity: write null for them."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
+def write_summary(out: ResultFiles | Path, summary: RunSummary) -> Path:
+    """Write ``summary.json`` into ``out`` (atomically); returns its path."""
+    files = result_files(out)
+    files.text(SUMMARY, summary.to_json())
+    return files.folder / SUMMARY
 
 
-def summary_text(summary: dict[str, Any]) -> str:
-    """``summary.json``'s text (JSON has no NaN or infinity: null for them)."""
-    return json.dumps(_json_safe(summary), indent=2) + "\n"
-
-
-def write_run(
-    out: ResultFiles | Path, summary: dict[str, Any], trace: Trace, *, plot: bool = True
-) -> list[Path]:
-    """Write the run folder; returns the files written. A file that cannot be written
-    (a full disk, a failing plot) is recorded in ``out.missing`` and in the summary's
-    ``missing_files`` instead of losing the rest; call ``out.check()`` to raise it."""
+def write_run(out: ResultFiles | Path, summary: RunSummary, trace: Trace) -> list[Path]:
+    """Write the run folder's numbers (``trace.csv``, ``summary.json``); returns the
+    files written. A file that cannot be written (a full disk) is recorded in
+    ``out.missing`` and in the summary's ``missing_files`` instead of losing the rest
+    (``out.check()`` raises it). The figure is drawn by the caller above the record
+    (:func:`posectl.jobs.run_to_folder`)."""
     files = out if isinstance(out, ResultFiles) else ResultFiles(prepare_out_dir(out))
-    files.attempt(TRACE, trace.write_csv)
-    summary["missing_files"] = files.missing_names()
-    files.text(SUMMARY, summary_text(summary))
-    if plot:
-        from ..views.plot import plot_run
-
-        if not files.attempt(PLOT, lambda temp: plot_run(trace, summary, temp)):
-            note_missing(files, summary)
+    path = files.folder / TRACE
+    if trace.written_to(path):  # streamed while the run went
+        files.record([path])
+    elif trace.streamed is not None and trace.streamed[0] == path:
+        files.fail(path, trace.streamed[1])  # the stream failed: no half file is left
+    else:
+        files.attempt(TRACE, trace.write_csv)
+    summary.missing_files = files.missing_names()
+    files.text(SUMMARY, summary.to_json())
     return list(files.written)
 
 
-def note_missing(files: ResultFiles, summary: dict[str, Any]) -> None:
+def note_missing(files: ResultFiles, summary: RunSummary) -> None:
     """Rewrite ``summary.json`` with the files that are missing now."""
-    summary["missing_files"] = files.missing_names()
-    files.text(SUMMARY, summary_text(summary))
+    summary.missing_files = files.missing_names()
+    files.text(SUMMARY, summary.to_json())
 
 
 class RunFiles:
     """A saved run read back: its summary and trace."""
 
-    def __init__(self, summary: dict[str, Any], trace: Trace, folder: Path) -> None:
+    def __init__(self, summary: RunSummary, trace: Trace, folder: Path) -> None:
         self.summary = summary
         self.trace = trace
         self.folder = folder
@@ -104,6 +106,16 @@ def load_run(folder: Path) -> RunFiles:
     for name in (SUMMARY, TRACE):
         if not (folder / name).is_file():
             raise ConfigError(f"run folder {str(folder)!r}: no {name} (not a posectl run folder?)")
-    summary = read_summary(folder / SUMMARY)
+    read_summary(folder / SUMMARY)  # checked first: one line naming file, line, problem
     check_trace_csv(folder / TRACE)
-    return RunFiles(summary, Trace.read_csv(folder / TRACE), folder)
+    try:
+        trace = Trace.read_csv(folder / TRACE)
+    except (ValueError, StopIteration, IndexError) as exc:
+        raise ConfigError(f"{str(folder / TRACE)!r}: not a posectl trace ({exc})") from None
+    try:
+        summary = RunSummary.from_json((folder / SUMMARY).read_text(), trace)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{str(folder / SUMMARY)!r}: not valid JSON ({exc})") from None
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{str(folder / SUMMARY)!r}: not a posectl summary ({exc})") from None
+    return RunFiles(summary, trace, folder)

@@ -28,7 +28,6 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
-from .. import __version__
 from ..errors import ConfigError, PosectlError
 
 __all__ = [
@@ -330,6 +329,8 @@ class OutputFolder(ResultFiles):
         self.release()
 
     def _changed(self) -> None:
+        from .. import __version__  # here: the record sits below the package's top
+
         content = {
             "kind": self.kind,
             "version": __version__,

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from .trace import CORE_COLUMNS, MODES
+from .trace import CORE_COLUMNS, LECTURE_CSV, LECTURE_MODES
 
 __all__ = ["check_trace_csv", "read_summary"]
 
@@ -94,10 +94,10 @@ def read_summary(path: Path) -> dict[str, Any]:
     return _check_summary(content, path)
 
 
-def check_trace_csv(path: Path, modes: Sequence[str] = MODES) -> None:
+def check_trace_csv(path: Path, modes: Sequence[str] = LECTURE_MODES) -> None:
     """Check ``trace.csv`` row by row (nothing is kept: a long trace costs no memory
-    here), before the trace is read; ``modes`` are the names the ``mode`` column may
-    hold."""
+    here), before the trace is read; ``modes`` are the names the ``mode`` column of the
+    lecture's layout may hold (another controller's trace names its own)."""
     try:
         with path.open(newline="", encoding="utf-8-sig") as stream:
             _check_rows(csv.reader(stream), path, tuple(modes))
@@ -116,12 +116,15 @@ def _check_rows(reader: Any, path: Path, modes: tuple[str, ...]) -> None:
     header = next(reader, None)
     if header is None:
         raise ConfigError(f"{_where(path)}: empty; expected a header and one row per step")
-    if tuple(header[: len(CORE_COLUMNS)]) != CORE_COLUMNS:
-        raise ConfigError(
-            f"{_where(path, 1)}: not a posectl trace header; expected it to start with "
-            + ",".join(CORE_COLUMNS[:4])
-            + ",…"
-        )
+    lecture = [name for name, _ in LECTURE_CSV]
+    if header[: len(lecture)] != lecture:
+        if not all(name in header for name in CORE_COLUMNS):
+            raise ConfigError(
+                f"{_where(path, 1)}: not a posectl trace header; expected it to start with "
+                + ",".join(lecture[:4])
+                + ",…"
+            )
+        modes = ()  # another controller's trace: its own mode names
     columns = tuple(header)
     mode_index = columns.index("mode")
     rows = 0
@@ -136,7 +139,7 @@ def _check_rows(reader: Any, path: Path, modes: tuple[str, ...]) -> None:
             )
         for index, text in enumerate(row):
             if index == mode_index:
-                if text not in modes:
+                if (text not in modes) if modes else not text.strip():
                     raise ConfigError(
                         f"{_where(path, line)}: mode {text!r} is not one of {', '.join(modes)}"
                     )

@@ -26,7 +26,8 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .outdir import commit, os_cause, temp_path
+from . import outdir
+from .outdir import os_cause, temp_path
 
 __all__ = ["CHUNK", "KEEP", "TraceSpool"]
 
@@ -172,7 +173,7 @@ class TraceSpool:
             self._close()
             if self.error:
                 raise OSError(self.error)
-            commit(self.temp, self.path)
+            outdir.commit(self.temp, self.path)  # (looked up here: tests replace it)
         except OSError as exc:
             self._fail(exc)
             return False
