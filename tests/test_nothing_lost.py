@@ -800,3 +800,50 @@ def test_overwrite_keeps_the_earlier_result_when_the_run_cannot_start(
     assert {name: digest(folder / name) for name in before} == before
     status, _, err = run_cli(["run", *KINEMATIC, "--out", str(folder)], capsys)
     assert status == 2 and "holds an earlier posectl run result" in one_error(err)
+
+
+def test_a_long_run_streams_its_trace_and_keeps_a_thinned_copy(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # 2 ms steps: ~5 800 rows, two chunks; a small KEEP makes the copy in memory thin
+    from posectl import load_config
+    from posectl.jobs import run, run_to_folder
+    from posectl.record import spool
+
+    monkeypatch.setattr(spool, "KEEP", 1000)
+    config = load_config(overrides={"run": {"backend": "kinematic"}, "kinematic": {"dt": 0.002}})
+    job = run_to_folder(config, tmp_path / "run")
+    plain = run(config)  # the same run, its trace kept whole in memory
+    plain.trace.write_csv(tmp_path / "plain.csv")
+    assert job.result.steps == plain.steps > spool.CHUNK
+    assert (tmp_path / "run" / "trace.csv").read_bytes() == (tmp_path / "plain.csv").read_bytes()
+    kept = job.result.trace
+    assert len(kept) < len(plain.trace) / 2
+    assert kept["t"][-1] == plain.trace["t"][-1]  # the end in full
+    assert job.summary.path_length_m == pytest.approx(plain.trace.path_length(), rel=1e-12)
+    assert job.summary.max_wheel_speed_rad_s == plain.trace.max_wheel_speed()
+    assert (tmp_path / "run" / "plot.png").stat().st_size > 0
+    assert_whole(tmp_path / "run")
+
+
+def test_sigterm_on_a_long_run_keeps_the_streamed_trace(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    process = subprocess.Popen(
+        [*POSECTL, "run", *KINEMATIC, "--goal", "100000,0,0", "--time-limit", "50000",
+         "--max-steps", "1000001", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert process.stderr is not None
+    for _ in range(2):  # the second progress line: seconds into the run, chunks written
+        line = process.stderr.readline()
+        assert line.startswith("posectl: kinematic t "), line
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert "posectl: terminated (SIGTERM); wheels stopped" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["detail"] == "terminated (SIGTERM)"
+    rows = (out / "trace.csv").read_text().count("\n") - 1
+    assert summary["steps"] <= rows <= summary["steps"] + 1  # every step recorded
+    assert rows > 4096  # more than one chunk
+    assert_whole(out)
