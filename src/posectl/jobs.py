@@ -131,7 +131,7 @@ def run(
     plant = make_backend(config) if backend is None else backend
     try:
         scene_goal = plant.scene_goal()
-        return drive(
+        result = drive(
             plant,
             make_controller(config, plant.robot),
             config.goal if scene_goal is None else None,
@@ -142,6 +142,8 @@ def run(
             on_step=on_step,
             trace_file=trace_file,
         )
+        result.config = config.to_dict()  # what it ran with, for its display
+        return result
     finally:
         if owned:
             plant.close()
@@ -228,6 +230,12 @@ class FolderRun:
     folder: Path
     files: list[Path]
     missing: dict[str, str]
+
+    def _repr_html_(self) -> str:
+        """How a notebook shows the run: its summary as written and its figure."""
+        from .views.notebook import run_html
+
+        return run_html(self.result.trace, self.summary)
 
     @property
     def exit_status(self) -> int:

@@ -109,6 +109,13 @@ class RunResult:
     exception : BaseException or None
         The unexpected exception that ended the run (reason ``error``), for callers
         who want to re-raise it.
+    config : dict
+        The effective configuration it ran with (``Config.to_dict``) where the caller
+        knows it (:func:`posectl.run` sets it), for the summary a notebook shows; {}
+        when not known.
+
+    In a notebook the result shows itself: its headline, key numbers and figure
+    (``_repr_html_``).
     """
 
     reason: str
@@ -124,6 +131,7 @@ class RunResult:
     detail: str = ""
     wall_time_s: float = 0.0
     exception: BaseException | None = field(default=None, repr=False)
+    config: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def reached(self) -> bool:
@@ -139,6 +147,17 @@ class RunResult:
     def heading_error(self) -> float:
         """Absolute wrapped heading error at the end, radians."""
         return float(end_errors(self.final.as_row(), self.goal.as_row())[1][0])
+
+    def _repr_html_(self) -> str:
+        """How a notebook shows the run: :func:`posectl.views.notebook.run_html` of its
+        summary and trace (the views draw; the result only hands itself over)."""
+        from .record.summary import summarize
+        from .views.notebook import run_html
+
+        control = self.config.get("control") or {}
+        summary = summarize(self, formulation=str(control.get("formulation", "?")),
+                            config=self.config, version="")  # fmt: skip
+        return run_html(self.trace, summary)
 
 
 @dataclass

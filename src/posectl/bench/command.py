@@ -28,7 +28,8 @@ from .settings import named_variants
 if TYPE_CHECKING:
     from ..record.outdir import ResultFiles
     from .aggregate import SettingAggregate
-    from .execute import BenchResult, CaseResult
+    from .execute import BenchResult
+    from .metrics import CaseResult
 
 __all__ = ["bench_command", "command_line_overrides"]
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-import re
 import signal
 import time
 from collections.abc import Callable, Sequence
@@ -28,18 +27,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..backends import make_backend
 from ..cases import Case
 from ..config import Config
 from ..errors import PosectlError
-from ..geometry import Pose
 from ..guards import quiet_numerics
 from ..jobs import run
 from ..record.trace import Trace
 from .hygiene import die_with_parent
-from .metrics import CaseMetrics, measure, measure_trace
+from .metrics import CaseResult, measure, measure_trace
+from .report import unique_safe_names
 from .settings import BenchSetting
 from .suites import Suite
 from .timing import TimedBackend
@@ -54,8 +52,6 @@ __all__ = [
     "default_jobs",
     "run_bench",
     "run_case",
-    "safe_name",
-    "unique_safe_names",
 ]
 
 
@@ -83,40 +79,6 @@ class CaseTask:
     case: Case
     config: Config
     trace_dir: Path | None = None
-
-
-@dataclass(frozen=True)
-class CaseResult:
-    """The outcome of one case under one setting.
-
-    Attributes
-    ----------
-    setting : str
-        The setting's label.
-    case : Case
-        The case.
-    metrics : CaseMetrics
-        What the run did.
-    path : ndarray
-        The ground-truth path, N x 2, metres (for the suite plots).
-    start, goal : Pose
-        What the run used: the ground-truth pose after the reset, and the goal it
-        drove to. They are the case's own (to the simulator's precision) unless the
-        scene defines the goal (``[coppeliasim] goal_object``).
-    files : tuple of Path
-        The run's files written (with ``trace_dir``).
-    missing : tuple of (Path, str)
-        The run's files that could not be written, with the cause.
-    """
-
-    setting: str
-    case: Case
-    metrics: CaseMetrics
-    path: NDArray[np.float64]
-    start: Pose
-    goal: Pose
-    files: tuple[Path, ...] = ()
-    missing: tuple[tuple[Path, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -152,31 +114,16 @@ class BenchResult:
         """The results of the setting labelled ``label``, in case order."""
         return [result for result in self.results if result.setting == label]
 
+    def _repr_html_(self) -> str:
+        """How a notebook shows the bench: every setting's numbers side by side and the
+        histograms (:func:`posectl.bench.plots.bench_html`)."""
+        from .plots import bench_html
+
+        return bench_html(self)
+
 
 ProgressCallback = Callable[[CaseResult, int, int], None]
 """Called with (the result just finished, results done, results in all)."""
-
-
-def safe_name(text: str) -> str:
-    """``text`` made safe as a file or folder name (letters, digits, ``._=+-``)."""
-    return re.sub(r"[^A-Za-z0-9._=+-]+", "_", text).strip(".") or "_"
-
-
-def unique_safe_names(texts: Sequence[str]) -> list[str]:
-    """:func:`safe_name` of each text, made unique (compared case-blind, as some file
-    systems do) by a suffix ``-2``, ``-3``, ...: cases ``a/b`` and ``a_b`` get folders
-    ``a_b`` and ``a_b-2`` instead of one overwriting the other."""
-    taken: set[str] = set()
-    names = []
-    for text in texts:
-        name = base = safe_name(text)
-        index = 1
-        while name.lower() in taken:
-            index += 1
-            name = f"{base}-{index}"
-        taken.add(name.lower())
-        names.append(name)
-    return names
 
 
 def available_cores() -> int:

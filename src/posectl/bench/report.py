@@ -23,6 +23,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -30,8 +32,7 @@ from .. import __version__
 from ..geometry import Pose
 from ..record.outdir import ResultFiles, result_files
 from ..record.summary import _json_safe
-from .aggregate import SettingAggregate
-from .execute import BenchResult, unique_safe_names
+from .aggregate import BenchRecord, SettingAggregate
 from .metrics import METRICS, CaseMetrics, Metric
 from .settings import BenchSetting, differences
 
@@ -45,6 +46,8 @@ __all__ = [
     "case_records",
     "external_notes",
     "markdown_report",
+    "safe_name",
+    "unique_safe_names",
     "setting_file_names",
     "setting_rows",
     "write_bench",
@@ -59,6 +62,28 @@ _POSE_COLUMNS = ("start_x", "start_y", "start_yaw_deg", "goal_x", "goal_y", "goa
 _RUN_POSE_COLUMNS = tuple(f"run_{name}" for name in _POSE_COLUMNS)
 
 
+def safe_name(text: str) -> str:
+    """``text`` made safe as a file or folder name (letters, digits, ``._=+-``)."""
+    return re.sub(r"[^A-Za-z0-9._=+-]+", "_", text).strip(".") or "_"
+
+
+def unique_safe_names(texts: Sequence[str]) -> list[str]:
+    """:func:`safe_name` of each text, made unique (compared case-blind, as some file
+    systems do) by a suffix ``-2``, ``-3``, ...: cases ``a/b`` and ``a_b`` get folders
+    ``a_b`` and ``a_b-2`` instead of one overwriting the other."""
+    taken: set[str] = set()
+    names = []
+    for text in texts:
+        name = base = safe_name(text)
+        index = 1
+        while name.lower() in taken:
+            index += 1
+            name = f"{base}-{index}"
+        taken.add(name.lower())
+        names.append(name)
+    return names
+
+
 def setting_file_names(settings: tuple[BenchSetting, ...]) -> dict[str, str]:
     """``{label: name}``: a file-safe name per setting, unique even when two labels
     differ only in characters a file name cannot hold."""
@@ -66,7 +91,7 @@ def setting_file_names(settings: tuple[BenchSetting, ...]) -> dict[str, str]:
     return dict(zip(labels, unique_safe_names(labels), strict=True))
 
 
-def case_records(bench: BenchResult) -> list[dict[str, Any]]:
+def case_records(bench: BenchRecord) -> list[dict[str, Any]]:
     """One flat record per (setting, case), in result order (NaN where undefined)."""
     records = []
     for result in bench.results:
@@ -119,7 +144,7 @@ def _write_json(path: Path, content: Any) -> None:
     path.write_text(json.dumps(_json_safe(content), indent=2, ensure_ascii=False) + "\n")
 
 
-def _backends(bench: BenchResult) -> list[str]:
+def _backends(bench: BenchRecord) -> list[str]:
     return sorted({setting.config.run.backend for setting in bench.settings})
 
 
@@ -159,7 +184,7 @@ def _differences_text(setting: BenchSetting) -> str:
     return ", ".join(f"{key} = {json.dumps(value)}" for key, value in changed.items())
 
 
-def external_notes(bench: BenchResult) -> list[str]:
+def external_notes(bench: BenchRecord) -> list[str]:
     """A sentence per setting whose simulator lives outside this process (its cases
     ran one at a time, whatever the number of jobs)."""
     return [
@@ -171,7 +196,7 @@ def external_notes(bench: BenchResult) -> list[str]:
 
 
 def markdown_report(
-    bench: BenchResult,
+    bench: BenchRecord,
     aggregates: list[SettingAggregate],
     figures: list[Path] | None = None,
 ) -> str:
@@ -232,7 +257,7 @@ def markdown_report(
 
 def write_bench(
     out: ResultFiles | Path,
-    bench: BenchResult,
+    bench: BenchRecord,
     aggregates: list[SettingAggregate],
     *,
     figures: list[Path] | None = None,
