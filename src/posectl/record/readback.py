@@ -120,9 +120,9 @@ def _check_rows(reader: Any, path: Path, modes: tuple[str, ...]) -> None:
     if header[: len(lecture)] != lecture:
         if not all(name in header for name in CORE_COLUMNS):
             raise ConfigError(
-                f"{_where(path, 1)}: not a posectl trace header; expected it to start with "
-                + ",".join(lecture[:4])
-                + ",…"
+                f"{_where(path, 1)}: not a posectl trace (unexpected header; expected "
+                + ", ".join(lecture[:4])
+                + ", …)"
             )
         modes = ()  # another controller's trace: its own mode names
     columns = tuple(header)
