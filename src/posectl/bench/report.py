@@ -47,9 +47,9 @@ __all__ = [
     "external_notes",
     "markdown_report",
     "safe_name",
-    "unique_safe_names",
     "setting_file_names",
     "setting_rows",
+    "unique_safe_names",
     "write_bench",
 ]
 
