@@ -22,7 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from posectl import load_config
-from posectl.control.lecture import FORMULATIONS, LectureController
+from posectl.control.contract import Controller
+from posectl.control.lecture import FORMULATIONS
 from posectl.jobs import make_controller
 
 
@@ -42,7 +43,7 @@ def poses(count: int, seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.fl
 
 
 def time_per_robot_step_us(
-    controller: LectureController,
+    controller: Controller,
     at: NDArray[np.float64],
     goals: NDArray[np.float64],
     batch: int,

@@ -210,7 +210,7 @@ def _print_summary(run: RunSummary, out: Path) -> None:
     head = "[green]reached the goal[/]" if reached else f"[red]not reached: {run.reason}[/]"
     console.out.print(
         f"posectl: {head} in {run.time_s:.2f} s ({run.steps} steps) on "
-        f"{run.backend}, formulation {run.formulation}",
+        f"{run.backend}, {run.controller_label}",
         markup=True,  # the colours; the reason and names are posectl's own words
     )
     if run.detail and not reached:

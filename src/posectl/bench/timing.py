@@ -37,6 +37,8 @@ class TimedBackend(Backend):
         self.dt = inner.dt
         self.in_process = inner.in_process
         self.max_robots = inner.max_robots
+        self.wheel_accel_limit_rad_s2 = inner.wheel_accel_limit_rad_s2
+        self.response_lag_s = inner.response_lag_s
         self._mark = time.perf_counter()
         self._total = 0.0
         self._count = 0

@@ -90,6 +90,11 @@ class ModelFacts:
         Upper end of the wheel servos' target range, rad/s.
     max_wheel_torque : float
         The wheel servos' torque limit, N m.
+    max_wheel_accel : float
+        The wheels' acceleration at that torque when the robot speeds up straight,
+        rad/s^2: tau / (m R^2 / 2 + I), with I a wheel's moment about its axle plus its
+        armature (damping, the caster and rolling friction make the measured figure
+        about 5 % lower: 23.5 rad/s^2 against 24.65 with the shipped model).
     """
 
     mass: float
@@ -97,18 +102,26 @@ class ModelFacts:
     half_track: float
     max_wheel_speed: float
     max_wheel_torque: float
+    max_wheel_accel: float
 
     @classmethod
     def of(cls, model: mujoco.MjModel) -> ModelFacts:
         """Measure ``model`` (compiled): masses, tyre size, wheel positions, actuators."""
         right = model.body("right_wheel").pos
         left = model.body("left_wheel").pos
+        mass = float(mujoco.mj_getTotalmass(model))
+        radius = float(model.geom("right_tyre").size[0])
+        torque = float(model.actuator("right_motor").forcerange[1])
+        # A tyre's largest principal moment is the one about its axle.
+        axle = float(np.max(model.body("right_wheel").inertia))
+        axle += float(model.dof_armature[model.joint("right_wheel").dofadr[0]])
         return cls(
-            mass=float(mujoco.mj_getTotalmass(model)),
-            wheel_radius=float(model.geom("right_tyre").size[0]),
+            mass=mass,
+            wheel_radius=radius,
             half_track=float(np.linalg.norm(left - right)) / 2.0,
             max_wheel_speed=float(model.actuator("right_motor").ctrlrange[1]),
-            max_wheel_torque=float(model.actuator("right_motor").forcerange[1]),
+            max_wheel_torque=torque,
+            max_wheel_accel=torque / (mass * radius * radius / 2.0 + axle),
         )
 
 
@@ -173,6 +186,9 @@ class MujocoBackend(SingleRobotBackend):
         if max_wheel_speed is not None:
             self.model.actuator_ctrlrange[:] = (-max_wheel_speed, max_wheel_speed)
         self.facts = ModelFacts.of(self.model)
+        self.wheel_accel_limit_rad_s2 = self.facts.max_wheel_accel
+        # The servos ramp the wheel speed through the period, at most at that limit.
+        self.response_lag_s = 0.5 * dt
         self.robot = DiffDriveRobot(
             "Pioneer P3DX (MuJoCo model)",
             self.facts.wheel_radius,
@@ -300,6 +316,7 @@ class MujocoBackend(SingleRobotBackend):
                 "half_track_m": facts.half_track,
                 "max_wheel_speed_rad_s": facts.max_wheel_speed,
                 "max_wheel_torque_Nm": facts.max_wheel_torque,
+                "max_wheel_accel_rad_s2": facts.max_wheel_accel,
             },
             "mujoco_version": mujoco.__version__,
         }
