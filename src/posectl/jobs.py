@@ -50,6 +50,7 @@ from .record.files import PLOT, TRACE, default_run_dir, note_missing, write_run
 from .record.outdir import OutputFolder
 from .record.summary import RunSummary, summarize
 from .robot import DiffDriveRobot
+from .version import __version__
 
 __all__ = [
     "FolderRun",
@@ -244,8 +245,6 @@ def run_batch(
 
 def summary_of(result: RunResult, config: Config, warnings: list[str] | None = None) -> RunSummary:
     """The summary of ``result`` run with ``config``."""
-    from . import __version__
-
     return summarize(
         result,
         formulation=config.control.formulation,

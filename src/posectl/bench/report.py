@@ -28,10 +28,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
 from ..geometry import Pose
 from ..record.outdir import ResultFiles, result_files
 from ..record.summary import _json_safe
+from ..version import __version__
 from .aggregate import BenchRecord, SettingAggregate
 from .metrics import METRICS, CaseMetrics, Metric
 from .settings import BenchSetting, differences

@@ -17,8 +17,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..control.lecture import LECTURE_CSV, LECTURE_MODES
 from ..errors import ConfigError
-from .trace import CORE_COLUMNS, LECTURE_CSV, LECTURE_MODES
+from .trace import CORE_COLUMNS
 
 __all__ = ["check_trace_csv", "read_summary"]
 

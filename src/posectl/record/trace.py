@@ -9,8 +9,8 @@ Every trace has the :data:`CORE_COLUMNS`; the controller's own columns
 kept as a small int and named by the controller's ``modes``.
 
 The CSV file's columns are the trace's, unless a layout says otherwise: the lecture
-controller's ``trace.csv`` keeps the layout it always had (:data:`LECTURE_CSV`), and
-reading such a file maps it back.
+controller's ``trace.csv`` keeps the layout it always had (its
+:data:`~posectl.control.lecture.LECTURE_CSV`), and reading such a file maps it back.
 """
 
 from __future__ import annotations
@@ -18,17 +18,19 @@ from __future__ import annotations
 import csv
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..control.lecture import LECTURE_CSV, LECTURE_MODES
+from ..geometry import wrap_angles
 from ..robot import DiffDriveRobot
-from .spool import CHUNK, TraceSpool
+from .spool import CHUNK as SPOOL_CHUNK
+from .spool import TraceSpool
 
 __all__ = [
     "CORE_COLUMNS",
-    "LECTURE_CSV",
-    "LECTURE_MODES",
     "BatchTrace",
     "Trace",
     "path_deviation",
@@ -46,22 +48,6 @@ CORE_COLUMNS = (
     "mode",  # the controller's regime (an index into its modes)
 )  # fmt: skip
 """The columns every trace has, in order."""
-
-LECTURE_MODES = ("translate", "rotate", "reached", "stop")
-"""The lecture controller's modes: the names in the ``mode`` column of its trace.csv."""
-
-LECTURE_CSV: tuple[tuple[str, str], ...] = (
-    ("t", "t"), ("x", "x"), ("y", "y"), ("yaw", "yaw"),
-    ("e_x", "e_x"), ("e_y", "e_y"), ("e_yaw", "e_yaw"), ("theta", "theta"),
-    ("xc_dot", "xc_dot"), ("yc_dot", "yc_dot"), ("yawc_dot", "yawc_dot"),
-    ("v", "v_gen"), ("omega", "omega_gen"),  # the generator's v, omega (before normalization)
-    ("phi_r", "phi_r"), ("phi_l", "phi_l"), ("phi_r_n", "phi_r_n"), ("phi_l_n", "phi_l_n"),
-    ("mode", "mode"),
-)  # fmt: skip
-"""The lecture's ``trace.csv`` layout, (CSV header, trace column) in order, as it has
-always been written; the backend's columns follow. Its ``v``/``omega`` are the velocity
-generator's (the trace's ``v_gen``/``omega_gen``), not the sent ones: those are the
-forward kinematics of ``phi_r_n``/``phi_l_n`` (:meth:`Trace.sent_velocity`)."""
 
 
 class Trace:
@@ -256,16 +242,34 @@ class Trace:
         return float(max(np.max(np.abs(self["phi_r_n"])), np.max(np.abs(self["phi_l_n"]))))
 
 
+class StepCommand(Protocol):
+    """What :class:`BatchTrace` reads from a controller's command (``Command``)."""
+
+    @property
+    def wheels(self) -> Array: ...
+    @property
+    def v(self) -> Array: ...
+    @property
+    def omega(self) -> Array: ...
+    @property
+    def mode(self) -> NDArray[np.int8]: ...
+    @property
+    def columns(self) -> Mapping[str, Array]: ...
+
+
 class BatchTrace:
     """The traces of N robots recorded together: one row of N values per step.
 
-    Robot ``i``'s trace is the first ``lengths[i]`` rows of its column (every robot
-    starts at step 0; the loop stops counting a robot's rows once it has ended).
+    A step is kept as it came (references to the loop's arrays, which nobody changes
+    afterwards) and moved into the columns every :attr:`CHUNK` steps, a whole block of
+    rows at once: recording costs next to nothing per step, whatever N. Robot ``i``'s
+    trace is the first ``lengths[i]`` rows of its column (every robot starts at step 0;
+    a robot's rows stop counting once it has ended).
 
     Parameters
     ----------
-    n : int
-        Number of robots.
+    goals : ndarray (N, 3)
+        The robots' goals (m, m, rad): the error columns are computed against them.
     extra_columns, modes, csv_layout
         As for :class:`Trace`.
     stream_to : Path or None
@@ -274,64 +278,123 @@ class BatchTrace:
         trace then holds a thinned copy (:attr:`Trace.streamed`).
     """
 
+    CHUNK = 256
+
     def __init__(
         self,
-        n: int,
+        goals: Array,
         extra_columns: Sequence[str] = (),
         *,
         modes: Sequence[str] = LECTURE_MODES,
         csv_layout: Sequence[tuple[str, str]] | None = None,
         stream_to: Path | None = None,
     ) -> None:
-        self.n = n
+        self.n = len(goals)
+        self.goals = goals
         self.columns: tuple[str, ...] = CORE_COLUMNS + tuple(
             name for name in extra_columns if name not in CORE_COLUMNS
         )
         self.mode_names = tuple(modes)
         self.csv_layout = tuple(csv_layout) if csv_layout is not None else None
         self._data = {
-            name: np.zeros((16, n), dtype=np.int8 if name == "mode" else float)
+            name: np.zeros((self.CHUNK, self.n), dtype=np.int8 if name == "mode" else float)
             for name in self.columns
         }
-        self._rows = 0
-        self.lengths = np.zeros(n, dtype=np.int64)
+        self._rows = 0  # rows moved into the columns
+        self._pending: list[
+            tuple[float, Array, StepCommand, Mapping[str, Array], NDArray[np.bool_]]
+        ] = []
+        self._lengths = np.zeros(self.n, dtype=np.int64)
         self._offset = 0  # rows already streamed
         self._spool: TraceSpool | None = None
         self._streamed: Trace | None = None
         if stream_to is not None:
-            if n != 1:
+            if self.n != 1:
                 raise ValueError("only the trace of one robot can be streamed")
             layout = Trace(self.columns, modes=modes, csv_layout=csv_layout)._layout()
             truth = ("x_true", "y_true") if "x_true" in self.columns else ("x", "y")
             self._spool = TraceSpool(stream_to, layout, self.mode_names, truth=truth)
 
-    def record(self, values: Mapping[str, object], live: NDArray[np.bool_]) -> None:
-        """Append one step: ``values`` by column (arrays of shape (N,) or scalars); the
-        row counts for the robots in ``live``."""
-        if self._rows == len(self._data["t"]):
+    def record(
+        self,
+        t: float,
+        poses: Array,
+        command: StepCommand,
+        extras: Mapping[str, Array],
+        live: NDArray[np.bool_],
+    ) -> None:
+        """Append one step at time ``t`` (s): the localized ``poses`` (N, 3), what was
+        commanded, the backend's ``extras``; the row counts for the robots in ``live``."""
+        self._pending.append((t, poses, command, extras, live))
+        if len(self._pending) >= self.CHUNK:
+            self._flush()
+
+    def _flush(self) -> None:
+        pending, self._pending = self._pending, []
+        if not pending:
+            return
+        first, count = self._rows, len(pending)
+        if first + count > len(self._data["t"]):
             for name, column in self._data.items():
-                grown = np.zeros((2 * len(column), self.n), dtype=column.dtype)
-                grown[: self._rows] = column
+                grown = np.zeros((2 * (first + count), self.n), dtype=column.dtype)
+                grown[:first] = column
                 self._data[name] = grown
-        row = self._rows
-        for name in self.columns:
-            self._data[name][row] = values[name]
-        self._rows += 1
-        self.lengths[live] = self._offset + self._rows
-        if self._spool is not None and self._rows == CHUNK:
+        rows = slice(first, first + count)
+        data = self._data
+        n = self.n
+
+        def block(values: list[NDArray[Any]], *shape: int) -> NDArray[Any]:
+            """K arrays of shape (N, ...) as one (K, N, ...) array (concatenate is the
+            cheapest way to join many small arrays)."""
+            return np.concatenate(values).reshape(count, n, *shape)
+
+        poses = block([step[1] for step in pending], 3)
+        commands = [step[2] for step in pending]
+        x, y, yaw = poses[..., 0], poses[..., 1], poses[..., 2]
+        data["t"][rows] = np.array([step[0] for step in pending])[:, None]
+        data["x"][rows], data["y"][rows], data["yaw"][rows] = x, y, yaw
+        data["e_x"][rows] = self.goals[:, 0] - x
+        data["e_y"][rows] = self.goals[:, 1] - y
+        data["e_yaw"][rows] = wrap_angles(self.goals[:, 2] - yaw)
+        wheels = block([command.wheels for command in commands], 2)
+        data["phi_r_n"][rows], data["phi_l_n"][rows] = wheels[..., 0], wheels[..., 1]
+        data["v"][rows] = block([command.v for command in commands])
+        data["omega"][rows] = block([command.omega for command in commands])
+        data["mode"][rows] = block([command.mode for command in commands])
+        for name in self.columns[len(CORE_COLUMNS) :]:
+            data[name][rows] = block(
+                [
+                    step[2].columns[name] if name in step[2].columns else step[3][name]
+                    for step in pending
+                ]
+            )
+        lives = block([step[4] for step in pending])
+        seen = lives.any(axis=0)
+        last = count - 1 - np.argmax(lives[::-1], axis=0)
+        self._lengths[seen] = self._offset + first + last[seen] + 1
+        self._rows += count
+        if self._spool is not None and self._rows >= SPOOL_CHUNK:
             self._spill()
 
     def _spill(self) -> None:
+        """Stream the rows in the columns to the file and start the columns afresh."""
         assert self._spool is not None
         self._spool.take({name: column[: self._rows, 0] for name, column in self._data.items()})
         self._offset += self._rows
         self._rows = 0
 
+    @property
+    def lengths(self) -> NDArray[np.int64]:
+        """Rows per robot."""
+        self._flush()
+        return self._lengths
+
     def trace(self, index: int) -> Trace:
         """Robot ``index``'s trace."""
+        self._flush()
         if self._spool is not None:
             return self._streamed_trace()
-        length = int(self.lengths[index])
+        length = int(self._lengths[index])
         return Trace.from_columns(
             {name: column[:length, index] for name, column in self._data.items()},
             modes=self.mode_names,
@@ -343,7 +406,7 @@ class BatchTrace:
         spool = self._spool
         assert spool is not None
         if self._streamed is None:
-            self._rows = int(self.lengths[0]) - self._offset  # rows of the robot, not after
+            self._rows = max(0, int(self._lengths[0]) - self._offset)  # the robot's rows
             if self._rows > 0:
                 self._spill()
             written = spool.finish()
