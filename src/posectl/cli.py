@@ -23,7 +23,15 @@ from . import console
 from .cli_doctor import doctor_command
 from .config import Config, RunSettings
 from .console import ProgressLine
-from .errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, BackendError, PosectlError
+from .errors import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    BackendError,
+    ConfigError,
+    PosectlError,
+    Terminated,
+)
 from .geometry import wrap_angle
 from .options import SCENE_OPTIONS, build_config, config_options, options_of
 from .version import __version__
@@ -54,8 +62,14 @@ def cli() -> None:
 @config_options
 @click.option("--realtime", is_flag=True, default=None,
               help="Pace an embedded simulator to the wall clock, for watching.")  # fmt: skip
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
-              help="Results folder. Default: a new timestamped folder under runs/.")  # fmt: skip
+@click.option("--out", "out_dir", type=str, default=None,
+              help="Results folder: new or empty (docs/results.md). Default: a new "
+              "timestamped folder under runs/.")  # fmt: skip
+@click.option(
+    "--overwrite",
+    is_flag=True,
+    help="Replace an earlier posectl result in --out (only the files it wrote).",
+)
 @click.option("--strict", is_flag=True, help="Refuse gains outside the law's safe range.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress and no summary; errors only.")
 @click.option("--animate", is_flag=True,
@@ -66,7 +80,8 @@ def cli() -> None:
 def run_command(
     config_file: Path | None,
     realtime: bool | None,
-    out_dir: Path | None,
+    out_dir: str | None,
+    overwrite: bool,
     strict: bool,
     quiet: bool,
     animate: bool,
@@ -80,12 +95,21 @@ def run_command(
     130 interrupted.
     """
     from .cli_viz import Watch
+    from .guards import check_step_budget, distance_warnings, unused_option_warnings
     from .jobs import run_to_folder
+    from .options import CONFIG_OPTIONS
+    from .record.files import default_run_dir, note_missing
+    from .record.outdir import OutputFolder
 
     watch = Watch(animate, show, quiet)
     extra = {"run": {"realtime": True}} if realtime or watch.realtime else None
     config = build_config(config_file, values, extra)
-    notes = []
+    check_step_budget(config)
+    notes = distance_warnings(config) + unused_option_warnings(
+        config.run.backend, values, [(o.flag, o.param, o.section) for o in CONFIG_OPTIONS]
+    )
+    if notes and strict:
+        raise ConfigError(f"refused (--strict): {notes[0]}")
     if (
         config.run.backend == "coppeliasim"
         and not config.coppeliasim.place_robot
@@ -107,16 +131,24 @@ def run_command(
             progress.update(step)
             watch.update(step)
 
-        job = run_to_folder(
-            config, out_dir, strict=strict, notes=notes, before=before, on_step=on_step
-        )
-    result, summary, out = job.result, job.summary, job.folder
-    if not quiet:
-        _print_summary(summary, out)
-    watch.finish(out, summary, result.trace)
+        # The folder is claimed (checked, locked) before any work: nothing runs for nothing.
+        with OutputFolder.claim(
+            default_run_dir() if out_dir is None else out_dir, kind="run", overwrite=overwrite
+        ) as folder:
+            job = run_to_folder(
+                config, folder, strict=strict, notes=notes, before=before, on_step=on_step
+            )
+            result, summary, out = job.result, job.summary, job.folder
+            if not quiet:
+                _print_summary(summary, out)
+            watch.finish(folder, summary, result.trace)
+            if folder.missing:
+                note_missing(folder, summary)
+                folder.check()  # one line naming the file and the cause, exit 2
     if result.reason == "interrupted":
         console.err.print(
-            f"posectl: interrupted; wheels stopped, results written to {out}", markup=False
+            f"posectl: {_interrupted_by(result.detail)}; wheels stopped, results written to {out}",
+            markup=False,
         )
     elif isinstance(result.exception, BackendError):
         raise BackendError(f"{result.exception} (results written to {out})")
@@ -125,6 +157,12 @@ def run_command(
             f"posectl: error: {result.detail} (results written to {out})", markup=False
         )
     return job.exit_status
+
+
+def _interrupted_by(detail: str) -> str:
+    """ "interrupted" (Ctrl-C), or "terminated (SIGTERM)"."""
+    sigterm = str(Terminated())
+    return sigterm if detail == sigterm else "interrupted"
 
 
 class _Progress(ProgressLine):
@@ -174,6 +212,7 @@ def _print_summary(run: RunSummary, out: Path) -> None:
     console.out.print(
         f"posectl: {head} in {run.time_s:.2f} s ({run.steps} steps) on "
         f"{run.backend}, {run.controller_label}",
+        markup=True,  # the colours; the reason and names are posectl's own words
     )
     if run.detail and not reached:
         console.out.print(f"  {run.detail}", markup=False)
@@ -235,15 +274,16 @@ def config_command(config_file: Path | None, **values: Any) -> int:
 @cli.command("plot")
 @click.argument("run_dir", type=click.Path(path_type=Path))
 @click.option("--output", "-o", type=click.Path(path_type=Path), default=None,
-              help="Image to write. Default: RUN_DIR/plot.png.")  # fmt: skip
+              help="Image file to write (.png, .pdf, .svg, ...) or a folder for "
+              "plot.png. Default: RUN_DIR/plot.png.")  # fmt: skip
 def plot_command(run_dir: Path, output: Path | None) -> int:
-    """Redraw the figure of a saved run folder (path, errors, wheel speeds, v and ω)."""
-    from .record.files import PLOT, load_run
-    from .views.plot import plot_run
+    """Redraw the figure of a saved run folder (path, errors, wheel speeds, v and ω).
 
-    saved = load_run(run_dir)
-    target = output or run_dir / PLOT
-    plot_run(saved.trace, saved.summary, target)
+    -o may be an image file (its suffix names the format: .png, .pdf, .svg, ...) or an
+    existing folder (plot.png inside)."""
+    from .cli_viz import plot_saved_run
+
+    target = plot_saved_run(run_dir, output)
     console.out.print(f"posectl: wrote {target}", markup=False)
     return EXIT_OK
 
@@ -263,8 +303,10 @@ cli.add_command(sweep_command())
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``posectl`` console command; returns the exit status."""
+    from .guards import quiet_numerics
+
     try:
-        with console.library_warnings():
+        with console.library_warnings(), quiet_numerics():
             status = cli.main(args=list(argv) if argv is not None else None,
                               prog_name="posectl", standalone_mode=False)  # fmt: skip
     except click.exceptions.UsageError as exc:
@@ -276,8 +318,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PosectlError as exc:
         console.err.print(f"posectl: error: {exc}", markup=False)
         return exc.exit_code
-    except KeyboardInterrupt:
-        console.err.print("posectl: interrupted")
+    except KeyboardInterrupt as interrupt:
+        console.err.print(f"posectl: {interrupt or 'interrupted'}")
         return EXIT_INTERRUPTED
     return int(status or 0)
 

@@ -19,12 +19,13 @@ if TYPE_CHECKING:
     from .backends.base import Backend
     from .config import Config
     from .loop import LoopStep
+    from .record.outdir import ResultFiles
     from .record.summary import RunSummary
     from .record.trace import Trace
     from .views.animate import AnimationResult
     from .views.live import LiveView
 
-__all__ = ["Watch", "animate_command", "write_animation_files"]
+__all__ = ["Watch", "animate_command", "image_target", "plot_saved_run", "write_animation_files"]
 
 
 def _note(message: str) -> None:
@@ -32,16 +33,17 @@ def _note(message: str) -> None:
 
 
 def write_animation_files(
-    trace: Trace, summary: RunSummary, folder: Path, *, speed: float = 1.0,
+    trace: Trace, summary: RunSummary, files: ResultFiles, *, speed: float = 1.0,
     fps: int = 20, fmt: str = "both", quiet: bool = False,
 ) -> AnimationResult:  # fmt: skip
-    """Write the animation of a run into ``folder`` and say what was written."""
+    """Write the animation of a run into ``files.folder`` and say what was written; a
+    file that could not be written is recorded in ``files.missing``."""
     from .views.animate import write_animation
 
-    try:
-        result = write_animation(trace, summary, folder, speed=speed, fps=fps, fmt=fmt)
-    except OSError as exc:
-        raise ConfigError(f"cannot write the animation into {str(folder)!r}: {exc}") from None
+    result = write_animation(trace, summary, files.folder, speed=speed, fps=fps, fmt=fmt)
+    files.record(result.paths)
+    for path, cause in result.failed.items():
+        files.fail(path, cause)
     if not quiet:
         for message in result.notes:
             _note(message)
@@ -54,6 +56,52 @@ def write_animation_files(
                 markup=False,
             )
     return result
+
+
+def image_target(output: Path | None, run_dir: Path) -> Path:
+    """Where ``posectl plot RUN_DIR -o OUTPUT`` writes, checked before anything is
+    drawn: an existing folder gets ``plot.png`` inside; otherwise the folder must exist
+    and the suffix be a format matplotlib writes."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    from .record.files import PLOT
+
+    if output is None:
+        return run_dir / PLOT
+    if output.is_dir():
+        return output / PLOT
+    if not output.parent.is_dir():
+        raise ConfigError(f"--output {str(output)!r}: no such folder {str(output.parent)!r}")
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = output.suffix.lower().lstrip(".")
+    if suffix not in formats:
+        shown = repr(output.suffix) if output.suffix else "no suffix"
+        raise ConfigError(
+            f"--output {str(output)!r}: {shown} is not an image format; expected one of "
+            + ", ".join(f".{name}" for name in sorted(formats))
+        )
+    return output
+
+
+def plot_saved_run(run_dir: Path, output: Path | None) -> Path:
+    """Redraw a saved run's figure (``posectl plot``): the folder and ``-o`` are checked
+    first, the image is written atomically; returns the file written."""
+    from .record.files import load_run
+    from .record.outdir import MANIFEST, OutputFolder, ResultFiles
+    from .views.plot import plot_run
+
+    saved = load_run(run_dir)
+    target = image_target(output, run_dir)
+    # Into a posectl results folder: hold it and list the image in its manifest.
+    ours = target.parent.resolve() == run_dir.resolve() or (target.parent / MANIFEST).exists()
+    files = OutputFolder.update(target.parent) if ours else ResultFiles(target.parent)
+    try:
+        files.attempt(target.name, lambda temp: plot_run(saved.trace, saved.summary, temp))
+        files.check()
+    finally:
+        if isinstance(files, OutputFolder):
+            files.release()
+    return target
 
 
 @click.command("animate")
@@ -75,9 +123,12 @@ def animate_command(run_dir: Path, speed: float, fps: int, fmt: str) -> int:
     (the readout shows the speed used).
     """
     from .record.files import load_run
+    from .record.outdir import OutputFolder
 
     saved = load_run(run_dir)
-    write_animation_files(saved.trace, saved.summary, run_dir, speed=speed, fps=fps, fmt=fmt)
+    with OutputFolder.update(run_dir) as folder:
+        write_animation_files(saved.trace, saved.summary, folder, speed=speed, fps=fps, fmt=fmt)
+        folder.check()
     return 0
 
 
@@ -131,8 +182,9 @@ class Watch:
         if self.view is not None:
             self.view.update(step)
 
-    def finish(self, out: Path, summary: RunSummary, trace: Trace) -> None:
-        """After the run: the animation if asked for, and the window held open."""
+    def finish(self, out: ResultFiles, summary: RunSummary, trace: Trace) -> None:
+        """After the run: the animation if asked for (a file that cannot be written is
+        recorded in ``out.missing``), and the window held open."""
         if self.animate:
             try:
                 write_animation_files(trace, summary, out, quiet=self.quiet)

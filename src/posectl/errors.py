@@ -15,6 +15,7 @@ __all__ = [
     "BackendError",
     "ConfigError",
     "PosectlError",
+    "Terminated",
 ]
 
 EXIT_OK, EXIT_NOT_REACHED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -46,3 +47,11 @@ class BackendError(PosectlError):
     def __init__(self, message: str, reason: str = "backend-error") -> None:
         super().__init__(message)
         self.reason = reason
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C would be: the run ends the same way (wheels
+    stopped, results kept), and its detail says ``terminated (SIGTERM)``."""
+
+    def __init__(self, message: str = "terminated (SIGTERM)") -> None:
+        super().__init__(message)

@@ -35,9 +35,19 @@ from .control.common import ControlSetup
 from .control.contract import Controller
 from .control.laws import LAWS
 from .control.lecture import LectureController, stability_warnings
-from .errors import EXIT_INTERRUPTED, EXIT_NOT_REACHED, EXIT_OK, BackendError, ConfigError
+from .errors import (
+    EXIT_INTERRUPTED,
+    EXIT_NOT_REACHED,
+    EXIT_OK,
+    EXIT_USAGE,
+    BackendError,
+    ConfigError,
+    Terminated,
+)
+from .guards import resolution_warnings
 from .loop import BatchResult, RunResult, StepCallback, drive, drive_batch
-from .record.files import PLOT, default_run_dir, write_run, write_summary
+from .record.files import PLOT, TRACE, default_run_dir, note_missing, write_run
+from .record.outdir import OutputFolder
 from .record.summary import RunSummary, summarize
 from .robot import DiffDriveRobot
 from .version import __version__
@@ -128,6 +138,7 @@ def config_warnings(config: Config, dt: float | None, plant: Backend | None = No
         warnings = LAWS[c.law].warnings(config.gains(), setup)
     else:
         warnings = stability_warnings(c.k1, c.k2, c.k3, 0.0 if dt is None else dt, c.projection)
+    warnings += resolution_warnings(config)
     if c.phi_norm > config.robot.max_wheel_speed:
         warnings.append(
             f"phi_norm = {c.phi_norm:g} rad/s is above the wheels' limit "
@@ -142,6 +153,7 @@ def run(
     *,
     backend: Backend | None = None,
     on_step: StepCallback | None = None,
+    trace_file: Path | None = None,
 ) -> RunResult:
     """Drive from ``config.run.start`` to ``config.run.goal`` on the configured backend.
 
@@ -158,6 +170,9 @@ def run(
         closed here).
     on_step : callable or None
         Progress callback, see :func:`posectl.loop.drive_batch`.
+    trace_file : Path or None
+        Stream the trace to this CSV file while the run goes (flat memory; the
+        result's trace is then thinned), see :func:`posectl.loop.drive_batch`.
     """
     owned = backend is None
     plant = make_backend(config) if backend is None else backend
@@ -173,6 +188,7 @@ def run(
             progress=make_progress(config, controller),
             realtime=config.run.realtime,
             on_step=on_step,
+            trace_file=trace_file,
         )
         result.config = config.to_dict()  # what it ran with, for its display
         return result
@@ -252,12 +268,15 @@ class FolderRun:
         The results folder.
     files : list of Path
         The files written.
+    missing : dict of str to str
+        The files that could not be written, with the cause.
     """
 
     result: RunResult
     summary: RunSummary
     folder: Path
     files: list[Path]
+    missing: dict[str, str]
 
     def _repr_html_(self) -> str:
         """How a notebook shows the run: its summary as written and its figure."""
@@ -267,7 +286,10 @@ class FolderRun:
 
     @property
     def exit_status(self) -> int:
-        """``posectl run``'s exit status for this run (see :data:`EXIT_OK`)."""
+        """``posectl run``'s exit status for this run (see :data:`EXIT_OK`); a file that
+        could not be written makes it 2."""
+        if self.missing:
+            return EXIT_USAGE
         if self.result.reason == "interrupted":
             return EXIT_INTERRUPTED
         if isinstance(self.result.exception, BackendError):
@@ -276,8 +298,9 @@ class FolderRun:
 
 
 def _terminate(signum: int, frame: FrameType | None) -> None:
-    """SIGTERM ends a run like Ctrl-C: wheels stopped, results written."""
-    raise KeyboardInterrupt
+    """SIGTERM ends a run like Ctrl-C: wheels stopped, results written; its detail says
+    ``terminated (SIGTERM)``."""
+    raise Terminated()
 
 
 @contextmanager
@@ -296,25 +319,30 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 
 def run_to_folder(
     config: Config,
-    out: Path | None = None,
+    out: OutputFolder | Path | str | None = None,
     *,
+    overwrite: bool = False,
     strict: bool = False,
     notes: list[str] | None = None,
     before: Callable[[Backend, list[str]], None] | None = None,
     on_step: StepCallback | None = None,
     plot: bool = True,
 ) -> FolderRun:
-    """Do what ``posectl run`` does: connect the backend, check the gains against its
-    control period, run (SIGTERM ends it like Ctrl-C), write ``trace.csv``,
-    ``summary.json`` and ``plot.png`` into ``out`` (default: a new timestamped folder
-    under ``runs/``).
+    """Do what ``posectl run`` does: claim the results folder, connect the backend, check
+    the gains against its control period, run (SIGTERM ends it like Ctrl-C), write
+    ``trace.csv``, ``summary.json`` and ``plot.png`` into the folder, each whole or not
+    at all (docs/results.md).
 
     Parameters
     ----------
     config : Config
         The effective configuration.
-    out : Path or None
-        The results folder.
+    out : OutputFolder, Path, str or None
+        The results folder: one the caller holds (:meth:`OutputFolder.claim`), or a
+        path claimed here, before anything else (default: a new timestamped folder
+        under ``runs/``).
+    overwrite : bool
+        With a path: replace an earlier posectl result there.
     strict : bool
         Refuse (ConfigError) gains outside the law's safe range.
     notes : list of str or None
@@ -324,11 +352,18 @@ def run_to_folder(
     on_step : callable or None
         The loop's progress callback.
     plot : bool
-        Draw ``plot.png`` (a failing figure is recorded as ``plot_error``).
+        Draw ``plot.png``.
+
+    A file that cannot be written is recorded in ``FolderRun.missing`` and the
+    summary's ``missing_files``; :attr:`FolderRun.exit_status` is then 2.
     """
-    folder = out or default_run_dir()
-    if folder.exists() and not folder.is_dir():
-        raise ConfigError(f"--out {str(folder)!r}: exists and is not a folder")
+    if not isinstance(out, OutputFolder):
+        with OutputFolder.claim(
+            default_run_dir() if out is None else out, kind="run", overwrite=overwrite
+        ) as folder:
+            return run_to_folder(config, folder, strict=strict, notes=notes, before=before,
+                                 on_step=on_step, plot=plot)  # fmt: skip
+    folder = out
     backend = make_backend(config)  # connects: a simulator that is not there fails here
     try:
         warnings = config_warnings(config, backend.dt, backend)
@@ -337,19 +372,19 @@ def run_to_folder(
         warnings += list(notes or [])
         if before is not None:
             before(backend, warnings)
+        folder.prepare()  # an earlier result being replaced goes now
         with _sigterm_as_interrupt():
-            result = run(config, backend=backend, on_step=on_step)
+            # the trace streams into the folder as the run goes: flat memory, and only
+            # the last chunk is left to write when the run ends (SIGTERM, Ctrl-C)
+            result = run(config, backend=backend, on_step=on_step,
+                         trace_file=folder.folder / TRACE)  # fmt: skip
     finally:
         backend.close()
     summary = summary_of(result, config, warnings)
-    files = write_run(folder, summary, result.trace)
+    write_run(folder, summary, result.trace)
     if plot:
         from .views.plot import plot_run
 
-        try:
-            plot_run(result.trace, summary, folder / PLOT)
-            files.append(folder / PLOT)
-        except Exception as exc:
-            summary.plot_error = f"{type(exc).__name__}: {exc}"
-            write_summary(folder, summary)
-    return FolderRun(result, summary, folder, files)
+        if not folder.attempt(PLOT, lambda temp: plot_run(result.trace, summary, temp)):
+            note_missing(folder, summary)
+    return FolderRun(result, summary, folder.folder, list(folder.written), folder.missing_names())

@@ -22,12 +22,13 @@ from rich.text import Text
 from .. import console
 from ..config import load_config
 from ..console import ProgressLine
-from ..errors import ConfigError
 from ..options import CONFIG_OPTIONS, build_config, options_of
 from .settings import named_variants
 
 if TYPE_CHECKING:
+    from ..record.outdir import ResultFiles
     from .aggregate import SettingAggregate
+    from .execute import BenchResult
     from .metrics import CaseResult
 
 __all__ = ["bench_command", "command_line_overrides"]
@@ -80,9 +81,12 @@ def bench_command() -> click.Command:
     @click.option("--scheduler", default=None, metavar="ADDRESS",
                   help="Send the runs to the Dask scheduler at ADDRESS (tcp://host:8786) "
                   "instead of local processes; needs posectl[dask].")  # fmt: skip
-    @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
-                  help="Results folder. Default: a new timestamped folder under "
-                  "runs/bench/.")  # fmt: skip
+    @click.option("--out", "out_dir", type=str, default=None,
+                  help="Results folder: new or empty (docs/results.md). Default: a new "
+                  "timestamped folder under runs/bench/.")  # fmt: skip
+    @click.option("--overwrite", is_flag=True,
+                  help="Replace an earlier posectl result in --out (only the files it "
+                  "wrote).")  # fmt: skip
     @click.option("--traces", is_flag=True,
                   help="Also keep every run's summary.json and trace.csv under "
                   "OUT/runs/SETTING/CASE (for posectl plot).")  # fmt: skip
@@ -101,7 +105,8 @@ def _bench(
     specs: tuple[str, ...],
     jobs: int | None,
     scheduler: str | None,
-    out_dir: Path | None,
+    out_dir: str | None,
+    overwrite: bool,
     traces: bool,
     no_plots: bool,
     quiet: bool,
@@ -117,68 +122,93 @@ def _bench(
     simulator failure, 130 interrupted.
     """
     from ..backends import control_period
+    from ..guards import check_step_budget
     from ..jobs import config_warnings
-    from ..record.files import default_run_dir, prepare_out_dir
+    from ..record.files import default_run_dir
+    from ..record.outdir import OutputFolder
     from . import aggregate_bench, parse_settings, resolve_suite, run_bench
+    from .execute import capped_jobs
     from .report import write_bench
     from .settings import identical_settings
 
     chosen = resolve_suite(suite, cases_file)
     base = load_config(config_file)
     settings = parse_settings(specs, base, command_line_overrides(values))
+    for setting in settings:
+        check_step_budget(setting.config, f"setting {setting.label!r}: ")
     if not quiet:
         for first, second in identical_settings(settings):
             _warn(f"settings {first!r} and {second!r} are the same configuration")
         for setting in settings:
             for message in config_warnings(setting.config, control_period(setting.config)):
                 _warn(f"setting {setting.label!r}: {message}")
-    out = out_dir or default_run_dir(Path("runs") / "bench")
-    if out.exists() and not out.is_dir():  # found now rather than after every run
-        raise ConfigError(f"--out {str(out)!r}: exists and is not a folder")
-    client = None
-    if scheduler is not None:  # before any run: a cluster that does not answer is one line
-        from ..distributed import connect
+    workers, capped = capped_jobs(jobs)
+    if capped and not quiet:
+        _note(capped)
+    # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
+    default = default_run_dir(Path("runs") / "bench")
+    with OutputFolder.claim(
+        default if out_dir is None else out_dir, kind="bench", overwrite=overwrite
+    ) as folder:
+        out = folder.folder
+        total = len(settings) * len(chosen.cases)
+        if traces:
+            folder.prepare()  # the workers write the traces: the earlier result goes first
+        client = None
+        if scheduler is not None:  # before any run: a cluster that does not answer is one line
+            from ..distributed import connect
 
-        client = connect(scheduler)
-    total = len(settings) * len(chosen.cases)
-    try:
-        with _Progress(total, quiet) as progress:
-            bench = run_bench(
-                chosen,
-                settings,
-                jobs=jobs,
-                trace_dir=out / "runs" if traces else None,
-                on_result=progress.update,
-                client=client,
-            )
-    finally:
-        if client is not None:
-            client.close()
-    aggregates = aggregate_bench(bench)
-    prepare_out_dir(out)
-    figures: list[Path] = []
-    if not no_plots:
-        from .plots import write_figures
-
+            client = connect(scheduler)
         try:
-            figures = write_figures(out, bench)
-        except Exception as exc:  # the numbers matter more than the pictures
-            _warn(f"figures not written: {type(exc).__name__}: {exc}")
-    write_bench(out, bench, aggregates, figures=figures)
-    if not quiet:
-        for aggregate in aggregates:
-            _print_setting(aggregate)
-        console.out.print(
-            f"posectl bench: {bench.suite.name}, {len(bench.results)} runs in "
-            f"{bench.wall_time_s:.1f} s with {bench.jobs} job{'s' if bench.jobs > 1 else ''}; "
-            f"results in {out}",
-            markup=False,
-        )
+            with _Progress(total, quiet) as progress:
+
+                def finished(result: CaseResult, done: int, total: int) -> None:
+                    # listed as they come: an interrupted bench leaves its traces listed
+                    folder.record(result.files)
+                    for path, cause in result.missing:
+                        folder.fail(path, cause)
+                    progress.update(result, done, total)
+
+                bench = run_bench(
+                    chosen,
+                    settings,
+                    jobs=workers,
+                    trace_dir=out / "runs" if traces else None,
+                    on_result=finished,
+                    client=client,
+                )
+        finally:
+            if client is not None:
+                client.close()
+        aggregates = aggregate_bench(bench)
+        figures = [] if no_plots else _figures(folder, bench)
+        write_bench(folder, bench, aggregates, figures=figures)
+        if not quiet:
+            for aggregate in aggregates:
+                _print_setting(aggregate)
+            console.out.print(
+                f"posectl bench: {bench.suite.name}, {len(bench.results)} runs in "
+                f"{bench.wall_time_s:.1f} s with {bench.jobs} "
+                f"job{'s' if bench.jobs > 1 else ''}; results in {out}",
+                markup=False,
+            )
+        folder.check()  # a file that could not be written: one line, exit 2
     return 0 if all(a.reached == a.cases for a in aggregates) else 1
 
 
 def _warn(message: str) -> None:
     console.err.print(f"posectl: warning: {message}", markup=False)
+
+
+def _note(message: str) -> None:
+    console.err.print(f"posectl: note: {message}", markup=False)
+
+
+def _figures(folder: ResultFiles, bench: BenchResult) -> list[Path]:
+    """The figures written (a figure that fails is recorded as missing in ``folder``)."""
+    from .plots import write_figures
+
+    return write_figures(folder, bench)
 
 
 def _print_setting(aggregate: SettingAggregate) -> None:

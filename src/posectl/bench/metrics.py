@@ -14,6 +14,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -387,6 +388,10 @@ class CaseResult:
         What the run used: the ground-truth pose after the reset, and the goal it
         drove to. They are the case's own (to the simulator's precision) unless the
         scene defines the goal (``[coppeliasim] goal_object``).
+    files : tuple of Path
+        The run's files written (with ``trace_dir``).
+    missing : tuple of (Path, str)
+        The run's files that could not be written, with the cause.
     """
 
     setting: str
@@ -395,3 +400,5 @@ class CaseResult:
     path: NDArray[np.float64]
     start: Pose
     goal: Pose
+    files: tuple[Path, ...] = ()
+    missing: tuple[tuple[Path, str], ...] = ()

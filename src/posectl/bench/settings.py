@@ -134,6 +134,11 @@ def _part(part: str, spec: str) -> dict[str, dict[str, Any]]:
             section, _, key = name.rpartition(".")  # control.polar.k_rho: [control.polar]
         else:
             section, key = resolve_key(name, where)
+        if (section, key) in (("run", "start"), ("run", "goal")):
+            raise ConfigError(
+                f"{where}: [run] {key} is set by each case of the suite, so it would do "
+                "nothing; give the cases with --cases FILE instead"
+            )
         return {section: {key: _value(text)}}
     variants = named_variants()
     if part in variants:

@@ -106,7 +106,7 @@ class RunSummary:
     warnings: list[str] = field(default_factory=list)
     config: dict[str, Any] = field(default_factory=dict)
     version: str = ""
-    plot_error: str | None = None
+    missing_files: dict[str, str] = field(default_factory=dict)
 
     def control(self, key: str, default: float) -> float:
         """A ``[control]`` setting of the run's configuration (``default`` if absent)."""
@@ -157,8 +157,7 @@ class RunSummary:
             "config": self.config,
             "version": self.version,
         }
-        if self.plot_error is not None:
-            data["plot_error"] = self.plot_error
+        data["missing_files"] = dict(self.missing_files)
         return data
 
     def to_json(self) -> str:
@@ -206,7 +205,9 @@ class RunSummary:
             warnings=list(data.get("warnings") or []),
             config=dict(data.get("config") or {}),
             version=str(data.get("version", "")),
-            plot_error=data.get("plot_error"),
+            missing_files={
+                str(k): str(v) for k, v in dict(data.get("missing_files") or {}).items()
+            },
         )
 
     @classmethod

@@ -26,6 +26,8 @@ from numpy.typing import NDArray
 from ..control.lecture import LECTURE_CSV, LECTURE_MODES
 from ..geometry import wrap_angles
 from ..robot import DiffDriveRobot
+from .spool import CHUNK as SPOOL_CHUNK
+from .spool import TraceSpool
 
 __all__ = [
     "CORE_COLUMNS",
@@ -78,6 +80,15 @@ class Trace:
             name: np.zeros(16, dtype=np.int8 if name == "mode" else float) for name in self.columns
         }
         self._length = 0
+        self.streamed: tuple[Path, str] | None = None
+        """(file, error) when the rows went to ``file`` while the run went (a streamed
+        trace, :mod:`posectl.record.spool`): this trace then holds a thinned copy, and
+        ``error`` says why the file could not be written ("" when it was)."""
+        self._totals: tuple[float, float] | None = None
+
+    def written_to(self, path: Path) -> bool:
+        """True when every row is already in the file ``path`` (a streamed trace)."""
+        return self.streamed is not None and self.streamed == (path, "")
 
     @classmethod
     def from_columns(
@@ -207,7 +218,9 @@ class Trace:
 
     def path_length(self) -> float:
         """Length of the travelled (ground-truth) path, metres: the sum of the segments
-        between rows."""
+        between rows (of every row, for a streamed trace)."""
+        if self._totals is not None:
+            return self._totals[0]
         if len(self) < 2:
             return 0.0
         x, y, _ = self.true_pose()
@@ -222,6 +235,8 @@ class Trace:
 
     def max_wheel_speed(self) -> float:
         """Largest wheel speed sent to the motors, rad/s."""
+        if self._totals is not None:
+            return self._totals[1]
         if not len(self):
             return 0.0
         return float(max(np.max(np.abs(self["phi_r_n"])), np.max(np.abs(self["phi_l_n"]))))
@@ -257,6 +272,10 @@ class BatchTrace:
         The robots' goals (m, m, rad): the error columns are computed against them.
     extra_columns, modes, csv_layout
         As for :class:`Trace`.
+    stream_to : Path or None
+        With one robot: stream the rows to this CSV file in chunks while the run goes
+        (:class:`~posectl.record.spool.TraceSpool`), so that memory stays flat; the
+        trace then holds a thinned copy (:attr:`Trace.streamed`).
     """
 
     CHUNK = 256
@@ -268,6 +287,7 @@ class BatchTrace:
         *,
         modes: Sequence[str] = LECTURE_MODES,
         csv_layout: Sequence[tuple[str, str]] | None = None,
+        stream_to: Path | None = None,
     ) -> None:
         self.n = len(goals)
         self.goals = goals
@@ -285,6 +305,15 @@ class BatchTrace:
             tuple[float, Array, StepCommand, Mapping[str, Array], NDArray[np.bool_]]
         ] = []
         self._lengths = np.zeros(self.n, dtype=np.int64)
+        self._offset = 0  # rows already streamed
+        self._spool: TraceSpool | None = None
+        self._streamed: Trace | None = None
+        if stream_to is not None:
+            if self.n != 1:
+                raise ValueError("only the trace of one robot can be streamed")
+            layout = Trace(self.columns, modes=modes, csv_layout=csv_layout)._layout()
+            truth = ("x_true", "y_true") if "x_true" in self.columns else ("x", "y")
+            self._spool = TraceSpool(stream_to, layout, self.mode_names, truth=truth)
 
     def record(
         self,
@@ -342,8 +371,17 @@ class BatchTrace:
         lives = block([step[4] for step in pending])
         seen = lives.any(axis=0)
         last = count - 1 - np.argmax(lives[::-1], axis=0)
-        self._lengths[seen] = first + last[seen] + 1
+        self._lengths[seen] = self._offset + first + last[seen] + 1
         self._rows += count
+        if self._spool is not None and self._rows >= SPOOL_CHUNK:
+            self._spill()
+
+    def _spill(self) -> None:
+        """Stream the rows in the columns to the file and start the columns afresh."""
+        assert self._spool is not None
+        self._spool.take({name: column[: self._rows, 0] for name, column in self._data.items()})
+        self._offset += self._rows
+        self._rows = 0
 
     @property
     def lengths(self) -> NDArray[np.int64]:
@@ -354,12 +392,37 @@ class BatchTrace:
     def trace(self, index: int) -> Trace:
         """Robot ``index``'s trace."""
         self._flush()
+        if self._spool is not None:
+            return self._streamed_trace()
         length = int(self._lengths[index])
         return Trace.from_columns(
             {name: column[:length, index] for name, column in self._data.items()},
             modes=self.mode_names,
             csv_layout=self.csv_layout,
         )
+
+    def _streamed_trace(self) -> Trace:
+        """The streamed robot's trace: the file completed, a thinned copy in memory."""
+        spool = self._spool
+        assert spool is not None
+        if self._streamed is None:
+            self._rows = max(0, int(self._lengths[0]) - self._offset)  # the robot's rows
+            if self._rows > 0:
+                self._spill()
+            written = spool.finish()
+            kept = spool.kept() or {
+                name: np.zeros(0, dtype=column.dtype) for name, column in self._data.items()
+            }
+            trace = Trace.from_columns(kept, modes=self.mode_names, csv_layout=self.csv_layout)
+            trace.streamed = (spool.path, "" if written else spool.error or "not written")
+            trace._totals = (spool.path_length_m, spool.max_wheel_speed_rad_s)
+            self._streamed = trace
+        return self._streamed
+
+    def discard(self) -> None:
+        """Remove a streamed file not completed yet (the run is given up)."""
+        if self._spool is not None and self._streamed is None:
+            self._spool.discard()
 
 
 def polyline_distances(points: Array, line: Array) -> Array:
