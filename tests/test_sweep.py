@@ -181,9 +181,10 @@ def test_ctrl_c_keeps_and_reports_what_finished(tmp_path: Path) -> None:
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     runs = out / "runs.csv"
+    streamed = out / f".runs.posectl-tmp-{process.pid}.csv"  # renamed when the sweep ends
     deadline = time.monotonic() + 120.0
     while time.monotonic() < deadline:  # wait for finished runs on disk, not a fixed time
-        if runs.exists() and len(runs.read_text().splitlines()) > 3:
+        if streamed.exists() and len(streamed.read_text().splitlines()) > 3:
             break
         time.sleep(0.1)
     process.send_signal(signal.SIGINT)
@@ -196,6 +197,8 @@ def test_ctrl_c_keeps_and_reports_what_finished(tmp_path: Path) -> None:
     info = json.loads((out / "sweep.json").read_text())
     assert info["interrupted"] is True and info["runs_done"] == len(rows)
     assert (out / "report.html").exists() and (out / "points.csv").exists()
+    assert not streamed.exists()
+    assert "runs.csv" in json.loads((out / ".posectl-manifest.json").read_text())["files"]
 
 
 def test_the_library_refuses_a_point_outside_the_bounds() -> None:

@@ -89,13 +89,12 @@ def sweep_command() -> click.Command:
         metavar="N",
         help="Runs per chunk (task). Default: by engine and size.",
     )
-    @click.option(
-        "--out",
-        "out_dir",
-        type=click.Path(path_type=Path),
-        default=None,
-        help="Results folder. Default: a new folder under runs/sweep/.",
-    )
+    @click.option("--out", "out_dir", type=str, default=None,
+                  help="Results folder: new or empty (docs/results.md). Default: a new "
+                  "timestamped folder under runs/sweep/.")  # fmt: skip
+    @click.option("--overwrite", is_flag=True,
+                  help="Replace an earlier posectl result in --out (only the files it "
+                  "wrote).")  # fmt: skip
     @click.option("--traces", "trace_points", multiple=True, type=click.IntRange(min=0),
                   metavar="POINT",
                   help="Also keep summary.json and trace.csv of every case at this point "
@@ -120,7 +119,8 @@ def _sweep(
     jobs: int | None,
     scheduler: str | None,
     chunk_runs: int | None,
-    out_dir: Path | None,
+    out_dir: str | None,
+    overwrite: bool,
     trace_points: tuple[int, ...],
     no_plots: bool,
     quiet: bool,
@@ -134,12 +134,15 @@ def _sweep(
     line plots for one, and report.html. See docs/sweep.md.
 
     Exit status: 0 every run reached its goal, 1 some did not, 2 bad input, 130
-    interrupted (what finished is written).
+    interrupted (what finished is written). The folder is claimed before any run:
+    one holding an earlier result is refused without --overwrite (docs/results.md).
     """
     from ..bench.command import command_line_overrides
+    from ..bench.execute import capped_jobs
     from ..bench.suites import resolve_suite
     from ..config import load_config
-    from ..record.files import default_run_dir, prepare_out_dir
+    from ..record.files import default_run_dir
+    from ..record.outdir import OutputFolder
     from . import plan_sweep, write_outputs
     from .execute import execute_sweep
     from .sink import ResultSink, parquet_available
@@ -148,6 +151,9 @@ def _sweep(
         raise ConfigError(f"--samples {samples}: expected an integer >= 1")
     if draw_seed < 0:
         raise ConfigError(f"--seed {draw_seed}: expected an integer >= 0")
+    capped = ""
+    if jobs is not None and scheduler is None:
+        jobs, capped = capped_jobs(jobs)
     chosen = resolve_suite(suite, cases_file)
     base = load_config(config_file).updated(command_line_overrides(values))
     plan = plan_sweep(
@@ -166,47 +172,55 @@ def _sweep(
             raise ConfigError(
                 f"--traces {point}: no such point; expected 0 to {len(plan.points) - 1}"
             )
-    client = None
-    if scheduler is not None:  # a cluster that does not answer is found before any run
-        from ..distributed import connect
+    if capped and not quiet:
+        _note(capped)
+    # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
+    default = default_run_dir(Path("runs") / "sweep")
+    with OutputFolder.claim(
+        default if out_dir is None else out_dir, kind="sweep", overwrite=overwrite
+    ) as folder:
+        client = None
+        if scheduler is not None:  # a cluster that does not answer is found before any run
+            from ..distributed import connect
 
-        client = connect(scheduler)
-    out = out_dir or default_run_dir(Path("runs") / "sweep")
-    prepare_out_dir(out)
-    sink = ResultSink(
-        out, plan.axes, plan.points, [c.name for c in chosen.cases], parquet=parquet_available()
-    )
-    began = time.perf_counter()
-    with _Progress(plan.runs, quiet) as progress:
-        ran = execute_sweep(
+            client = connect(scheduler)
+        out = folder.folder
+        sink = ResultSink(folder, plan.axes, plan.points, [c.name for c in chosen.cases],
+                          parquet=parquet_available())  # fmt: skip
+        began = time.perf_counter()
+        try:
+            with _Progress(plan.runs, quiet) as progress:
+                ran = execute_sweep(
+                    plan,
+                    sink,
+                    jobs=jobs,
+                    scheduler=scheduler,
+                    client=client,
+                    on_chunk=lambda result: progress.update(sink.done, began),
+                )
+        finally:
+            aggregates = sink.finish()  # runs.csv renamed: what finished is kept
+        written = write_outputs(
+            folder,
             plan,
+            aggregates,
+            ran,
             sink,
-            jobs=jobs,
-            scheduler=scheduler,
-            client=client,
-            on_chunk=lambda result: progress.update(sink.done, began),
+            command_line=shlex.join(["posectl", *sys.argv[1:]]),
+            plots=not no_plots,
+            trace_points=trace_points if not ran.interrupted else (),
         )
-    aggregates = sink.finish()
-    written = write_outputs(
-        out,
-        plan,
-        aggregates,
-        ran,
-        sink,
-        command_line=shlex.join(["posectl", *sys.argv[1:]]),
-        plots=not no_plots,
-        trace_points=trace_points if not ran.interrupted else (),
-        warn=_warn,
-    )
-    if not quiet:
-        console.out.print(
-            f"posectl sweep: {sink.done} of {plan.runs} runs ({len(plan.points)} points x "
-            f"{len(chosen.cases)} cases, {plan.engine} engine) in {ran.wall_time_s:.1f} s on "
-            f"{ran.where}: {sink.done / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
-            f"{sum(a.reached for a in aggregates)} reached; results in {out} "
-            f"({', '.join(p.name for p in written)})",
-            markup=False,
-        )
+        if not quiet:
+            console.out.print(
+                f"posectl sweep: {sink.done} of {plan.runs} runs ({len(plan.points)} points x "
+                f"{len(chosen.cases)} cases, {plan.engine} engine) in {ran.wall_time_s:.1f} s "
+                f"on {ran.where}: {sink.done / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
+                f"{sum(a.reached for a in aggregates)} reached; results in {out} "
+                f"({', '.join(p.relative_to(out).as_posix() for p in written[:12])}"
+                f"{', …' if len(written) > 12 else ''})",
+                markup=False,
+            )
+        folder.check()  # a file that could not be written: one line, exit 2
     if ran.interrupted:
         console.err.print(
             f"posectl: interrupted: {sink.done} of {plan.runs} runs finished and are written "
@@ -217,8 +231,8 @@ def _sweep(
     return 0 if all(a.reached == a.runs for a in aggregates) else 1
 
 
-def _warn(message: str) -> None:
-    console.err.print(f"posectl: warning: {message}", markup=False)
+def _note(message: str) -> None:
+    console.err.print(f"posectl: note: {message}", markup=False)
 
 
 class _Progress(ProgressLine):

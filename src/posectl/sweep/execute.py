@@ -17,7 +17,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from dataclasses import dataclass
 from typing import Any
 
-from ..bench.execute import default_jobs
+from ..bench.execute import capped_jobs
 from .chunks import ChunkResult, run_chunk
 from .plan import Chunk, SweepPlan
 from .sink import ResultSink
@@ -83,7 +83,8 @@ def execute_sweep(
     sink : ResultSink
         Where results go (in any order).
     jobs : int or None
-        Local worker processes; None for one per CPU, 1 for this process alone.
+        Local worker processes (at most one per CPU); None for one per CPU, 1 for
+        this process alone.
         Not used with ``scheduler``.
     scheduler : str or None
         Address of a running Dask scheduler to send the chunks to.
@@ -116,7 +117,7 @@ def execute_sweep(
         finally:
             client.close()
     else:
-        workers = min(jobs or default_jobs(), plan.chunk_count)
+        workers = min(capped_jobs(jobs)[0], plan.chunk_count)  # at most one per CPU
         try:
             if workers <= 1:
                 workers, where = 1, "this process"

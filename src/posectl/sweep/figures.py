@@ -14,8 +14,9 @@ One axis
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -28,6 +29,7 @@ from matplotlib.axes import Axes
 from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
+from ..record.outdir import ResultFiles, result_files
 from .axes import Axis
 from .plan import SweepPlan
 from .sink import PointAggregate
@@ -167,20 +169,33 @@ def _lines(
         plt.close(figure)
 
 
+def _to(draw: Callable[..., None], path: Path) -> None:
+    draw(path=path)
+
+
 def write_figures(
-    out: Path, plan: SweepPlan, aggregates: Sequence[PointAggregate], unstable: Sequence[bool]
+    out: ResultFiles | Path,
+    plan: SweepPlan,
+    aggregates: Sequence[PointAggregate],
+    unstable: Sequence[bool],
 ) -> list[Path]:
-    """Write the figures that fit the sweep's axes into ``out``; their paths."""
+    """Write the figures that fit the sweep's axes into ``out`` (a folder or its
+    :class:`ResultFiles`), each atomically; the paths of those written (one that
+    fails is counted missing in ``out``)."""
+    files = result_files(out)
     flags = np.array(unstable, dtype=bool)
     written: list[Path] = []
     if len(plan.axes) == 2:
         for suffix, title, quantity, cmap in HEATMAPS:
-            path = out / f"heatmap-{suffix}.png"
+            name = f"heatmap-{suffix}.png"
             values = _quantity(aggregates, len(plan.points), quantity)
-            _heatmap(plan, values, flags, title, cmap, path, rate=quantity == "success_rate")
-            written.append(path)
+            draw = functools.partial(
+                _heatmap, plan, values, flags, title, cmap, rate=quantity == "success_rate"
+            )
+            if files.attempt(name, functools.partial(_to, draw)):
+                written.append(files.folder / name)
     elif len(plan.axes) == 1:
-        path = out / "line-metrics.png"
-        _lines(plan, aggregates, flags, path)
-        written.append(path)
+        name = "line-metrics.png"
+        if files.attempt(name, lambda temp: _lines(plan, aggregates, flags, temp)):
+            written.append(files.folder / name)
     return written

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..record.outdir import ResultFiles, result_files
 from .plan import SweepPlan
 from .sink import PointAggregate
 
@@ -115,7 +116,7 @@ def _figure(path: Path) -> str:
 
 
 def write_report(
-    out: Path,
+    out: ResultFiles | Path,
     plan: SweepPlan,
     aggregates: Sequence[PointAggregate],
     best: Sequence[PointAggregate],
@@ -123,7 +124,8 @@ def write_report(
     info: dict[str, Any],
     figures: Sequence[Path],
 ) -> Path:
-    """Write ``report.html`` into ``out``; its path."""
+    """Write ``report.html`` into ``out`` (a folder or its :class:`ResultFiles`)
+    atomically; its path (counted missing in ``out`` when it could not be written)."""
     axes = ", ".join(f"{a.name} ({html.escape(a.spec)})" for a in plan.axes)
     done, runs = info["runs_done"], info["runs"]
     rate = info.get("runs_per_s") or 0.0
@@ -166,6 +168,6 @@ def write_report(
     ]
     parts.append("</tbody></table>")
     parts.append(f"<script>{_SCRIPT}</script></body></html>")
-    path = out / REPORT_HTML
-    path.write_text("\n".join(parts) + "\n", encoding="utf-8")
-    return path
+    files = result_files(out)
+    files.text(REPORT_HTML, "\n".join(parts) + "\n")
+    return files.folder / REPORT_HTML

@@ -22,6 +22,11 @@ Files in the results folder, besides ``runs.csv`` / ``runs.parquet``
 ``traces/point-P/CASE/``
     With ``--traces P``: the ``summary.json`` and ``trace.csv`` of each case at
     point P, from a ``posectl run`` of it.
+
+Every file is written atomically (a temporary name, renamed when complete) and listed
+in the folder's manifest; the folder is claimed before any run
+(:class:`~posectl.record.outdir.OutputFolder`, docs/results.md). A file that cannot
+be written is counted missing (:meth:`ResultFiles.check` raises the one-line error).
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ import csv
 import json
 import math
 import platform
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -40,7 +45,7 @@ from .. import __version__
 from ..bench.suites import Suite
 from ..config import Config
 from ..errors import ConfigError
-from ..record.files import prepare_out_dir
+from ..record.outdir import OutputFolder, ResultFiles
 from .axes import Axis, axis_points, parse_axes, point_config
 from .execute import SweepRun, execute_sweep
 from .plan import SweepPlan
@@ -119,7 +124,7 @@ def plan_sweep(
         A bad axis, a point whose configuration is not valid, a backend a sweep
         does not run on, an engine that does not fit the backend.
     """
-    from ..bench.execute import default_jobs
+    from ..bench.execute import capped_jobs
 
     backend = base.run.backend
     if backend not in SWEEP_BACKENDS:
@@ -133,7 +138,7 @@ def plan_sweep(
         point_config(base, axes, values)
     chosen = _engine_for(backend, engine)
     runs = len(points) * len(suite.cases)
-    workers = jobs or default_jobs()
+    workers = capped_jobs(jobs)[0]
     size = chunk_runs or max(1, min(_CHUNK_RUNS[chosen], math.ceil(runs / (4 * workers))))
     return SweepPlan(axes, points, suite, base, chosen, size)
 
@@ -201,7 +206,7 @@ def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
             return "" if not math.isfinite(value) else repr(value)
         return value
 
-    with path.open("w", newline="", encoding="utf-8") as file:
+    with path.open("w", newline="", encoding="utf-8") as file:  # a temporary name
         writer = csv.writer(file)
         writer.writerow(header)
         writer.writerows([[cell(v) for v in row] for row in rows])
@@ -241,22 +246,30 @@ def run_sweep(
     plots: bool = True,
     trace_points: Sequence[int] = (),
     command_line: str = "",
+    overwrite: bool = False,
 ) -> SweepResult:
-    """Run ``plan`` and write every file into ``out`` (see the module's description)."""
-    folder = prepare_out_dir(Path(out))
-    names = [case.name for case in plan.suite.cases]
-    sink = ResultSink(folder, plan.axes, plan.points, names, parquet=parquet_available())
-    ran = execute_sweep(plan, sink, jobs=jobs, scheduler=scheduler)
-    aggregates = sink.finish()
-    files = write_outputs(
-        folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
-        trace_points=trace_points,
-    )  # fmt: skip
+    """Run ``plan`` and write every file into ``out`` (see the module's description).
+
+    ``out`` is claimed first (a new or empty folder, or an earlier posectl result
+    with ``overwrite``); :class:`~posectl.record.outdir.WriteError` when a file could
+    not be written (the others are)."""
+    with OutputFolder.claim(out, kind="sweep", overwrite=overwrite) as folder:
+        names = [case.name for case in plan.suite.cases]
+        sink = ResultSink(folder, plan.axes, plan.points, names, parquet=parquet_available())
+        try:
+            ran = execute_sweep(plan, sink, jobs=jobs, scheduler=scheduler)
+        finally:
+            aggregates = sink.finish()  # what finished is kept, whatever ended the sweep
+        files = write_outputs(
+            folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
+            trace_points=trace_points,
+        )  # fmt: skip
+        folder.check()
     return SweepResult(plan, aggregates, ran, sink.done, files)
 
 
 def write_outputs(
-    out: Path,
+    files: ResultFiles,
     plan: SweepPlan,
     aggregates: list[PointAggregate],
     ran: SweepRun,
@@ -265,20 +278,18 @@ def write_outputs(
     command_line: str,
     plots: bool = True,
     trace_points: Sequence[int] = (),
-    warn: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Write points.csv, best.csv, sweep.json, the figures, report.html and the traces
-    asked for; the files written (``runs.csv`` first)."""
-    files = [out / "runs.csv"] + ([sink.parquet_path] if sink.parquet_path else [])
+    asked for into ``files`` (each atomically; one that fails is counted missing
+    there); the files written (``runs.csv`` first)."""
     checks = gain_check(plan)
     unstable = [bool(c) for c in checks]
+    header = point_columns(plan.axes)
     rows = [point_row(a, unstable[a.point]) for a in aggregates]
-    _write_csv(out / POINTS_CSV, point_columns(plan.axes), rows)
+    files.attempt(POINTS_CSV, lambda temp: _write_csv(temp, header, rows))
     best = best_points(aggregates)
-    _write_csv(
-        out / BEST_CSV, point_columns(plan.axes), [point_row(a, unstable[a.point]) for a in best]
-    )
-    files += [out / POINTS_CSV, out / BEST_CSV]
+    best_rows = [point_row(a, unstable[a.point]) for a in best]
+    files.attempt(BEST_CSV, lambda temp: _write_csv(temp, header, best_rows))
     info = {
         "command": command_line,
         "versions": versions(),
@@ -305,34 +316,38 @@ def write_outputs(
         "gain_check": sorted({w for c in checks for w in c}),
         "configuration": plan.base.to_dict(),
     }
-    (out / SWEEP_JSON).write_text(json.dumps(_json_ready(info), indent=2) + "\n", encoding="utf-8")
-    files.append(out / SWEEP_JSON)
+    files.text(SWEEP_JSON, json.dumps(_json_ready(info), indent=2) + "\n")
     figures: list[Path] = []
     if plots and aggregates:
         from .figures import write_figures
 
-        try:
-            figures = write_figures(out, plan, aggregates, unstable)
-        except Exception as exc:  # the numbers matter more than the pictures
-            if warn is not None:
-                warn(f"figures not written: {type(exc).__name__}: {exc}")
-    files += figures
+        figures = write_figures(files, plan, aggregates, unstable)
     from .report import write_report
 
-    files.append(write_report(out, plan, aggregates, best, unstable, info, figures))
+    write_report(files, plan, aggregates, best, unstable, info, figures)
     if trace_points:
-        files.append(write_traces(out, plan, trace_points))
-    return files
+        write_traces(files, plan, trace_points)
+    return list(files.written)
 
 
-def write_traces(out: Path, plan: SweepPlan, points: Sequence[int]) -> Path:
+def write_traces(files: ResultFiles, plan: SweepPlan, points: Sequence[int]) -> Path:
     """``summary.json`` and ``trace.csv`` of every case at each of ``points``, each
-    from a ``posectl run`` of it, under ``out/traces/point-P/CASE/``."""
+    from a ``posectl run`` of it, under ``traces/point-P/CASE/`` of ``files``'s
+    folder (each file atomically, counted in ``files``)."""
     from ..bench.execute import CaseTask, case_config, run_case
+    from ..bench.report import unique_safe_names
 
-    folder = out / "traces"
+    folder = files.folder / "traces"
+    files.prepare()
+    case_dirs = unique_safe_names([case.name for case in plan.suite.cases])
     for point in sorted(set(points)):
         config = point_config(plan.base, plan.axes, plan.points[point])
-        for case in plan.suite.cases:
-            run_case(CaseTask(point, f"point-{point}", case, case_config(config, case), folder))
+        for case, case_dir in zip(plan.suite.cases, case_dirs, strict=True):
+            where = folder / f"point-{point}" / case_dir
+            result = run_case(
+                CaseTask(point, f"point-{point}", case, case_config(config, case), where)
+            )
+            files.record(result.files)
+            for path, cause in result.missing:
+                files.fail(path, cause)
     return folder

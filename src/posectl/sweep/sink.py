@@ -8,6 +8,13 @@ number of runs. :meth:`ResultSink.finish` writes what finished early too (a swee
 that was interrupted keeps every run that completed) and aggregates the points
 left, partial or not.
 
+The streamed files are written under temporary names (``.runs.posectl-tmp-PID.csv``)
+and renamed to their final names by :meth:`ResultSink.finish`, which the command
+calls also when Ctrl-C ended the sweep: a folder never holds a ``runs.csv`` that
+looks complete and is not, and the files are listed in the folder's manifest like
+every other result file (docs/results.md). A write that fails while streaming (a
+full disk) stops the streaming; the file is then counted as missing, not renamed.
+
 ``runs.csv`` (and ``runs.parquet`` where pyarrow is installed)
     One row per run: ``run``, ``point``, the axis values, ``case``, then every
     column of :data:`~posectl.sweep.chunks.METRIC_COLUMNS`; an empty CSV cell is a
@@ -27,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..bench.metrics import MACHINE_DEPENDENT, METRICS
+from ..record.outdir import ResultFiles, os_cause, temp_path
 from .axes import Axis
 from .chunks import METRIC_COLUMNS, ChunkResult
 
@@ -131,8 +139,10 @@ class ResultSink:
 
     Parameters
     ----------
-    out : Path
-        The results folder (it exists).
+    files : ResultFiles
+        The results folder's files (its :class:`~posectl.record.outdir.OutputFolder`,
+        claimed): the streamed files are counted there when :meth:`finish` renames
+        them.
     axes : sequence of Axis
         The sweep's axes.
     points : ndarray, shape (P, len(axes))
@@ -145,7 +155,7 @@ class ResultSink:
 
     def __init__(
         self,
-        out: Path,
+        files: ResultFiles,
         axes: Sequence[Axis],
         points: NDArray[np.float64],
         case_names: Sequence[str],
@@ -163,11 +173,17 @@ class ResultSink:
         self._next = 0  # the first run not yet written
         self._early: dict[int, ChunkResult] = {}
         self._open: list[tuple[NDArray[np.int64], dict[str, NDArray[np.generic]]]] = []
-        self._file: IO[str] = (out / RUNS_CSV).open("w", newline="", encoding="utf-8")
+        self.files = files
+        files.prepare()  # an earlier result being replaced goes before the streaming starts
+        files.folder.mkdir(parents=True, exist_ok=True)
+        self._streamed = temp_path(files.folder / RUNS_CSV)
+        self._broken: dict[str, str] = {}  # streamed file: why it stopped
+        self._file: IO[str] = self._streamed.open("w", newline="", encoding="utf-8")
         self._csv = csv.writer(self._file)
         self._csv.writerow(run_header(self.axes))
         self._parquet: Any = None
-        self.parquet_path = out / RUNS_PARQUET if parquet else None
+        self._parquet_streamed = temp_path(files.folder / RUNS_PARQUET) if parquet else None
+        self.parquet_path: Path | None = None  # set when runs.parquet is written
 
     def add(self, result: ChunkResult) -> None:
         """Take one chunk's result; write it, and any that wait for it, in order."""
@@ -180,7 +196,7 @@ class ResultSink:
             chunk = self._early.pop(self._next)
             self._write(chunk)
             self._next = chunk.stop
-        self._file.flush()  # what finished is on disk, whatever happens next
+        self._stream(RUNS_CSV, self._file.flush)  # what finished is on disk
         self._aggregate(complete_before=self._next)
 
     def finish(self) -> list[PointAggregate]:
@@ -189,11 +205,36 @@ class ResultSink:
         for start in sorted(self._early):
             self._write(self._early.pop(start))
         self._aggregate(complete_before=None)
-        self._file.close()
+        self._stream(RUNS_CSV, self._file.close)
+        self._keep(RUNS_CSV, self._streamed)
         if self._parquet is not None:
-            self._parquet.close()
+            self._stream(RUNS_PARQUET, self._parquet.close)
+        began = self._parquet is not None or RUNS_PARQUET in self._broken  # no run: no file
+        if began and self._keep(RUNS_PARQUET, self._parquet_streamed):
+            self.parquet_path = self.files.folder / RUNS_PARQUET
         self.aggregates.sort(key=lambda a: a.point)
         return self.aggregates
+
+    def _stream(self, name: str, write: Any, *args: Any) -> None:
+        """``write(*args)`` on the streamed file ``name``, unless it failed before; a
+        failure stops that file (the sweep goes on: the aggregates still count)."""
+        if name in self._broken:
+            return
+        try:
+            write(*args)
+        except Exception as exc:
+            self._broken[name] = os_cause(exc)
+
+    def _keep(self, name: str, streamed: Path | None) -> bool:
+        """Rename the complete streamed file to ``name`` (listed in the manifest); or
+        count it missing when its streaming failed. True when it was kept."""
+        path = self.files.folder / name
+        if name in self._broken or streamed is None:
+            if streamed is not None:
+                streamed.unlink(missing_ok=True)
+            self.files.fail(path, self._broken.get(name, "not written"))
+            return False
+        return self.files.attempt(name, lambda temp: streamed.replace(temp))
 
     def _write(self, chunk: ChunkResult) -> None:
         runs = np.arange(chunk.start, chunk.stop)
@@ -204,9 +245,10 @@ class ResultSink:
             table[axis.name] = self.points[points, i]
         table["case"] = self.case_names[runs % cases]
         table.update(chunk.columns)
-        self._csv.writerows(zip(*(_cells(values) for values in table.values()), strict=True))
-        if self.parquet_path is not None:
-            self._write_parquet(table)
+        rows = zip(*(_cells(values) for values in table.values()), strict=True)
+        self._stream(RUNS_CSV, self._csv.writerows, rows)
+        if self._parquet_streamed is not None:
+            self._stream(RUNS_PARQUET, self._write_parquet, table)
         self._open.append((points, chunk.columns))
 
     def _write_parquet(self, table: dict[str, NDArray[np.generic]]) -> None:
@@ -220,7 +262,7 @@ class ResultSink:
             }
         )
         if self._parquet is None:
-            self._parquet = pq.ParquetWriter(self.parquet_path, batch.schema)
+            self._parquet = pq.ParquetWriter(self._parquet_streamed, batch.schema)
         self._parquet.write_table(batch)
 
     def _aggregate(self, complete_before: int | None) -> None:
