@@ -147,10 +147,11 @@ def test_step_is_a_wait_executed_exchange_advancing_exactly_one_step(standin: St
     assert standin.calls["_*executed*_"] >= 3  # at least one _*wait*_ per step
     # Through a socket of our own: sim.step answers _*wait*_, each _*executed*_ gets
     # _*wait*_ again until the step advanced, then ret. (A step waits for every client
-    # that holds a stepping level: the first one lets go of its level.)
-    assert sim.setStepping(False) == 1
+    # that holds a stepping level: the first one lets go of its level, but only once
+    # the other holds one: with no level held a running simulation runs on by itself.)
     with _Raw(standin, "raw") as raw:
         assert raw.ask("sim.setStepping", True) == {"ret": [0]}
+        assert sim.setStepping(False) == 1
         assert raw.ask("sim.step") == {"func": "_*wait*_", "args": []}
         reply = raw.ask("_*executed*_")
         while reply == {"func": "_*wait*_", "args": []}:
