@@ -45,7 +45,6 @@ def test_the_coppeliasim_backend_keeps_the_contract(place_robot: bool) -> None:
         config = load_config(overrides={
             "run": {"backend": "coppeliasim"},
             "coppeliasim": {"host": "127.0.0.1", "port": server.port, "goal_object": "/Goal",
-                            "connect_timeout": 0.5, "call_timeout": 1.0,
                             "place_robot": place_robot},
         })  # fmt: skip
         check_backend(make_backend(config), places_robots=place_robot)

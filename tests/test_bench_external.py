@@ -27,8 +27,7 @@ CASES = (
 
 
 def _forced(server: Standin) -> dict[str, dict[str, Any]]:
-    coppeliasim: dict[str, Any] = {"host": "127.0.0.1", "port": server.port, "goal_object": "",
-                                   "connect_timeout": 0.5, "call_timeout": 1.0}  # fmt: skip
+    coppeliasim: dict[str, Any] = {"host": "127.0.0.1", "port": server.port, "goal_object": ""}
     return {"run": {"backend": "coppeliasim"}, "coppeliasim": coppeliasim}
 
 
@@ -77,12 +76,10 @@ def test_posectl_bench_on_coppeliasim_starts_each_run_at_its_case(
         "name,start_x,start_y,start_yaw_deg,goal_x,goal_y,goal_yaw_deg\n"
         + "".join(f"{c.name},{','.join(map(str, c.start + c.goal))}\n" for c in CASES)
     )
-    fast = tmp_path / "fast.toml"
-    fast.write_text("[coppeliasim]\nconnect_timeout = 0.5\ncall_timeout = 1.0\n")
     out = tmp_path / "bench"
     with Standin(robot_pose=SCENE_START) as server:
         status = main(["bench", "--backend", "coppeliasim", "--host", "127.0.0.1",
-                       "--port", str(server.port), "--config", str(fast), "--cases", str(cases),
+                       "--port", str(server.port), "--cases", str(cases),
                        "--out", str(out), "--traces", "--no-plots"])  # fmt: skip
         assert server.robot_pose().distance_to(SCENE_START) < 1e-9
     _, err = capsys.readouterr()

@@ -31,12 +31,13 @@ from posectl.jobs import run
 from posectl.loop import RunResult
 from posectl.testing.coppeliasim import Standin, free_port
 
-FAST = {"connect_timeout": 0.5, "call_timeout": 1.0}
-
 
 def _config(server: Standin | int, goal_object: str = "/Goal", **settings: Any) -> Config:
+    """A configuration for ``server`` with posectl's own timeouts (5 s to connect, 10 s a
+    call): a run that is to succeed must not depend on the machine being quick; a test
+    of a timeout that expires passes its own, short, in ``settings``."""
     port = server if isinstance(server, int) else server.port
-    coppeliasim = {"host": "127.0.0.1", "port": port, "goal_object": goal_object, **FAST}
+    coppeliasim = {"host": "127.0.0.1", "port": port, "goal_object": goal_object}
     coppeliasim.update(settings)
     return load_config(overrides={"run": {"backend": "coppeliasim"}, "coppeliasim": coppeliasim})
 
@@ -53,7 +54,7 @@ def _wait_for(condition: Any, timeout: float = 30.0) -> None:
 @contextlib.contextmanager
 def _remote(server: Standin) -> Iterator[Remote]:
     """A bare connection to ``server``, closed afterwards."""
-    remote = Remote("127.0.0.1", server.port, FAST["connect_timeout"], FAST["call_timeout"])
+    remote = Remote("127.0.0.1", server.port, 5.0, 10.0)  # posectl's defaults
     try:
         yield remote
     finally:
@@ -290,8 +291,9 @@ def test_a_missing_goal_object_says_how_to_make_one() -> None:
 def test_coppeliasim_dying_mid_run_ends_it_with_connection_lost_in_bounded_time() -> None:
     with Standin(goal=Pose.from_deg(2, 1, 90), die_after_steps=20) as server:
         began = time.monotonic()
-        backend = from_config(_config(server))
-        result = run(_config(server), backend=backend)
+        config = _config(server, call_timeout=1.0)  # the call to the dead server times out
+        backend = from_config(config)
+        result = run(config, backend=backend)
         backend.close()
         assert time.monotonic() - began < 4.0
         assert result.reason == "connection-lost"

@@ -57,7 +57,8 @@ def _one_error_line(err: str) -> str:
 
 def _fast_config(tmp_path: Path) -> str:
     path = tmp_path / "fast.toml"
-    path.write_text("[coppeliasim]\nconnect_timeout = 0.5\ncall_timeout = 0.5\n")
+    # Only the call to the dead server is to time out: the connect keeps its default.
+    path.write_text("[coppeliasim]\ncall_timeout = 1.0\n")
     return str(path)
 
 
