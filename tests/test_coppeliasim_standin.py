@@ -183,8 +183,9 @@ def test_stepping_levels_are_per_client_and_an_idle_client_is_forgotten() -> Non
         steps = server.total_steps
         for _ in range(5):  # the holder never steps: the simulation waits for it
             other.getSimulationTime()
+            holder.getSimulationTime()  # (it talks, so it is not idle: not forgotten yet)
         assert server.total_steps == steps
-        # Forgotten after its idle time: the simulation runs on by itself.
+        # Forgotten after its idle time without a message: the simulation runs on by itself.
         _wait_for(lambda: server.total_steps > steps)
         assert holder.setStepping(True) == 0  # a forgotten client starts afresh
 
