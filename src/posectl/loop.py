@@ -16,6 +16,7 @@ import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -258,6 +259,7 @@ def drive_batch(
     realtime: bool = False,
     on_step: StepCallback | None = None,
     record: bool = True,
+    trace_file: Path | None = None,
 ) -> BatchResult:
     """Drive the robots of ``backend`` from ``starts`` to ``goals``; return what happened.
 
@@ -282,6 +284,10 @@ def drive_batch(
         Called with a :class:`LoopStep` after each control step is commanded.
     record : bool
         Keep the per-robot traces (``BatchResult.traces``).
+    trace_file : Path or None
+        With one robot: stream its trace to this CSV file while the run goes, in
+        chunks, so that a long run's memory stays flat (the trace kept is thinned;
+        :attr:`~posectl.record.trace.Trace.streamed`).
 
     Each robot ends on its own: ``reached`` (the controller's goal check),
     ``diverged`` (the progress check, on the law's clock) or ``timeout``. Ctrl-C
@@ -321,6 +327,7 @@ def drive_batch(
                 (*controller.columns, *backend.extras()),
                 modes=controller.modes,
                 csv_layout=getattr(controller, "csv_layout", None),
+                stream_to=trace_file,
             )
         while True:
             poses, t = backend.localize(), backend.time
@@ -352,14 +359,15 @@ def drive_batch(
                     trace.record(t, poses, rows, extras, live)
                 if not np.count_nonzero(still):
                     break
+                backend.retire(~still)  # a batch backend may stop simulating them
             if on_step is not None:
                 on_step(LoopStep(t, poses, goal_poses, command, controller.modes, ends.live))
             backend.step()
             iteration += 1
             if realtime:
                 backend.pace(wall_start)
-    except KeyboardInterrupt:
-        failure = ("interrupted", "interrupted by the user (Ctrl-C)")
+    except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM as errors.Terminated
+        failure = ("interrupted", str(interrupt) or "interrupted by the user (Ctrl-C)")
     except RunEnded as ended:
         failure = (ended.reason, str(ended))
     except BackendError as error:
@@ -525,8 +533,10 @@ def drive(
     progress: ProgressChecker | None = None,
     realtime: bool = False,
     on_step: StepCallback | None = None,
+    trace_file: Path | None = None,
 ) -> RunResult:
-    """Drive one robot from ``start`` to ``goal``: :func:`drive_batch` with N = 1."""
+    """Drive one robot from ``start`` to ``goal``: :func:`drive_batch` with N = 1
+    (``trace_file``: stream the trace there, see :func:`drive_batch`)."""
     batch = drive_batch(
         backend,
         controller,
@@ -536,6 +546,7 @@ def drive(
         progress=progress,
         realtime=realtime,
         on_step=on_step,
+        trace_file=trace_file,
     )
     return batch.run(0)
 

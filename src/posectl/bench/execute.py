@@ -16,6 +16,7 @@ and put back where it stood after the run.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import signal
@@ -24,6 +25,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,10 +33,12 @@ from ..backends import make_backend
 from ..cases import Case
 from ..config import Config
 from ..errors import PosectlError
+from ..guards import quiet_numerics
 from ..jobs import run
 from ..record.trace import Trace
+from .hygiene import die_with_parent
 from .metrics import CaseResult, measure, measure_trace
-from .report import safe_name
+from .report import unique_safe_names
 from .settings import BenchSetting
 from .suites import Suite
 from .timing import TimedBackend
@@ -43,11 +47,12 @@ __all__ = [
     "BenchResult",
     "CaseResult",
     "CaseTask",
+    "available_cores",
+    "capped_jobs",
     "case_config",
     "default_jobs",
     "run_bench",
     "run_case",
-    "safe_name",
 ]
 
 
@@ -66,8 +71,8 @@ class CaseTask:
     config : Config
         The setting's configuration with the case's start and goal.
     trace_dir : Path or None
-        Folder under which to write the run's ``summary.json`` and ``trace.csv``
-        (``trace_dir/SETTING/CASE``), or None.
+        The folder to write the run's ``summary.json`` and ``trace.csv`` into
+        (``TRACES/SETTING/CASE``, names unique after :func:`safe_name`), or None.
     """
 
     index: int
@@ -122,11 +127,25 @@ ProgressCallback = Callable[[CaseResult, int, int], None]
 """Called with (the result just finished, results done, results in all)."""
 
 
-def default_jobs() -> int:
+def available_cores() -> int:
     """The number of CPUs this process may use."""
     if hasattr(os, "sched_getaffinity"):
         return max(1, len(os.sched_getaffinity(0)))
     return max(1, os.cpu_count() or 1)
+
+
+def default_jobs() -> int:
+    """The number of worker processes by default: one per CPU this process may use."""
+    return available_cores()
+
+
+def capped_jobs(jobs: int | None) -> tuple[int, str]:
+    """The worker processes to start for ``jobs`` asked (None: the default), at most one
+    per CPU (each worker holds ~50 MB and a CPU-bound run), and a note when capped."""
+    cores = available_cores()
+    if jobs is None or jobs <= cores:
+        return jobs or cores, ""
+    return cores, f"--jobs {jobs}: capped at {cores}, the number of CPUs this process may use"
 
 
 def case_config(config: Config, case: Case) -> Config:
@@ -166,15 +185,21 @@ def run_case(task: CaseTask) -> CaseResult:
     finally:
         backend.close()
     metrics = measure(result, _wheel_speed_limit(config), backend.compute_time_us)
+    files: tuple[Path, ...] = ()
+    missing: tuple[tuple[Path, str], ...] = ()
     if task.trace_dir is not None:
         from ..jobs import summary_of
         from ..record.files import write_run
+        from ..record.outdir import ResultFiles
 
-        folder = task.trace_dir / safe_name(task.setting) / safe_name(task.case.name)
-        write_run(folder, summary_of(result, config), result.trace)
+        written = ResultFiles(task.trace_dir)
+        write_run(written, summary_of(result, config), result.trace)
+        files, missing = tuple(written.written), tuple(written.missing.items())
     x, y, _ = result.trace.true_pose()
     path = np.column_stack([x, y]).reshape(-1, 2)
-    return CaseResult(task.setting, task.case, metrics, path, result.start, result.goal)
+    return CaseResult(
+        task.setting, task.case, metrics, path, result.start, result.goal, files, missing
+    )
 
 
 def _failed(task: CaseTask, reason: str, detail: str) -> CaseResult:
@@ -213,7 +238,8 @@ def _pool_context() -> multiprocessing.context.BaseContext:
     loads posectl once, so each worker starts in milliseconds."""
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload([__name__])
+        # hygiene first: the forkserver dies with the bench (PR_SET_PDEATHSIG)
+        context.set_forkserver_preload([f"{__package__}._forkserver"])
         return context
     return multiprocessing.get_context("spawn")
 
@@ -225,6 +251,7 @@ def run_bench(
     jobs: int | None = None,
     trace_dir: Path | None = None,
     on_result: ProgressCallback | None = None,
+    client: Any = None,
 ) -> BenchResult:
     """Run every case of ``suite`` under every setting.
 
@@ -240,6 +267,9 @@ def run_bench(
         Where to keep each run's ``summary.json`` and ``trace.csv``, or None.
     on_result : callable or None
         Progress callback, see :data:`ProgressCallback`.
+    client : distributed.Client or None
+        A client of a Dask cluster (:func:`posectl.distributed.connect`): the runs
+        of embedded simulators are sent there as tasks instead of to local processes.
 
     Raises
     ------
@@ -250,21 +280,29 @@ def run_bench(
     """
     wall_start = time.perf_counter()
     cases = suite.cases
+    setting_dirs = unique_safe_names([setting.label for setting in settings])
+    case_dirs = unique_safe_names([case.name for case in cases])
     tasks = [
         CaseTask(
-            s * len(cases) + c, setting.label, case, case_config(setting.config, case), trace_dir
+            s * len(cases) + c, setting.label, case, case_config(setting.config, case),
+            None if trace_dir is None else trace_dir / setting_dirs[s] / case_dirs[c],
         )
         for s, setting in enumerate(settings)
         for c, case in enumerate(cases)
-    ]
+    ]  # fmt: skip
     external = tuple(
         setting.label
         for s, setting in enumerate(settings)
         if cases and _external(tasks[s * len(cases)].config)
     )
     pooled = [task for task in tasks if task.setting not in external]
-    workers = min(jobs or default_jobs(), len(pooled))
-    if workers <= 1:
+    if client is not None:
+        from ..distributed import workers_of
+
+        workers = workers_of(client)
+    else:
+        workers = min(jobs or default_jobs(), len(pooled))
+    if workers <= 1 and client is None:
         pooled, workers = [], 1
     results: list[CaseResult | None] = [None] * len(tasks)
     done = 0
@@ -278,7 +316,11 @@ def run_bench(
         if result.metrics.reason == "interrupted":
             raise KeyboardInterrupt
 
-    if pooled:
+    if pooled and client is not None:
+        from ..distributed import run_on_cluster
+
+        run_on_cluster(client, run_case, pooled, lambda t, r: finished(r, t), window=2 * workers)
+    elif pooled:
         _run_pooled(pooled, workers, finished)
     pooled_indices = {task.index for task in pooled}
     for task in tasks:
@@ -289,10 +331,17 @@ def run_bench(
     return BenchResult(suite, tuple(settings), complete, workers, wall_time, external)
 
 
+_QUIET = contextlib.ExitStack()
+
+
 def _start_worker() -> None:
     """Ctrl-C reaches the workers too (the whole process group gets it): an idle
-    worker ignores it, instead of dying with a traceback."""
+    worker ignores it, instead of dying with a traceback. A worker dies with its
+    parent (the forkserver, which dies with the bench): a killed bench leaves no
+    worker behind."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()
+    _QUIET.enter_context(quiet_numerics())  # for the worker's life
 
 
 def _run_in_worker(task: CaseTask) -> CaseResult:

@@ -1,7 +1,9 @@
 """A run folder: ``summary.json``, ``trace.csv`` and ``plot.png``.
 
-The summary and the trace are written first, the figure (by the views, above the
-record) last, so that a run whose plotting fails still leaves its numbers behind.
+The trace and the summary are written first, the figure (by the views, above the
+record) last, so that a run whose plotting fails still leaves its numbers behind. Each
+file is written whole or not at all (:mod:`posectl.record.outdir`); ``summary.json``
+lists in ``missing_files`` what could not be written, and why.
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ from datetime import datetime
 from pathlib import Path
 
 from ..errors import ConfigError
+from .outdir import ResultFiles, result_files
+from .readback import check_trace_csv, read_summary
 from .summary import RunSummary
 from .trace import Trace
 
@@ -21,6 +25,7 @@ __all__ = [
     "RunFiles",
     "default_run_dir",
     "load_run",
+    "note_missing",
     "prepare_out_dir",
     "write_run",
     "write_summary",
@@ -53,20 +58,36 @@ def prepare_out_dir(path: Path) -> Path:
     return path
 
 
-def write_summary(out_dir: Path, summary: RunSummary) -> Path:
-    """Write ``summary.json`` into ``out_dir``; returns its path."""
-    path = out_dir / SUMMARY
-    path.write_text(summary.to_json())
-    return path
+def write_summary(out: ResultFiles | Path, summary: RunSummary) -> Path:
+    """Write ``summary.json`` into ``out`` (atomically); returns its path."""
+    files = result_files(out)
+    files.text(SUMMARY, summary.to_json())
+    return files.folder / SUMMARY
 
 
-def write_run(out_dir: Path, summary: RunSummary, trace: Trace) -> list[Path]:
+def write_run(out: ResultFiles | Path, summary: RunSummary, trace: Trace) -> list[Path]:
     """Write the run folder's numbers (``trace.csv``, ``summary.json``); returns the
-    files written. The figure is drawn by the caller above the record
+    files written. A file that cannot be written (a full disk) is recorded in
+    ``out.missing`` and in the summary's ``missing_files`` instead of losing the rest
+    (``out.check()`` raises it). The figure is drawn by the caller above the record
     (:func:`posectl.jobs.run_to_folder`)."""
-    out_dir = prepare_out_dir(out_dir)
-    trace.write_csv(out_dir / TRACE)
-    return [out_dir / TRACE, write_summary(out_dir, summary)]
+    files = out if isinstance(out, ResultFiles) else ResultFiles(prepare_out_dir(out))
+    path = files.folder / TRACE
+    if trace.written_to(path):  # streamed while the run went
+        files.record([path])
+    elif trace.streamed is not None and trace.streamed[0] == path:
+        files.fail(path, trace.streamed[1])  # the stream failed: no half file is left
+    else:
+        files.attempt(TRACE, trace.write_csv)
+    summary.missing_files = files.missing_names()
+    files.text(SUMMARY, summary.to_json())
+    return list(files.written)
+
+
+def note_missing(files: ResultFiles, summary: RunSummary) -> None:
+    """Rewrite ``summary.json`` with the files that are missing now."""
+    summary.missing_files = files.missing_names()
+    files.text(SUMMARY, summary.to_json())
 
 
 class RunFiles:
@@ -85,6 +106,8 @@ def load_run(folder: Path) -> RunFiles:
     for name in (SUMMARY, TRACE):
         if not (folder / name).is_file():
             raise ConfigError(f"run folder {str(folder)!r}: no {name} (not a posectl run folder?)")
+    read_summary(folder / SUMMARY)  # checked first: one line naming file, line, problem
+    check_trace_csv(folder / TRACE)
     try:
         trace = Trace.read_csv(folder / TRACE)
     except (ValueError, StopIteration, IndexError) as exc:

@@ -1,0 +1,299 @@
+"""The sweep's speed figures, all measured in one run (docs/sweep.md):
+
+1. the reference: the lecture law as a plain-Python single-robot loop, written as
+   PythonRobotics writes ``move_to_pose`` (NumPy scalar calls on floats, one robot,
+   one step at a time, exact arcs), in control steps per second;
+2. the vectorized kinematic engine (``posectl sweep --engine vector``): robot-steps per
+   second on one core, in both formulations, and the ratio to (1);
+3. MuJoCo in batches (``--engine mujoco-batch``) against the single-robot loop
+   (``posectl run``): control steps per second, and the ratio;
+4. what one chunk costs on each engine: time, peak memory, bytes sent and returned;
+5. a sweep through a 2-worker ``dask.distributed.LocalCluster`` against the same sweep
+   on 2 local processes: wall time of each (the local one includes starting its two
+   worker processes; the cluster's workers are up before the clock starts).
+
+    .venv/bin/python benchmarks/sweep_speed.py [--quick]
+
+The machine is shared and noisy: the ratios, each taken within this one run, are the
+figures to trust.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from posectl import load_config
+from posectl.bench import resolve_suite
+from posectl.cases import Case
+from posectl.config import Config
+from posectl.sweep import plan_sweep, run_sweep
+
+ROBOT_R, ROBOT_L = 0.0975, 0.1655  # P3DX, as posectl.robot.P3DX
+
+
+def angle_mod(angle: Any) -> Any:
+    """Wrap to [-pi, pi), for a float or an array, the way PythonRobotics' ``angle_mod``
+    (utils/angle.py) does it: through an array, back to a float."""
+    is_float = isinstance(angle, float)
+    values = np.asarray(angle).flatten()
+    wrapped = (values + np.pi) % (2 * np.pi) - np.pi
+    return wrapped.item() if is_float else wrapped
+
+
+class LectureLaw:
+    """The lecture law (square tolerance, formulation 2) as PythonRobotics writes its
+    ``PathFinderController``: an object with ``calc_control_command``."""
+
+    def __init__(self, k1: float, k2: float, k3: float, e_tol: float) -> None:
+        self.k1, self.k2, self.k3, self.e_tol = k1, k2, k3, e_tol
+
+    def calc_control_command(
+        self, x_diff: float, y_diff: float, theta: float, theta_goal: float
+    ) -> tuple[bool, float, float, float, float]:
+        bearing = np.arctan2(y_diff, x_diff)
+        inside = abs(x_diff) <= self.e_tol and abs(y_diff) <= self.e_tol
+        if inside:
+            return True, 0.0, 0.0, self.k3 * angle_mod(theta_goal - theta), bearing
+        return False, self.k1 * x_diff, self.k2 * y_diff, angle_mod(bearing - theta), bearing
+
+
+def python_loop(case: Case, config: Config, max_steps: int) -> int:
+    """One robot, one step at a time, in plain Python as PythonRobotics' ``move_to_pose``
+    loop is written (NumPy scalar calls, the trajectory kept in lists); the steps taken."""
+    c = config.control
+    law = LectureLaw(c.k1, c.k2, c.k3, c.e_tol)
+    dt, r, half = config.kinematic.dt, config.robot.wheel_radius, config.robot.half_track
+    x, y, theta = case.start[0], case.start[1], np.deg2rad(case.start[2])
+    x_goal, y_goal, theta_goal = case.goal[0], case.goal[1], np.deg2rad(case.goal[2])
+    yaw_tol = np.deg2rad(c.yaw_tol)
+    x_traj, y_traj, v_traj, w_traj = [], [], [0.0], [0.0]
+    steps = 0
+    while steps < max_steps:
+        x_traj.append(x)
+        y_traj.append(y)
+        x_diff, y_diff = x_goal - x, y_goal - y
+        inside, xc, yc, wc, bearing = law.calc_control_command(x_diff, y_diff, theta, theta_goal)
+        if inside and abs(angle_mod(theta_goal - theta)) <= yaw_tol:
+            break
+        v = np.cos(bearing) * xc + np.sin(bearing) * yc
+        phi_r, phi_l = (v + half * wc) / r, (v - half * wc) / r
+        largest = max(abs(phi_r), abs(phi_l))
+        if largest > c.phi_norm:
+            phi_r, phi_l = phi_r * c.phi_norm / largest, phi_l * c.phi_norm / largest
+        v, w = r * (phi_r + phi_l) / 2, r * (phi_r - phi_l) / (2 * half)
+        v_traj.append(v)
+        w_traj.append(w)
+        half_turn = 0.5 * w * dt
+        chord = v * dt * (np.sin(half_turn) / half_turn if half_turn != 0.0 else 1.0)
+        x = x + chord * np.cos(theta + half_turn)
+        y = y + chord * np.sin(theta + half_turn)
+        theta = angle_mod(theta + 2 * half_turn)
+        steps += 1
+    return steps
+
+
+def best_of(repeats: int, job: Callable[[], int]) -> tuple[float, int]:
+    """(best CPU time of this process, work units) over ``repeats`` calls of ``job``: CPU
+    time, as other work on the machine stretches the wall clock."""
+    best, units = math.inf, 0
+    for _ in range(repeats):
+        start = time.process_time()
+        units = job()
+        best = min(best, time.process_time() - start)
+    return best, units
+
+
+def python_reference(config: Config, cases: tuple[Case, ...], repeats: int) -> float:
+    """Steps per CPU second of :func:`python_loop` over ``cases`` (one core)."""
+    limit = round(config.run.time_limit / config.kinematic.dt)
+    seconds, steps = best_of(repeats, lambda: sum(python_loop(c, config, limit) for c in cases))
+    rate = steps / seconds
+    print(
+        f"plain-Python loop (PythonRobotics style)   {rate:12,.0f} steps/s  ({steps} steps; "
+        "1 core, CPU time)"
+    )
+    return rate
+
+
+def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, reference: float) -> None:
+    """Robot-steps per second of the vectorized engine on this core, both formulations."""
+    from posectl.sweep.groups import poses_of
+    from posectl.sweep.lecture_form import LECTURE_FORM
+    from posectl.sweep.vector import run_robots
+
+    c, r = config.control, config.robot
+    starts, goals = poses_of(cases)
+    copies = max(1, 10_000 // len(cases))
+    starts, goals = np.tile(starts, (copies, 1)), np.tile(goals, (copies, 1))
+    n = len(starts)
+    settings = np.tile(
+        [
+            config.kinematic.dt,
+            config.run.time_limit,
+            config.run.diverge_factor,
+            config.run.stall_time,
+            1.0,
+            r.wheel_radius,
+            r.half_track,
+        ],
+        (n, 1),
+    )
+    for formulation in ("pinv", "ik"):
+        params = np.tile(
+            [
+                c.k1,
+                c.k2,
+                c.k3,
+                c.e_tol,
+                c.hysteresis,
+                math.radians(c.yaw_tol),
+                c.phi_norm,
+                r.wheel_radius,
+                r.half_track,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            (n, 1),
+        )
+        flags = {
+            "pinv": float(formulation == "pinv"),
+            "heading": 0.0,
+            "latched": float(c.tolerance == "latched"),
+        }
+        run_robots(LECTURE_FORM, starts[:4], goals[:4], params[:4], settings[:4], flags)
+        best = math.inf
+        steps = 0.0
+        for _ in range(repeats):
+            start = time.process_time()
+            out = run_robots(LECTURE_FORM, starts, goals, params, settings, flags)
+            best = min(best, time.process_time() - start)
+            steps = float(out[:, 0].sum())
+        rate = steps / best
+        print(
+            f"vectorized engine, {formulation:4s} (1 core, CPU time) {rate:12,.0f} robot-steps/s "
+            f"({n} robots, {steps:,.0f} steps; {rate / reference:,.0f}x the plain loop)"
+        )
+
+
+def mujoco_batch_against_single(cases: tuple[Case, ...]) -> None:
+    """Control steps per second: ``posectl run`` on MuJoCo one case after the other, and
+    the same cases as one batch (mujoco.rollout on every core) through the same loop."""
+    from posectl.backends.mujoco import from_config
+    from posectl.backends.mujoco.batch import MujocoBatchBackend
+    from posectl.bench.execute import case_config
+    from posectl.jobs import make_controller, make_progress, run
+    from posectl.loop import drive_batch
+    from posectl.sweep.groups import poses_of
+
+    base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
+    cpu, wall = time.process_time(), time.perf_counter()
+    single_steps = sum(run(case_config(base, case)).steps for case in cases)
+    single_cpu = single_steps / (time.process_time() - cpu)
+    single_wall = single_steps / (time.perf_counter() - wall)
+    starts, goals = poses_of(cases)
+    backend = MujocoBatchBackend(len(cases), from_config(base))
+    cpu, wall = time.process_time(), time.perf_counter()
+    try:
+        batch = drive_batch(backend, make_controller(base, backend.robot), goals, starts=starts,
+                            time_limit=base.run.time_limit, progress=make_progress(base),
+                            record=True)  # fmt: skip
+    finally:
+        backend.close()
+    steps = float(batch.steps.sum())
+    batch_cpu = steps / (time.process_time() - cpu)
+    batch_wall = steps / (time.perf_counter() - wall)
+    print(
+        f"MuJoCo single-robot loop (posectl run)    {single_wall:12,.0f} control steps/s "
+        f"({single_cpu:,.0f} per CPU second)"
+    )
+    print(
+        f"MuJoCo batch of {len(cases)} ({backend.threads} threads)       {batch_wall:12,.0f} "
+        "control "
+        f"steps/s ({batch_wall / single_wall:.2f}x; {batch_cpu:,.0f} per CPU second, "
+        f"{batch_cpu / single_cpu:.2f}x per core; traces kept, as the sweep keeps them)"
+    )
+
+
+def chunk_cost() -> None:
+    """Time, peak memory (tracemalloc) and pickled size of one chunk of each engine."""
+    import pickle
+    import tracemalloc
+
+    from posectl.sweep.chunks import run_chunk
+
+    for backend, engine, runs in (("kinematic", "vector", 20_000), ("mujoco", "mujoco-batch", 128),
+                                  ("mujoco", "runs", 32)):  # fmt: skip
+        base = load_config(overrides={"run": {"backend": backend}})
+        plan = plan_sweep(base, resolve_suite("random:200:0"), grid=["k1=0.2:1.2:100"],
+                          engine=engine, chunk_runs=runs)  # fmt: skip
+        chunk = next(plan.chunks())
+        run_chunk(chunk)  # compiled, cached, warm
+        tracemalloc.start()
+        start = time.perf_counter()
+        result = run_chunk(chunk)
+        elapsed = time.perf_counter() - start
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        sent, back = len(pickle.dumps(chunk)), len(pickle.dumps(result))
+        print(f"chunk of {runs} runs, {engine} engine: {elapsed:.2f} s, peak {peak / 2**20:.1f} MB "
+              f"allocated, task {sent / 1024:.0f} kB out, {back / 1024:.0f} kB back "
+              f"({back / runs:.0f} bytes per run)")  # fmt: skip
+
+
+def dask_against_local(base: Config, suite_name: str, grid: list[str]) -> None:
+    """Wall time of one sweep on 2 local processes and through a 2-worker LocalCluster."""
+    try:
+        from distributed import LocalCluster
+    except ImportError:
+        print("dask: not installed (pip install 'posectl[dask]')")
+        return
+    plan = plan_sweep(base, resolve_suite(suite_name), grid=grid)
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        run_sweep(plan, Path(folder) / "local", jobs=2, plots=False)
+        local = time.perf_counter() - start
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None)  # type: ignore[no-untyped-call]
+        with cluster:
+            start = time.perf_counter()
+            run_sweep(plan, Path(folder) / "dask", scheduler=cluster.scheduler_address,
+                      plots=False)  # fmt: skip
+            remote = time.perf_counter() - start
+    print(f"sweep of {plan.runs} runs ({plan.engine} engine, {plan.chunk_count} chunks): "
+          f"2 local processes {local:.2f} s, 2-worker LocalCluster {remote:.2f} s "
+          f"(cluster / local = {remote / local:.2f})")  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller suites, one repeat")
+    args = parser.parse_args()
+    repeats = 1 if args.quick else 3
+    print(f"# posectl sweep speed (Python {platform.python_version()}, NumPy {np.__version__}, "
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f})")  # fmt: skip
+    kinematic = load_config(
+        overrides={"run": {"backend": "kinematic"}, "control": {"tolerance": "square"}}
+    )
+    cases = resolve_suite("random:20:0" if args.quick else "random:100:0").cases
+    reference = python_reference(kinematic, cases, repeats)
+    engine_speed(load_config(overrides={"run": {"backend": "kinematic"}}), cases, repeats,
+                 reference)  # fmt: skip
+    mujoco_batch_against_single(resolve_suite("random:16:1" if args.quick else "random:64:1").cases)
+    chunk_cost()
+    dask_against_local(
+        kinematic, "random:50:0" if args.quick else "random:200:0", ["k1=0.2:1.2:10", "k3=0.5:5:10"]
+    )
+
+
+if __name__ == "__main__":
+    main()
