@@ -147,10 +147,11 @@ def test_step_is_a_wait_executed_exchange_advancing_exactly_one_step(standin: St
     assert standin.calls["_*executed*_"] >= 3  # at least one _*wait*_ per step
     # Through a socket of our own: sim.step answers _*wait*_, each _*executed*_ gets
     # _*wait*_ again until the step advanced, then ret. (A step waits for every client
-    # that holds a stepping level: the first one lets go of its level.)
-    assert sim.setStepping(False) == 1
+    # that holds a stepping level: the first one lets go of its level, but only once
+    # the other holds one: with no level held a running simulation runs on by itself.)
     with _Raw(standin, "raw") as raw:
         assert raw.ask("sim.setStepping", True) == {"ret": [0]}
+        assert sim.setStepping(False) == 1
         assert raw.ask("sim.step") == {"func": "_*wait*_", "args": []}
         reply = raw.ask("_*executed*_")
         while reply == {"func": "_*wait*_", "args": []}:
@@ -182,8 +183,9 @@ def test_stepping_levels_are_per_client_and_an_idle_client_is_forgotten() -> Non
         steps = server.total_steps
         for _ in range(5):  # the holder never steps: the simulation waits for it
             other.getSimulationTime()
+            holder.getSimulationTime()  # (it talks, so it is not idle: not forgotten yet)
         assert server.total_steps == steps
-        # Forgotten after its idle time: the simulation runs on by itself.
+        # Forgotten after its idle time without a message: the simulation runs on by itself.
         _wait_for(lambda: server.total_steps > steps)
         assert holder.setStepping(True) == 0  # a forgotten client starts afresh
 
