@@ -94,6 +94,7 @@ def run_command(
     Exit status: 0 reached, 1 not reached, 2 bad input or simulator failure,
     130 interrupted.
     """
+    from .backends import control_period
     from .cli_viz import Watch
     from .guards import check_step_budget, distance_warnings, unused_option_warnings
     from .jobs import run_to_folder
@@ -104,7 +105,7 @@ def run_command(
     watch = Watch(animate, show, quiet)
     extra = {"run": {"realtime": True}} if realtime or watch.realtime else None
     config = build_config(config_file, values, extra)
-    check_step_budget(config)
+    check_step_budget(config, control_period(config))
     notes = distance_warnings(config) + unused_option_warnings(
         config.run.backend, values, [(o.flag, o.param, o.section) for o in CONFIG_OPTIONS]
     )

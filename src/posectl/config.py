@@ -27,7 +27,7 @@ from .control.polar import PolarGains
 from .control.rtr import RtrGains
 from .errors import ConfigError
 from .geometry import Pose
-from .guards import LIMIT, MAX_STEPS, pose_out_of_range
+from .limits import LIMIT, MAX_STEPS, pose_out_of_range
 from .robot import P3DX, DiffDriveRobot
 
 __all__ = [

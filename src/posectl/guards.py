@@ -16,6 +16,8 @@ import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
+from .limits import LIMIT, MAX_STEPS, pose_out_of_range
+
 if TYPE_CHECKING:
     from .config import Config
 
@@ -31,16 +33,6 @@ __all__ = [
     "unused_option_warnings",
 ]
 
-LIMIT = 1e6
-"""The largest magnitude of a pose coordinate (m, m, degrees) and of every positive
-setting: a robot 1000 km from its goal driven with a gain of 10⁶ 1/s still computes
-wheel speeds far inside float range (~1e13 rad/s before the normalization)."""
-
-MAX_STEPS = 1_000_000
-"""The most control steps a run may take by default (``[run] max_steps``): 14 h of
-simulated time at the default 50 ms, or 1 s at ``dt = 1e-6``. A time limit needing more
-is refused before the run, with the numbers, instead of running for hours."""
-
 POSITION_RESOLUTION_M = {"kinematic": 1e-7, "mujoco": 1e-4, "coppeliasim": 1e-4}
 """The smallest e_tol each backend was measured to reach on the default case
 (docs/results.md): kinematic reaches 1e-7 m and ends "diverged" at 1e-9 m (45 nm
@@ -48,21 +40,13 @@ closest); MuJoCo reaches 1e-4 m and ends "diverged" from 1e-5 m (wheel slip of t
 contact model). CoppeliaSim's is taken as MuJoCo's (both are physics engines)."""
 
 
-def pose_out_of_range(values: Sequence[float]) -> str:
-    """Why a pose ``(x m, y m, yaw deg)`` is out of bounds, or ""."""
-    for name, value in zip(("x", "y", "yaw_deg"), values, strict=False):
-        if abs(value) > LIMIT:
-            return f"{name} = {value:g} is out of range"
-    return ""
-
-
-def check_step_budget(config: Config, where: str = "") -> None:
+def check_step_budget(config: Config, period_s: float | None, where: str = "") -> None:
     """Refuse a run whose time limit needs more control steps than ``[run] max_steps``
-    (ConfigError naming both and the way out)."""
-    from .backends import control_period
+    (ConfigError naming both and the way out); ``period_s`` is the backend's control
+    period (``backends.control_period``), None where the scene decides."""
     from .errors import ConfigError
 
-    dt = control_period(config) or 0.05  # CoppeliaSim: the scene's step, 50 ms by default
+    dt = period_s or 0.05  # CoppeliaSim: the scene's step, 50 ms by default
     steps = math.ceil(config.run.time_limit / dt - 1e-9)
     cap = config.run.max_steps
     if steps <= cap:

@@ -135,7 +135,9 @@ def _bench(
     base = load_config(config_file)
     settings = parse_settings(specs, base, command_line_overrides(values))
     for setting in settings:
-        check_step_budget(setting.config, f"setting {setting.label!r}: ")
+        check_step_budget(
+            setting.config, control_period(setting.config), f"setting {setting.label!r}: "
+        )
     if not quiet:
         for first, second in identical_settings(settings):
             _warn(f"settings {first!r} and {second!r} are the same configuration")

@@ -16,27 +16,17 @@ import os
 import socket
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bench.execute import CaseTask, case_config, run_case
-from ..bench.metrics import CaseMetrics
-from ..cases import Case
 from ..config import Config
 from .axes import point_config
+from .columns import METRIC_COLUMNS, empty_columns, run_single
 from .plan import Chunk
 
 __all__ = ["METRIC_COLUMNS", "ChunkResult", "empty_columns", "run_chunk", "run_single"]
-
-_SKIPPED = ("detail",)
-METRIC_COLUMNS: tuple[tuple[str, type], ...] = tuple(
-    (f.name, {"bool": bool, "int": np.int64, "str": str}.get(str(f.type), np.float64))
-    for f in fields(CaseMetrics)
-    if f.name not in _SKIPPED
-)
-"""(name, dtype) of the per-run metric columns, in :class:`CaseMetrics` order."""
 
 
 @dataclass(frozen=True)
@@ -64,24 +54,6 @@ class ChunkResult:
     elapsed_s: float
     robot_steps: int
     worker: str
-
-
-def empty_columns(runs: int) -> dict[str, NDArray[np.generic]]:
-    """Metric columns for ``runs`` runs, to be filled."""
-    out: dict[str, NDArray[np.generic]] = {}
-    for name, kind in METRIC_COLUMNS:
-        out[name] = np.empty(runs, dtype=object) if kind is str else np.zeros(runs, dtype=kind)
-    return out
-
-
-def run_single(
-    columns: dict[str, NDArray[np.generic]], offset: int, case: Case, config: Config
-) -> None:
-    """Run ``case`` under ``config`` (its point's) as ``posectl run`` does and put its
-    metrics in row ``offset`` of ``columns``."""
-    metrics = run_case(CaseTask(offset, "sweep", case, case_config(config, case))).metrics
-    for name, _ in METRIC_COLUMNS:
-        columns[name][offset] = getattr(metrics, name)
 
 
 def _runs_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:

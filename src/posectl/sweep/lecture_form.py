@@ -18,7 +18,7 @@ from ..control.lecture import LECTURE_MODES
 from ..control.normalize import normalize
 from ..control.tolerance import latched_inside, square_inside
 from ..kernels import jitable, select
-from .vector import KernelForm
+from .form import KernelForm
 
 __all__ = ["LECTURE_FORM", "LECTURE_PARAMS", "lecture_step"]
 

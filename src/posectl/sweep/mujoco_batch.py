@@ -21,7 +21,7 @@ from ..bench.metrics import measure
 from ..control.lecture import LectureController
 from ..jobs import make_progress
 from ..loop import drive_batch
-from .chunks import METRIC_COLUMNS, empty_columns, run_single
+from .columns import METRIC_COLUMNS, empty_columns, run_single
 from .groups import CONTROLLER_ARRAYS, Batch, batches, poses_of
 from .plan import Chunk
 from .vector import lecture_law

@@ -24,7 +24,6 @@ import inspect
 import os
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -34,6 +33,7 @@ from numpy.typing import NDArray
 
 from ..config import Config
 from ..kernels import KERNELS, register_with_numba
+from .form import KernelForm
 from .plan import Chunk
 
 __all__ = ["OUTPUTS", "KernelForm", "compiled_loop", "run_robots"]
@@ -51,43 +51,6 @@ REASONS = ("", "reached", "timeout", "diverged")
 SETTINGS = ("dt_s", "time_limit_s", "diverge_factor", "stall_time_s", "diverge_margin_m",
             "wheel_radius_m", "half_track_m")  # fmt: skip
 """The per-robot settings of the loop itself, in order."""
-
-
-@dataclass(frozen=True)
-class KernelForm:
-    """How the engine calls a controller's step kernel.
-
-    The kernel is called as ``kernel(x, y, yaw, gx, gy, gyaw, *state, *params)`` and
-    returns ``(phi_r, phi_l, mode, done, scale, *state, *extra)``: the wheel speeds
-    sent (rad/s), the regime's index, whether the goal is reached, the factor from
-    simulated time to the law's clock, the new state.
-
-    Attributes
-    ----------
-    kernel : callable
-        A :func:`~posectl.kernels.jitable` function, importable by its module and name.
-    state : tuple of float
-        Each state variable's value at the start of a run.
-    params : tuple of str
-        Names of the per-robot parameters after the state, in call order.
-    extra : int
-        Outputs after the new state (the controller's trace columns).
-    modes : tuple of str
-        The regimes' names by index; ``translate`` and ``rotate`` count for the
-        regime-switch metric, the ones in ``resting`` pause the stall clock.
-    resting : tuple of str
-        Regimes in which the progress check does not time a stall (turning on the spot).
-    stopped : str
-        The regime recorded in the last row of a run that did not reach its goal.
-    """
-
-    kernel: Callable[..., tuple[Any, ...]]
-    state: tuple[float, ...]
-    params: tuple[str, ...]
-    extra: int
-    modes: tuple[str, ...]
-    resting: tuple[str, ...] = ("rotate",)
-    stopped: str = "stop"
 
 
 LANES = 4
@@ -399,7 +362,7 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     import time
 
     from ..geometry import end_errors
-    from .chunks import METRIC_COLUMNS, empty_columns, run_single
+    from .columns import METRIC_COLUMNS, empty_columns, run_single
     from .groups import CONTROLLER_ARRAYS, batches, poses_of
     from .lecture_form import LECTURE_FORM
 
