@@ -44,10 +44,6 @@ if TYPE_CHECKING:
 __all__ = ["main"]
 
 
-def _warn(message: str) -> None:
-    console.err.print(f"posectl: warning: {message}", markup=False)
-
-
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
 @click.version_option(__version__, prog_name="posectl")
 def cli() -> None:
@@ -125,7 +121,7 @@ def run_command(
         def before(backend: Backend, warnings: list[str]) -> None:
             if not quiet:
                 for message in warnings:
-                    _warn(message)
+                    console.warn(message)
             watch.start(config, backend)
 
         def on_step(step: LoopStep) -> None:

@@ -28,10 +28,6 @@ if TYPE_CHECKING:
 __all__ = ["Watch", "animate_command", "image_target", "plot_saved_run", "write_animation_files"]
 
 
-def _note(message: str) -> None:
-    console.err.print(f"posectl: note: {message}", markup=False)
-
-
 def write_animation_files(
     trace: Trace, summary: RunSummary, files: ResultFiles, *, speed: float = 1.0,
     fps: int = 20, fmt: str = "both", quiet: bool = False,
@@ -46,7 +42,7 @@ def write_animation_files(
         files.fail(path, cause)
     if not quiet:
         for message in result.notes:
-            _note(message)
+            console.note(message)
         width, height = result.size
         for path in result.paths:
             console.out.print(
@@ -155,7 +151,7 @@ class Watch:
         self.live_wanted = show and why is None
         self.animate = animate or (show and why is not None)
         if show and why is not None and not quiet:
-            _note(f"--show: {why}; writing the animation into the results folder instead")
+            console.note(f"--show: {why}; writing the animation into the results folder instead")
         self.view: LiveView | None = None
 
     @property
@@ -199,5 +195,5 @@ class Watch:
                 result_line(summary), summary.final, "reached" if summary.reached else "stop"
             )
             if not self.quiet:
-                _note("close the window to finish")
+                console.note("close the window to finish")
             wait_until_closed(self.view)

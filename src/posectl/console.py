@@ -12,7 +12,7 @@ from typing import Any, Self
 from rich.console import Console
 from rich.progress import Progress, ProgressColumn
 
-__all__ = ["ProgressLine", "err", "library_warnings", "out"]
+__all__ = ["ProgressLine", "err", "library_warnings", "note", "out", "warn"]
 
 # soft_wrap: a line is never cut or broken by rich (paths, commands to copy); the
 # terminal wraps it if it must. Tables still lay out to the width. Text is plain: no
@@ -108,3 +108,13 @@ class ProgressLine:
     def __exit__(self, *exc: object) -> None:
         if self.progress is not None and not self._plain:
             self.progress.stop()
+
+
+def warn(message: str) -> None:
+    """One ``posectl: warning:`` line on stderr, printed as written."""
+    err.print(f"posectl: warning: {message}", markup=False)
+
+
+def note(message: str) -> None:
+    """One ``posectl: note:`` line on stderr, printed as written."""
+    err.print(f"posectl: note: {message}", markup=False)

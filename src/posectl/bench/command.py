@@ -140,13 +140,13 @@ def _bench(
         )
     if not quiet:
         for first, second in identical_settings(settings):
-            _warn(f"settings {first!r} and {second!r} are the same configuration")
+            console.warn(f"settings {first!r} and {second!r} are the same configuration")
         for setting in settings:
             for message in config_warnings(setting.config, control_period(setting.config)):
-                _warn(f"setting {setting.label!r}: {message}")
+                console.warn(f"setting {setting.label!r}: {message}")
     workers, capped = capped_jobs(jobs)
     if capped and not quiet:
-        _note(capped)
+        console.note(capped)
     # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
     default = default_run_dir(Path("runs") / "bench")
     with OutputFolder.claim(
@@ -196,14 +196,6 @@ def _bench(
             )
         folder.check()  # a file that could not be written: one line, exit 2
     return 0 if all(a.reached == a.cases for a in aggregates) else 1
-
-
-def _warn(message: str) -> None:
-    console.err.print(f"posectl: warning: {message}", markup=False)
-
-
-def _note(message: str) -> None:
-    console.err.print(f"posectl: note: {message}", markup=False)
 
 
 def _figures(folder: ResultFiles, bench: BenchResult) -> list[Path]:

@@ -173,7 +173,7 @@ def _sweep(
                 f"--traces {point}: no such point; expected 0 to {len(plan.points) - 1}"
             )
     if capped and not quiet:
-        _note(capped)
+        console.note(capped)
     # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
     default = default_run_dir(Path("runs") / "sweep")
     with OutputFolder.claim(
@@ -229,10 +229,6 @@ def _sweep(
         )
         return 130
     return 0 if all(a.reached == a.runs for a in aggregates) else 1
-
-
-def _note(message: str) -> None:
-    console.err.print(f"posectl: note: {message}", markup=False)
 
 
 class _Progress(ProgressLine):
