@@ -35,14 +35,13 @@ plant rather than at comfortable ones:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from .common import ControlSetup, gain, validate_gains
-from .rtr import RtrController
+from .rtr import RtrController, plant_params
 
-__all__ = ["FastestController", "FastestGains", "fastest_warnings"]
+__all__ = ["FastestController", "FastestGains", "fastest_params", "fastest_warnings"]
 
 
 @dataclass(frozen=True)
@@ -73,6 +72,17 @@ def fastest_warnings(gains: FastestGains, setup: ControlSetup) -> list[str]:
     return out
 
 
+def fastest_params(setup: ControlSetup, gains: FastestGains) -> tuple[float, ...]:
+    """The values of :data:`~posectl.control.rtr.RTR_PARAMS` for ``setup`` and ``gains``:
+    profiles at ``accel_fraction`` of the plant's wheel acceleration, deadbeat heading
+    hold, translation once the rest of the turn fits into one step at full speed,
+    blended, pivoting (the controller's and the sweep engine's one source)."""
+    s = setup
+    accel = s.wheel_accel_max_rad_s2 * gains.accel_fraction
+    one_step_turn = s.wheel_speed_max_rad_s * s.dt_s * s.robot.wheel_radius / s.robot.half_track
+    return (accel, 1.0 / s.dt_s, one_step_turn, 1.0, 1.0, *plant_params(s))
+
+
 class FastestController(RtrController):
     """Rotate-translate-rotate at the plant's limits, blended (see the module docstring)."""
 
@@ -81,9 +91,4 @@ class FastestController(RtrController):
     def __init__(self, setup: ControlSetup, gains: FastestGains | None = None) -> None:
         super().__init__(setup)
         self.fastest_gains = gains or FastestGains()
-
-    def _law(self) -> tuple[Any, Any, Any, Any, Any]:
-        s = self.setup
-        accel = s.wheel_accel_max_rad_s2 * self.fastest_gains.accel_fraction
-        one_step_turn = s.wheel_speed_max_rad_s * s.dt_s * s.robot.wheel_radius / s.robot.half_track
-        return accel, 1.0 / s.dt_s, one_step_turn, 1.0, 1.0
+        self._params = fastest_params(setup, self.fastest_gains)

@@ -51,7 +51,15 @@ from .common import (
 )
 from .contract import Command, FloatArray
 
-__all__ = ["GracefulController", "GracefulGains", "graceful_step", "graceful_warnings"]
+__all__ = [
+    "GRACEFUL_PARAMS",
+    "GRACEFUL_START",
+    "GracefulController",
+    "GracefulGains",
+    "graceful_params",
+    "graceful_step",
+    "graceful_warnings",
+]
 
 MODES = ("initial-rotation", "drive", "final-rotation", "reached", "stop")
 
@@ -174,8 +182,33 @@ def graceful_step(
     phi_r, phi_l = twist_to_wheels(v, omega, wheel_radius, half_track)
     scale = common_scale(phi_r, phi_l, wheel_max)
     done = goal_reached(r, e_yaw, e_tol, yaw_tol)
-    mode = select(done, 3, phase)
+    mode = select(done, 3, select(phase < 0.5, 0, select(phase < 1.5, 1, 2)))  # an index
     return phi_r * scale, phi_l * scale, mode, done, scale, phase, r, kappa, phi_r, phi_l
+
+
+GRACEFUL_START = (-1.0,)
+""":func:`graceful_step`'s state at the start of a run: the phase, not started."""
+
+GRACEFUL_PARAMS = (
+    "k_phi", "k_delta", "beta", "lambda_", "v_min", "v_max", "w_max", "w_min_in_place",
+    "slowdown_radius", "decel_max", "rot_tol", "lookahead", "rot_factor",
+    "wheel_radius", "half_track", "wheel_max", "e_tol", "yaw_tol",
+)  # fmt: skip
+""":func:`graceful_step`'s parameters after its state, in order (:func:`graceful_params`)."""
+
+
+def graceful_params(setup: ControlSetup, gains: GracefulGains) -> tuple[float, ...]:
+    """The values of :data:`GRACEFUL_PARAMS` for ``setup`` and ``gains`` (the
+    controller's and the sweep engine's one source)."""
+    g = gains
+    return (
+        g.k_phi, g.k_delta, g.beta, g.lambda_, g.v_linear_min, g.v_linear_max,
+        g.v_angular_max, g.v_angular_min_in_place, g.slowdown_radius, g.deceleration_max,
+        float(np.radians(g.initial_rotation_tolerance_deg)), g.max_lookahead,
+        g.rotation_scaling_factor,
+        setup.robot.wheel_radius, setup.robot.half_track, setup.wheel_speed_max_rad_s,
+        setup.e_tol_m, setup.yaw_tol_rad,
+    )  # fmt: skip
 
 
 class GracefulController:
@@ -190,25 +223,19 @@ class GracefulController:
     def __init__(self, setup: ControlSetup, gains: GracefulGains | None = None) -> None:
         self.setup = setup
         self.gains = gains or GracefulGains()
+        self._params = graceful_params(setup, self.gains)
         self._phase = np.zeros(0)
 
     def reset(self, goals: FloatArray) -> None:
-        self._phase = np.full(goals.shape[0], -1.0)
+        self._phase = np.full(goals.shape[0], GRACEFUL_START[0])
 
     def step(self, poses: FloatArray, goals: FloatArray) -> Command:
-        s, g = self.setup, self.gains
         if self._phase.shape[0] != poses.shape[0]:
             self.reset(goals)
         out = graceful_step(
             poses[:, 0], poses[:, 1], poses[:, 2], goals[:, 0], goals[:, 1], goals[:, 2],
-            self._phase,
-            g.k_phi, g.k_delta, g.beta, g.lambda_, g.v_linear_min, g.v_linear_max,
-            g.v_angular_max, g.v_angular_min_in_place, g.slowdown_radius, g.deceleration_max,
-            np.radians(g.initial_rotation_tolerance_deg), g.max_lookahead,
-            g.rotation_scaling_factor,
-            s.robot.wheel_radius, s.robot.half_track, s.wheel_speed_max_rad_s,
-            s.e_tol_m, s.yaw_tol_rad,
+            self._phase, *self._params,
         )  # fmt: skip
         phi_r, phi_l, mode, done, scale, self._phase, r, kappa, want_r, want_l = out
         columns = {"phi_r": want_r, "phi_l": want_l, "r": r, "kappa": kappa}
-        return command(phi_r, phi_l, s.robot, mode, done, scale, columns)
+        return command(phi_r, phi_l, self.setup.robot, mode, done, scale, columns)

@@ -53,7 +53,15 @@ from .common import (
 )
 from .contract import Command, FloatArray
 
-__all__ = ["PolarController", "PolarGains", "polar_step", "polar_warnings"]
+__all__ = [
+    "POLAR_PARAMS",
+    "POLAR_START",
+    "PolarController",
+    "PolarGains",
+    "polar_params",
+    "polar_step",
+    "polar_warnings",
+]
 
 MODES = ("drive", "turn", "reached", "stop")
 TURN_AT = 0.5
@@ -155,6 +163,26 @@ def polar_step(
     )  # fmt: skip
 
 
+POLAR_START = (0.0, 0.0)
+""":func:`polar_step`'s state at the start of a run: direction not chosen, not turning."""
+
+POLAR_PARAMS = (
+    "k_rho", "k_alpha", "k_beta", "k_yaw",
+    "wheel_radius", "half_track", "wheel_max", "e_tol", "yaw_tol",
+)  # fmt: skip
+""":func:`polar_step`'s parameters after its state, in order (:func:`polar_params`)."""
+
+
+def polar_params(setup: ControlSetup, gains: PolarGains) -> tuple[float, ...]:
+    """The values of :data:`POLAR_PARAMS` for ``setup`` and ``gains`` (the controller's
+    and the sweep engine's one source)."""
+    return (
+        gains.k_rho, gains.k_alpha, gains.k_beta, gains.k_yaw,
+        setup.robot.wheel_radius, setup.robot.half_track, setup.wheel_speed_max_rad_s,
+        setup.e_tol_m, setup.yaw_tol_rad,
+    )  # fmt: skip
+
+
 class PolarController:
     """The polar law for N robots (see the module's docstring)."""
 
@@ -167,26 +195,23 @@ class PolarController:
     def __init__(self, setup: ControlSetup, gains: PolarGains | None = None) -> None:
         self.setup = setup
         self.gains = gains or PolarGains()
+        self._params = polar_params(setup, self.gains)
         self._direction = np.zeros(0)
         self._turning = np.zeros(0)
 
     def reset(self, goals: FloatArray) -> None:
         n = goals.shape[0]
-        self._direction = np.zeros(n)
-        self._turning = np.zeros(n)
+        self._direction = np.full(n, POLAR_START[0])
+        self._turning = np.full(n, POLAR_START[1])
 
     def step(self, poses: FloatArray, goals: FloatArray) -> Command:
-        s, g = self.setup, self.gains
         if self._direction.shape[0] != poses.shape[0]:
             self.reset(goals)
         out = polar_step(
             poses[:, 0], poses[:, 1], poses[:, 2], goals[:, 0], goals[:, 1], goals[:, 2],
-            self._direction, self._turning,
-            g.k_rho, g.k_alpha, g.k_beta, g.k_yaw,
-            s.robot.wheel_radius, s.robot.half_track, s.wheel_speed_max_rad_s,
-            s.e_tol_m, s.yaw_tol_rad,
+            self._direction, self._turning, *self._params,
         )  # fmt: skip
         phi_r, phi_l, mode, done, scale, self._direction, self._turning, rho, alpha, beta = out[:10]
         columns = {"phi_r": out[10], "phi_l": out[11], "rho": rho, "alpha": alpha, "beta": beta}
         columns["direction"] = self._direction
-        return command(phi_r, phi_l, s.robot, mode, done, scale, columns)
+        return command(phi_r, phi_l, self.setup.robot, mode, done, scale, columns)

@@ -54,9 +54,13 @@ from .contract import Command, FloatArray
 
 __all__ = [
     "MODES",
+    "RTR_PARAMS",
+    "RTR_START",
     "RtrController",
     "RtrGains",
     "plan_time",
+    "plant_params",
+    "rtr_params",
     "rtr_step",
     "rtr_warnings",
     "segment_time",
@@ -152,9 +156,10 @@ def rtr_step(
     runs out (else 0: the turn must have stopped), ``pivot`` 1 to make the first turn
     about the inner wheel where the acceleration is limited (see :data:`PIVOT_TRACKS`),
     ``lag`` the plant's response lag
-    (s: how long the wheels take to follow a command, on average). Returns (phi_r, phi_l rad/s,
-    mode, done, phase, direction, rho m, heading error rad, and phi_r, phi_l before
-    the acceleration limit).
+    (s: how long the wheels take to follow a command, on average). Returns (phi_r, phi_l
+    rad/s (zero once done), mode, done, time scale (1), the new state (phase, direction,
+    prev_r, prev_l), rho m, heading error rad, and phi_r, phi_l before the acceleration
+    limit).
     """
     dx, dy = gx - x, gy - y
     rho = np.hypot(dx, dy)
@@ -233,8 +238,40 @@ def rtr_step(
     drive = clamp(drive, -room, room)
     phi_r, phi_l = drive + spin, drive - spin
     done = goal_reached(rho, e_yaw, e_tol, yaw_tol) & can_stop
-    mode = select(done, 3, phase - 1.0)
-    return phi_r, phi_l, mode, done, phase, direction, rho, turn_error, want_r, want_l
+    mode = select(done, 3, select(phase < 1.5, 0, select(phase < 2.5, 1, 2)))  # phase - 1
+    phi_r, phi_l = select(done, 0.0, phi_r), select(done, 0.0, phi_l)
+    return (
+        phi_r, phi_l, mode, done, 1.0, phase, direction, phi_r, phi_l, rho, turn_error,
+        want_r, want_l,
+    )  # fmt: skip
+
+
+RTR_START = (0.0, 0.0, 0.0, 0.0)
+""":func:`rtr_step`'s state at the start of a run: first step, no direction, wheels at rest."""
+
+RTR_PARAMS = (
+    "accel", "k_steer", "align", "blend", "pivot", "lag",
+    "wheel_radius", "half_track", "wheel_max", "dt", "e_tol", "yaw_tol",
+)  # fmt: skip
+""":func:`rtr_step`'s parameters after its state, in order (:func:`rtr_params`, and
+:func:`posectl.control.fastest.fastest_params`)."""
+
+
+def plant_params(setup: ControlSetup) -> tuple[float, ...]:
+    """The last seven of :data:`RTR_PARAMS` (lag ... yaw_tol) for ``setup``."""
+    return (
+        setup.response_lag_s, setup.robot.wheel_radius, setup.robot.half_track,
+        setup.wheel_speed_max_rad_s, setup.dt_s, setup.e_tol_m, setup.yaw_tol_rad,
+    )  # fmt: skip
+
+
+def rtr_params(setup: ControlSetup, gains: RtrGains) -> tuple[float, ...]:
+    """The values of :data:`RTR_PARAMS` for ``setup`` and ``gains``: the profiles at the
+    gains' acceleration, the heading hold ``k_heading``, translation from a bearing
+    error of yaw_tol once the turn has stopped, no pivot (the controller's and the
+    sweep engine's one source)."""
+    return (gains.wheel_accel_rad_s2, gains.k_heading, setup.yaw_tol_rad, 0.0, 0.0,
+            *plant_params(setup))  # fmt: skip
 
 
 class RtrController:
@@ -249,33 +286,22 @@ class RtrController:
     def __init__(self, setup: ControlSetup, gains: RtrGains | None = None) -> None:
         self.setup = setup
         self.gains = gains or RtrGains()
+        self._params: tuple[float, ...] = rtr_params(setup, self.gains)
         self._state = np.zeros((4, 0))
 
-    def _law(self) -> tuple[Any, Any, Any, Any, Any]:
-        """(accel rad/s^2, k_steer 1/s, align rad, blend, pivot) for :func:`rtr_step`."""
-        gains = self.gains
-        return gains.wheel_accel_rad_s2, gains.k_heading, self.setup.yaw_tol_rad, 0.0, 0.0
-
     def reset(self, goals: FloatArray) -> None:
-        self._state = np.zeros((4, goals.shape[0]))
+        self._state = np.tile(np.array(RTR_START)[:, None], (1, goals.shape[0]))
 
     def step(self, poses: FloatArray, goals: FloatArray) -> Command:
-        s = self.setup
         if self._state.shape[1] != poses.shape[0]:
             self.reset(goals)
-        phase, direction, prev_r, prev_l = self._state
-        accel, k_steer, align, blend, pivot = self._law()
-        lag = s.response_lag_s
         out = rtr_step(
             poses[:, 0], poses[:, 1], poses[:, 2], goals[:, 0], goals[:, 1], goals[:, 2],
-            phase, direction, prev_r, prev_l,
-            accel, k_steer, align, blend, pivot, lag,
-            s.robot.wheel_radius, s.robot.half_track, s.wheel_speed_max_rad_s, s.dt_s,
-            s.e_tol_m, s.yaw_tol_rad,
+            *self._state, *self._params,
         )  # fmt: skip
-        phi_r, phi_l, mode, done, phase, direction, rho, turn_error, want_r, want_l = out
-        phi_r, phi_l = select(done, 0.0, phi_r), select(done, 0.0, phi_l)
-        self._state = np.stack([phase, direction, phi_r, phi_l])
+        phi_r, phi_l, mode, done, scale = out[:5]
+        self._state = np.stack(out[5:9])
+        rho, turn_error, want_r, want_l = out[9:]
         columns = {"phi_r": want_r, "phi_l": want_l, "rho": rho, "turn_error": turn_error}
-        columns["direction"] = direction
-        return command(phi_r, phi_l, s.robot, mode, done, 1.0, columns)
+        columns["direction"] = self._state[1]
+        return command(phi_r, phi_l, self.setup.robot, mode, done, scale, columns)

@@ -302,18 +302,22 @@ DIVERGE_MARGIN_M = 1.0
 
 
 def lecture_law(config: Config) -> bool:
-    """True when ``config`` drives the lecture controller (the batch engines' own form;
-    runs of other laws go one by one through ``posectl run``)."""
+    """True when ``config`` drives the lecture controller (the MuJoCo batch engine's
+    own form; runs of other laws go one by one through ``posectl run`` there)."""
     return str(getattr(config.control, "law", "lecture")) == "lecture"
 
 
 def vector_ready(config: Config) -> bool:
-    """True when the engine can run ``config``: the lecture controller on the kinematic
-    backend without noise or acceleration limit (other runs go one by one through
-    ``posectl run``)."""
+    """True when the engine can run ``config``: a law with a form
+    (:data:`~posectl.sweep.law_forms.LAW_FORMS`: lecture, polar, graceful, rtr, fastest)
+    on the kinematic backend without noise or wheel acceleration limit (the loop
+    simulates wheels that follow at once; other runs go one by one through ``posectl
+    run``)."""
+    from .law_forms import LAW_FORMS, law_name
+
     k = config.kinematic
     return (
-        lecture_law(config)
+        law_name(config) in LAW_FORMS
         and config.run.backend == "kinematic"
         and k.noise_xy == 0.0
         and k.noise_yaw == 0.0
@@ -364,41 +368,27 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     from ..geometry import end_errors
     from .columns import METRIC_COLUMNS, empty_columns, run_single
     from .groups import CONTROLLER_ARRAYS, batches, poses_of
-    from .lecture_form import LECTURE_FORM
+    from .law_forms import LAW_ARRAYS, LAW_FORMS, law_name
 
     columns = empty_columns(chunk.runs)
-    for batch in batches(chunk, (*CONTROLLER_ARRAYS, *LOOP_ARRAYS)):
+    for batch in batches(chunk, (*CONTROLLER_ARRAYS, *LAW_ARRAYS, *LOOP_ARRAYS)):
         config = batch.config
         if not vector_ready(config):
             for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
                 run_single(columns, int(offset), batch.cases[i], batch.configs[i])
             continue
-        c = config.control
+        law = LAW_FORMS[law_name(config)]
+        params, constants = law.columns(batch)
         radius, half = batch.values("robot", "wheel_radius"), batch.values("robot", "half_track")
         n = len(batch.cases)
-        params = np.column_stack([
-            batch.values("control", "k1"), batch.values("control", "k2"),
-            batch.values("control", "k3"), batch.values("control", "e_tol"),
-            batch.values("control", "hysteresis"),
-            np.radians(batch.values("control", "yaw_tol")),
-            batch.values("control", "phi_norm"), radius, half,
-            np.full(n, float(c.formulation == "pinv")),
-            np.full(n, float(c.projection == "heading")),
-            np.full(n, float(c.tolerance == "latched")),
-        ])  # fmt: skip
         settings = np.column_stack([
             batch.values("kinematic", "dt"), batch.values("run", "time_limit"),
             batch.values("run", "diverge_factor"), batch.values("run", "stall_time"),
             np.full(n, DIVERGE_MARGIN_M), radius, half,
         ])  # fmt: skip
         starts, goals = poses_of(batch.cases)
-        flags = {
-            "pinv": float(c.formulation == "pinv"),
-            "heading": float(c.projection == "heading"),
-            "latched": float(c.tolerance == "latched"),
-        }
         began = time.perf_counter()
-        out = columns_of(OUTPUTS, run_robots(LECTURE_FORM, starts, goals, params, settings, flags))
+        out = columns_of(OUTPUTS, run_robots(law.form, starts, goals, params, settings, constants))
         elapsed = time.perf_counter() - began
         steps = out["steps"]
         total = max(1.0, float(steps.sum()))
