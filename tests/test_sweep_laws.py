@@ -1,0 +1,131 @@
+"""The laws beyond the lecture's in the vectorized engine: every run's metrics equal a
+single ``posectl run``'s of the same case and settings (the runs engine is that path),
+over the reference suite and a seeded random one, with gains that reach and gains that
+fail; the final poses equal single runs'; ``posectl sweep --law`` runs them all in the
+engine."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from posectl import load_config
+from posectl.bench import resolve_suite
+from posectl.bench.execute import case_config
+from posectl.bench.metrics import MACHINE_DEPENDENT
+from posectl.cli import main
+from posectl.config import Config
+from posectl.jobs import run
+from posectl.sweep import plan_sweep, run_sweep
+from posectl.sweep.groups import Batch, poses_of
+from posectl.sweep.law_forms import LAW_FORMS
+from posectl.sweep.vector import DIVERGE_MARGIN_M, OUTPUTS, REASONS, run_robots, vector_ready
+
+GRIDS = {  # one value of the last axis fails (runs time out or diverge)
+    "polar": ["k_rho=1:3:2", "k_alpha=1:8:2"],
+    "graceful": ["k_phi=1:3:2", "v_angular_min_in_place=0.25:1.5:2"],
+    "rtr": ["k_heading=2:40:2", "wheel_accel_rad_s2=0.05:10:2"],
+    "fastest": ["e_tol=0.005:0.02:2", "phi_norm=0.2:10:2"],
+}
+"""Axes per law, named by the law's own settings."""
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def _same(a: str, b: str) -> bool:
+    if a == b:
+        return True
+    try:
+        x, y = float(a), float(b)
+    except ValueError:
+        return False
+    return math.isclose(x, y, rel_tol=1e-9, abs_tol=1e-9)
+
+
+def _base(law: str) -> Config:
+    return load_config(overrides={"run": {"backend": "kinematic", "time_limit": 20.0},
+                                  "control": {"law": law}})  # fmt: skip
+
+
+@pytest.mark.parametrize("suite", ["reference", "random:12:4"])
+@pytest.mark.parametrize("law", list(GRIDS))
+def test_every_run_of_a_law_equals_a_single_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, law: str, suite: str
+) -> None:
+    base = _base(law)
+    results = {}
+    for engine in ("runs", "vector"):
+        if engine == "vector":  # every run goes through the compiled loop, none one by one
+
+            def one_by_one(*args: object) -> None:
+                raise AssertionError(f"a {law} run went one by one")
+
+            monkeypatch.setattr("posectl.sweep.columns.run_single", one_by_one)
+        plan = plan_sweep(base, resolve_suite(suite), grid=GRIDS[law], engine=engine, jobs=1)
+        run_sweep(plan, tmp_path / engine, jobs=1, plots=False)
+        results[engine] = _rows(tmp_path / engine / "runs.csv")
+    single, vector = results["runs"], results["vector"]
+    assert len(single) == len(vector) == len(resolve_suite(suite).cases) * 4
+    for a, b in zip(single, vector, strict=True):
+        assert a["reason"] == b["reason"] and a["steps"] == b["steps"], (a["case"], a["point"])
+        for key in a:
+            if key not in MACHINE_DEPENDENT:
+                assert _same(a[key], b[key]), (a["case"], a["point"], key, a[key], b[key])
+    reasons = Counter(row["reason"] for row in single)
+    assert reasons["reached"] > 0 and reasons["reached"] < len(single), reasons  # some fail
+
+
+@pytest.mark.parametrize("law", list(GRIDS))
+def test_the_final_poses_equal_single_runs(law: str) -> None:
+    config = _base(law)
+    cases = list(resolve_suite("random:6:9").cases)
+    configs = [config] * len(cases)
+    assert vector_ready(config)
+    law_form = LAW_FORMS[law]
+    params, constants = law_form.columns(Batch(np.arange(len(cases)), configs, cases))
+    starts, goals = poses_of(cases)
+    r, half = config.robot.wheel_radius, config.robot.half_track
+    settings = np.tile([config.kinematic.dt, 20.0, config.run.diverge_factor,
+                        config.run.stall_time, DIVERGE_MARGIN_M, r, half],
+                       (len(cases), 1))  # fmt: skip
+    out = run_robots(law_form.form, starts, goals, params, settings, constants)
+    for i, case in enumerate(cases):
+        single = run(case_config(config, case))
+        assert REASONS[int(out[i, OUTPUTS.index("reason")])] == single.reason
+        assert out[i, OUTPUTS.index("steps")] == single.steps
+        final = out[i, [OUTPUTS.index("x"), OUTPUTS.index("y"), OUTPUTS.index("yaw")]]
+        assert np.allclose(final, single.final.as_row().ravel(), rtol=0.0, atol=1e-9)
+
+
+def test_a_law_sweep_on_the_command_line_runs_in_the_engine(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "polar"
+    status = main(["sweep", "--backend", "kinematic", "--law", "polar", "--grid",
+                   "k_rho=1:3:2", "--suite", "random:4:0", "--jobs", "1", "--chunk-runs", "8",
+                   "--out", str(out)])  # fmt: skip
+    assert status == 0
+    said = capsys.readouterr()
+    assert "vector engine" in said.out + said.err
+    assert json.loads((out / "sweep.json").read_text())["engine"] == "vector"
+    rows = _rows(out / "runs.csv")
+    assert len(rows) == 8 and {row["reason"] for row in rows} == {"reached"}
+    # one chunk, one batch in the compiled loop: one compute time per step for all its
+    # runs (one by one, each run would measure its own)
+    assert len({row["compute_time_us"] for row in rows}) == 1
+
+
+def test_a_plant_with_an_acceleration_limit_goes_one_by_one() -> None:
+    limited = load_config(overrides={"run": {"backend": "kinematic"}, "control": {"law": "rtr"},
+                                     "kinematic": {"wheel_accel_limit": 20.0}})  # fmt: skip
+    assert not vector_ready(limited)
+    assert vector_ready(limited.updated({"kinematic": {"wheel_accel_limit": 0.0}}))
