@@ -120,7 +120,7 @@ def test_other_laws_sweep_their_own_gains_as_single_runs(tmp_path: Path) -> None
         run_sweep(plan, tmp_path / engine, jobs=1, plots=False)
         rows[engine] = _rows(tmp_path / engine / "runs.csv")
     assert len(rows["runs"]) == 6
-    for a, b in zip(rows["runs"], rows["vector"], strict=True):
-        assert {k: v for k, v in a.items() if k not in MACHINE_DEPENDENT} == {
-            k: v for k, v in b.items() if k not in MACHINE_DEPENDENT
-        }
+    for a, b in zip(rows["runs"], rows["vector"], strict=True):  # polar runs in the engine
+        for key in a:
+            if key not in MACHINE_DEPENDENT:
+                assert _same(a[key], b[key]), (a["case"], a["point"], key, a[key], b[key])
