@@ -5,12 +5,12 @@ controller's step."""
 
 from __future__ import annotations
 
-import csv
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _sweep_compare import assert_same_runs
+from _sweep_compare import rows as rows_of
 
 from posectl import load_config
 from posectl.bench import resolve_suite
@@ -19,21 +19,6 @@ from posectl.control.lecture import LectureController
 from posectl.robot import P3DX
 from posectl.sweep import plan_sweep, run_sweep
 from posectl.sweep.lecture_form import lecture_step
-
-
-def _rows(path: Path) -> list[dict[str, str]]:
-    with path.open(newline="") as file:
-        return list(csv.DictReader(file))
-
-
-def _same(a: str, b: str) -> bool:
-    if a == b:
-        return True
-    try:
-        x, y = float(a), float(b)
-    except ValueError:
-        return False
-    return math.isclose(x, y, rel_tol=1e-9, abs_tol=1e-9)
 
 
 @pytest.mark.parametrize(
@@ -55,13 +40,10 @@ def test_every_run_equals_a_single_run(
     for engine in ("runs", "vector"):
         plan = plan_sweep(base, suite, grid=grid, engine=engine, jobs=1)
         run_sweep(plan, tmp_path / engine, jobs=1, plots=False)
-        results[engine] = _rows(tmp_path / engine / "runs.csv")
+        results[engine] = rows_of(tmp_path / engine / "runs.csv")
     single, vector = results["runs"], results["vector"]
-    assert len(single) == len(vector) == 72
-    for a, b in zip(single, vector, strict=True):
-        for key in a:
-            if key not in MACHINE_DEPENDENT:
-                assert _same(a[key], b[key]), (a["case"], a["point"], key, a[key], b[key])
+    assert len(single) == 72
+    assert_same_runs(single, vector)
     assert {row["reason"] for row in single} >= {"reached"}
 
 
@@ -102,7 +84,7 @@ def test_runs_the_loop_cannot_take_go_one_by_one(tmp_path: Path) -> None:
     for engine in ("runs", "vector"):
         plan = plan_sweep(base, suite, grid=["k1=0.3:0.6:2"], engine=engine, jobs=1)
         run_sweep(plan, tmp_path / engine, jobs=1, plots=False)
-        rows[engine] = _rows(tmp_path / engine / "runs.csv")
+        rows[engine] = rows_of(tmp_path / engine / "runs.csv")
     for a, b in zip(rows["runs"], rows["vector"], strict=True):
         assert {k: v for k, v in a.items() if k not in MACHINE_DEPENDENT} == {
             k: v for k, v in b.items() if k not in MACHINE_DEPENDENT
@@ -118,9 +100,6 @@ def test_other_laws_sweep_their_own_gains_as_single_runs(tmp_path: Path) -> None
         plan = plan_sweep(base, suite, grid=["k_rho=0.5:3:2"], engine=engine, jobs=1)
         assert plan.axes[0].section == "control.polar"
         run_sweep(plan, tmp_path / engine, jobs=1, plots=False)
-        rows[engine] = _rows(tmp_path / engine / "runs.csv")
+        rows[engine] = rows_of(tmp_path / engine / "runs.csv")
     assert len(rows["runs"]) == 6
-    for a, b in zip(rows["runs"], rows["vector"], strict=True):  # polar runs in the engine
-        for key in a:
-            if key not in MACHINE_DEPENDENT:
-                assert _same(a[key], b[key]), (a["case"], a["point"], key, a[key], b[key])
+    assert_same_runs(rows["runs"], rows["vector"])  # polar runs in the engine

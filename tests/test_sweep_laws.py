@@ -6,19 +6,18 @@ engine."""
 
 from __future__ import annotations
 
-import csv
 import json
-import math
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _sweep_compare import assert_same_runs
+from _sweep_compare import rows as rows_of
 
 from posectl import load_config
 from posectl.bench import resolve_suite
 from posectl.bench.execute import case_config
-from posectl.bench.metrics import MACHINE_DEPENDENT
 from posectl.cli import main
 from posectl.config import Config
 from posectl.jobs import run
@@ -34,21 +33,6 @@ GRIDS = {  # one value of the last axis fails (runs time out or diverge)
     "fastest": ["e_tol=0.005:0.02:2", "phi_norm=0.2:10:2"],
 }
 """Axes per law, named by the law's own settings."""
-
-
-def _rows(path: Path) -> list[dict[str, str]]:
-    with path.open(newline="") as file:
-        return list(csv.DictReader(file))
-
-
-def _same(a: str, b: str) -> bool:
-    if a == b:
-        return True
-    try:
-        x, y = float(a), float(b)
-    except ValueError:
-        return False
-    return math.isclose(x, y, rel_tol=1e-9, abs_tol=1e-9)
 
 
 def _base(law: str) -> Config:
@@ -72,14 +56,12 @@ def test_every_run_of_a_law_equals_a_single_run(
             monkeypatch.setattr("posectl.sweep.columns.run_single", one_by_one)
         plan = plan_sweep(base, resolve_suite(suite), grid=GRIDS[law], engine=engine, jobs=1)
         run_sweep(plan, tmp_path / engine, jobs=1, plots=False)
-        results[engine] = _rows(tmp_path / engine / "runs.csv")
+        results[engine] = rows_of(tmp_path / engine / "runs.csv")
     single, vector = results["runs"], results["vector"]
-    assert len(single) == len(vector) == len(resolve_suite(suite).cases) * 4
-    for a, b in zip(single, vector, strict=True):
-        assert a["reason"] == b["reason"] and a["steps"] == b["steps"], (a["case"], a["point"])
-        for key in a:
-            if key not in MACHINE_DEPENDENT:
-                assert _same(a[key], b[key]), (a["case"], a["point"], key, a[key], b[key])
+    assert len(single) == len(resolve_suite(suite).cases) * 4
+    for a, b in zip(single, vector, strict=True):  # reason and steps exact
+        assert (a["reason"], a["steps"]) == (b["reason"], b["steps"]), (a["case"], a["point"])
+    assert_same_runs(single, vector)
     reasons = Counter(row["reason"] for row in single)
     assert reasons["reached"] > 0 and reasons["reached"] < len(single), reasons  # some fail
 
@@ -117,7 +99,7 @@ def test_a_law_sweep_on_the_command_line_runs_in_the_engine(
     said = capsys.readouterr()
     assert "vector engine" in said.out + said.err
     assert json.loads((out / "sweep.json").read_text())["engine"] == "vector"
-    rows = _rows(out / "runs.csv")
+    rows = rows_of(out / "runs.csv")
     assert len(rows) == 8 and {row["reason"] for row in rows} == {"reached"}
     # one chunk, one batch in the compiled loop: one compute time per step for all its
     # runs (one by one, each run would measure its own)
