@@ -78,7 +78,7 @@ def command(law: PoseControlLaw, error: Error, yaw: float, inside: bool) -> Task
 def generate(
     generator: PseudoInverseGenerator | InverseKinematicsGenerator, task: Task, angle: float
 ) -> Wheels:
-    return Wheels(*(float(v) for v in generator(*task, angle)))
+    return Wheels(*(float(v) for v in generator(*task, np.cos(angle), np.sin(angle))))
 
 
 def normalize(phi_r: float, phi_l: float, phi_norm: float) -> tuple[float, float]:

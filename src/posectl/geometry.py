@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from .kernels import jitable
+from .kernels import jitable, remainder
 
-__all__ = ["Pose", "end_errors", "wrap_angle", "wrap_angles"]
+__all__ = ["Pose", "distance_m", "end_errors", "wrap_angle", "wrap_angles"]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -27,7 +27,17 @@ def wrap_angles(angle: Any) -> Any:
     The kernel behind :func:`wrap_angle`; exactly ``-pi`` maps to ``+pi``.
     """
     # remainder() is in [0, 2 pi): pi minus it is in (-pi, pi], and -pi lands on +pi.
-    return np.pi - np.remainder(np.pi - angle, _TWO_PI)
+    return np.pi - remainder(np.pi - angle, _TWO_PI)
+
+
+@jitable
+def distance_m(dx: Any, dy: Any) -> Any:
+    """The length (m) of the offset (dx, dy) m, elementwise: sqrt(dx^2 + dy^2).
+
+    The kernel of every per-step distance to the goal (progress check, path length):
+    a square root costs a quarter of ``np.hypot``, whose guard against overflow is not
+    needed for offsets within posectl's bound of 1e6 m (:mod:`posectl.limits`)."""
+    return np.sqrt(dx * dx + dy * dy)
 
 
 def wrap_angle(angle: float) -> float:

@@ -26,7 +26,7 @@ from .backends.base import Backend, RunEnded, as_poses
 from .control.checks import ProgressChecker
 from .control.contract import Command, Controller
 from .errors import BackendError
-from .geometry import Pose, end_errors
+from .geometry import Pose, distance_m, end_errors
 from .record.trace import BatchTrace, Trace
 from .robot import DiffDriveRobot
 
@@ -481,7 +481,7 @@ class _Checks:
         if progress is None or state is None:
             return self.nobody
         gx, gy = self.goals
-        distance = np.hypot(gx - poses[:, 0], gy - poses[:, 1])
+        distance = distance_m(gx - poses[:, 0], gy - poses[:, 1])
         if len(self.paused_codes) == 1:
             paused = command.mode == self.paused_codes[0]
         else:

@@ -22,22 +22,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .geometry import wrap_angles
-from .kernels import jitable
+from .kernels import jitable, select
 
 __all__ = ["P3DX", "DiffDriveRobot", "arc_step"]
 
 
-@jitable
+@jitable(inline=True)
 def arc_step(x: Any, y: Any, yaw: Any, v: Any, omega: Any, dt: Any) -> tuple[Any, Any, Any]:
     """Move poses (x m, y m, yaw rad) by forward speed ``v`` (m/s) and yaw rate ``omega``
     (rad/s) held for ``dt`` seconds, exactly: constant wheel speeds drive an arc.
 
-    The chord of the arc has length ``v*dt*sinc(omega*dt/2)`` and points along the
-    mean heading ``yaw + omega*dt/2``; this form is exact for every omega and has no
-    singularity at omega = 0 (``numpy.sinc(u) = sin(pi u)/(pi u)``).
+    The chord of the arc has length ``v*dt*sin(h)/h`` with h = omega*dt/2 (1 at h = 0)
+    and points along the mean heading ``yaw + h``; this form is exact for every omega
+    and has no singularity at omega = 0.
     """
     half_turn = 0.5 * omega * dt
-    chord = v * dt * np.sinc(half_turn / np.pi)
+    turning = half_turn != 0.0
+    chord = v * dt * select(turning, np.sin(half_turn) / select(turning, half_turn, 1.0), 1.0)
     mid_yaw = yaw + half_turn
     return (
         x + chord * np.cos(mid_yaw),

@@ -51,7 +51,7 @@ class GoalChecker:
         return goal_reached(e_yaw, inside, self.yaw_tol)
 
 
-@jitable
+@jitable(inline=True)
 def progress_update(
     distance: Any,
     paused: Any,

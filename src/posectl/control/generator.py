@@ -15,7 +15,10 @@ The handout gives two formulations, both offered here as elementwise kernels:
   and omega = yawc_dot; then the 2x2 inverse kinematics.
 
 The angle ``a`` is the handout's theta (the bearing to the goal) or, with the
-``heading`` projection, the robot's own heading. J = G M with M the forward
+``heading`` projection, the robot's own heading. The matrices hold only its cosine and
+sine, so the generators take those, ``(cos a, sin a)``: for the bearing they are
+e_x/rho and e_y/rho (:func:`posectl.control.law.bearing_direction`), which costs two
+divisions instead of a sine and a cosine. J = G M with M the forward
 kinematics matrix, so J^+ = M^-1 G^+ and the two agree (docs/derivation.md).
 """
 
@@ -73,13 +76,14 @@ def jacobian_pinv(
 
 @jitable
 def pinv_apply(
-    xc_dot: Any, yc_dot: Any, yawc_dot: Any, angle: Any,
+    xc_dot: Any, yc_dot: Any, yawc_dot: Any, cos_a: Any, sin_a: Any,
     along: Any, p02: Any, p12: Any, half_r: Any, spin: Any,
 ) -> tuple[Any, Any, Any, Any]:  # fmt: skip
-    """Formulation 1 with the angle-free parts of J^+ given (:func:`pinv_constants`):
-    (phi_r, phi_l) rad/s and the body velocity (v m/s, omega rad/s) of those speeds."""
+    """Formulation 1 with the angle-free parts of J^+ given (:func:`pinv_constants`), on
+    the angle's cosine and sine: (phi_r, phi_l) rad/s and the body velocity (v m/s,
+    omega rad/s) of those speeds."""
     # Row 2's first two entries are row 1's: the first two terms are shared.
-    forward = along * np.cos(angle) * xc_dot + along * np.sin(angle) * yc_dot
+    forward = along * cos_a * xc_dot + along * sin_a * yc_dot
     phi_r = forward + p02 * yawc_dot
     phi_l = forward + p12 * yawc_dot
     return phi_r, phi_l, half_r * (phi_r + phi_l), spin * (phi_r - phi_l)
@@ -87,21 +91,23 @@ def pinv_apply(
 
 @jitable
 def pinv_wheels(
-    xc_dot: Any, yc_dot: Any, yawc_dot: Any, angle: Any, wheel_radius: Any, half_track: Any
-) -> tuple[Any, Any, Any, Any]:
-    """Formulation 1: (phi_r, phi_l) = J^+ (xc_dot, yc_dot, yawc_dot), rad/s, with the body
-    velocity (v m/s, omega rad/s) of those wheel speeds."""
+    xc_dot: Any, yc_dot: Any, yawc_dot: Any, cos_a: Any, sin_a: Any,
+    wheel_radius: Any, half_track: Any,
+) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    """Formulation 1: (phi_r, phi_l) = J^+ (xc_dot, yc_dot, yawc_dot), rad/s, with J built
+    on (cos a, sin a), and the body velocity (v m/s, omega rad/s) of those wheel speeds."""
     along, p02, p12, half_r, spin = pinv_constants(wheel_radius, half_track)
-    return pinv_apply(xc_dot, yc_dot, yawc_dot, angle, along, p02, p12, half_r, spin)
+    return pinv_apply(xc_dot, yc_dot, yawc_dot, cos_a, sin_a, along, p02, p12, half_r, spin)
 
 
 @jitable
 def ik_wheels(
-    xc_dot: Any, yc_dot: Any, yawc_dot: Any, angle: Any, wheel_radius: Any, half_track: Any
-) -> tuple[Any, Any, Any, Any]:
+    xc_dot: Any, yc_dot: Any, yawc_dot: Any, cos_a: Any, sin_a: Any,
+    wheel_radius: Any, half_track: Any,
+) -> tuple[Any, Any, Any, Any]:  # fmt: skip
     """Formulation 2: v = cos a xc_dot + sin a yc_dot, omega = yawc_dot (G^+ = G^T), then
     phi_r = (v + L omega)/R, phi_l = (v - L omega)/R. Returns (phi_r, phi_l, v, omega)."""
-    v = np.cos(angle) * xc_dot + np.sin(angle) * yc_dot
+    v = cos_a * xc_dot + sin_a * yc_dot
     omega = yawc_dot
     turn = half_track * omega
     return (v + turn) / wheel_radius, (v - turn) / wheel_radius, v, omega
@@ -126,9 +132,10 @@ class VelocityGenerator(Protocol):
         ...
 
     def __call__(
-        self, xc_dot: Any, yc_dot: Any, yawc_dot: Any, angle: Any
+        self, xc_dot: Any, yc_dot: Any, yawc_dot: Any, cos_a: Any, sin_a: Any
     ) -> tuple[Any, Any, Any, Any]:
-        """(phi_r, phi_l rad/s, v m/s, omega rad/s) with the matrices built on ``angle``."""
+        """(phi_r, phi_l rad/s, v m/s, omega rad/s) with the matrices built on the angle
+        whose cosine and sine are ``cos_a``, ``sin_a``."""
         ...
 
 
@@ -146,9 +153,9 @@ class PseudoInverseGenerator:
         object.__setattr__(self, "_constants", tuple(np.asarray(c) for c in constants))
 
     def __call__(
-        self, xc_dot: Any, yc_dot: Any, yawc_dot: Any, angle: Any
+        self, xc_dot: Any, yc_dot: Any, yawc_dot: Any, cos_a: Any, sin_a: Any
     ) -> tuple[Any, Any, Any, Any]:
-        return pinv_apply(xc_dot, yc_dot, yawc_dot, angle, *self._constants)
+        return pinv_apply(xc_dot, yc_dot, yawc_dot, cos_a, sin_a, *self._constants)
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,6 +171,6 @@ class InverseKinematicsGenerator:
         object.__setattr__(self, "_lengths", (np.asarray(r.wheel_radius), np.asarray(r.half_track)))
 
     def __call__(
-        self, xc_dot: Any, yc_dot: Any, yawc_dot: Any, angle: Any
+        self, xc_dot: Any, yc_dot: Any, yawc_dot: Any, cos_a: Any, sin_a: Any
     ) -> tuple[Any, Any, Any, Any]:
-        return ik_wheels(xc_dot, yc_dot, yawc_dot, angle, *self._lengths)
+        return ik_wheels(xc_dot, yc_dot, yawc_dot, cos_a, sin_a, *self._lengths)

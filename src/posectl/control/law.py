@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from ..geometry import wrap_angles
+from ..geometry import distance_m, wrap_angles
 from ..kernels import jitable, select
 
-__all__ = ["PoseControlLaw", "pose_control", "pose_error"]
+__all__ = ["PoseControlLaw", "bearing_direction", "pose_control", "pose_error"]
 
 
 @jitable
@@ -43,6 +43,18 @@ def pose_error(
     e_x = goal_x - x
     e_y = goal_y - y
     return e_x, e_y, wrap_angles(goal_yaw - yaw), np.arctan2(e_y, e_x)
+
+
+@jitable
+def bearing_direction(e_x: Any, e_y: Any) -> tuple[Any, Any]:
+    """(cos theta, sin theta) of the bearing theta = atan2(e_y, e_x) to the goal, as
+    (e_x, e_y) / rho with rho the distance (m): what the generators' matrices hold,
+    without a cosine and a sine. At the goal (rho = 0), where atan2 gives theta = 0,
+    (1, 0)."""
+    rho = distance_m(e_x, e_y)
+    away = rho > 0.0
+    scale = 1.0 / np.maximum(rho, 1e-300)
+    return select(away, e_x * scale, 1.0), select(away, e_y * scale, 0.0)
 
 
 @jitable

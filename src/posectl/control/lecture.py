@@ -20,7 +20,7 @@ from ..robot import DiffDriveRobot
 from .checks import GoalChecker
 from .contract import Command, FloatArray
 from .generator import InverseKinematicsGenerator, PseudoInverseGenerator, VelocityGenerator
-from .law import PoseControlLaw, pose_error
+from .law import PoseControlLaw, bearing_direction, pose_error
 from .normalize import normalize
 from .tolerance import LatchedTolerance, PositionTolerance, SquareTolerance
 
@@ -215,8 +215,11 @@ class LectureController:
         self._inside = inside
         reached = self.goal_check.reached(e_yaw, inside)
         xc_dot, yc_dot, yawc_dot = self.law(e_x, e_y, e_yaw, theta, yaw, inside)
-        angle = yaw if self._heading else theta
-        phi_r, phi_l, v_gen, omega_gen = self.generator(xc_dot, yc_dot, yawc_dot, angle)
+        if self._heading:
+            cos_a, sin_a = np.cos(yaw), np.sin(yaw)
+        else:
+            cos_a, sin_a = bearing_direction(e_x, e_y)
+        phi_r, phi_l, v_gen, omega_gen = self.generator(xc_dot, yc_dot, yawc_dot, cos_a, sin_a)
         phi_rn, phi_ln, factor = normalize(phi_r, phi_l, self.phi_norm)
         # A robot that reached its goal is commanded nothing (x * 1 + 0 is x, x * 0 + 0
         # is +0.0: exact); the loop ends its run and records that last row with every

@@ -11,9 +11,11 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from ..control.checks import goal_reached
 from ..control.generator import ik_wheels, pinv_wheels
-from ..control.law import pose_control, pose_error
+from ..control.law import bearing_direction, pose_control, pose_error
 from ..control.lecture import LECTURE_MODES
 from ..control.normalize import normalize
 from ..control.tolerance import latched_inside, square_inside
@@ -30,7 +32,7 @@ LECTURE_PARAMS = (
 flags (1.0 or 0.0): formulation 1, the heading projection, the latched tolerance."""
 
 
-@jitable
+@jitable(inline=True)
 def lecture_step(
     x: Any, y: Any, yaw: Any, gx: Any, gy: Any, gyaw: Any, inside_before: Any,
     k1: Any, k2: Any, k3: Any, e_tol: Any, hysteresis: Any, yaw_tol: Any, phi_norm: Any,
@@ -46,9 +48,14 @@ def lecture_step(
     )
     reached = goal_reached(e_yaw, inside, yaw_tol)
     xc_dot, yc_dot, yawc_dot = pose_control(e_x, e_y, e_yaw, theta, yaw, inside, k1, k2, k3)
-    angle = select(heading > 0.5, yaw, theta)
-    phi_r1, phi_l1, _, _ = pinv_wheels(xc_dot, yc_dot, yawc_dot, angle, wheel_radius, half_track)
-    phi_r2, phi_l2, _, _ = ik_wheels(xc_dot, yc_dot, yawc_dot, angle, wheel_radius, half_track)
+    cos_b, sin_b = bearing_direction(e_x, e_y)
+    on_heading = heading > 0.5
+    cos_a = select(on_heading, np.cos(yaw), cos_b)
+    sin_a = select(on_heading, np.sin(yaw), sin_b)
+    phi_r1, phi_l1, _, _ = pinv_wheels(xc_dot, yc_dot, yawc_dot, cos_a, sin_a, wheel_radius,
+                                       half_track)  # fmt: skip
+    phi_r2, phi_l2, _, _ = ik_wheels(xc_dot, yc_dot, yawc_dot, cos_a, sin_a, wheel_radius,
+                                     half_track)  # fmt: skip
     formulation_1 = pinv > 0.5
     phi_rn, phi_ln, factor = normalize(
         select(formulation_1, phi_r1, phi_r2), select(formulation_1, phi_l1, phi_l2), phi_norm

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..bench.metrics import REVERSAL_SPEED_M_S
+from ..geometry import distance_m
 from ..kernels import fmod, jitable, select
 
 __all__ = [
@@ -61,12 +62,15 @@ def metrics_start(zero: Any) -> tuple[Any, ...]:
 
 
 @jitable
-def _second(before: Any, now: Any, after: Any, h1: Any, h2: Any) -> Any:
-    """The three-point second difference of :func:`posectl.bench.metrics.rms_jerk`."""
-    return 2.0 * ((after - now) / h2 - (now - before) / h1) / (h1 + h2)
+def _second(before: Any, now: Any, after: Any, h1: Any, h2: Any, weight: Any) -> Any:
+    """The three-point second difference of :func:`posectl.bench.metrics.rms_jerk`,
+    2 ((after - now)/h2 - (now - before)/h1) / (h1 + h2), over one common denominator:
+    ((after - now) h1 - (now - before) h2) * weight with weight = 2 / (h1 h2 (h1 + h2))
+    (one division for v and omega instead of six; equal to rounding)."""
+    return ((after - now) * h1 - (now - before) * h2) * weight
 
 
-@jitable
+@jitable(inline=True)
 def metrics_row(
     state: tuple[Any, ...],
     t: Any, x: Any, y: Any, yaw: Any, phi_r_n: Any, phi_l_n: Any, mode: Any,
@@ -83,7 +87,7 @@ def metrics_row(
     remainder = fmod(step_yaw + np.pi, 2.0 * np.pi)
     remainder = select(remainder < 0.0, remainder + 2.0 * np.pi, remainder)
     wrapped = remainder - np.pi
-    path = state[4] + select(later, np.hypot(x - state[1], y - state[2]), 0.0)
+    path = state[4] + select(later, distance_m(x - state[1], y - state[2]), 0.0)
     rotation = state[5] + select(later, np.abs(wrapped), 0.0)
     largest = np.maximum(state[6], np.maximum(np.abs(phi_r_n), np.abs(phi_l_n)))
     v = wheel_radius * (phi_r_n + phi_l_n) / 2.0
@@ -105,9 +109,10 @@ def metrics_row(
     h1 = select(first_inner | (state[13] <= state[18]), h2, state[13] - state[18])
     v_before = select(first_inner, 0.0, state[19])
     omega_before = select(first_inner, 0.0, state[20])
-    jerk_v = state[16] + select(later, _second(v_before, state[14], v, h1, h2) ** 2, 0.0)
+    weight = 2.0 / (h1 * h2 * (h1 + h2))
+    jerk_v = state[16] + select(later, _second(v_before, state[14], v, h1, h2, weight) ** 2, 0.0)
     jerk_omega = state[17] + select(
-        later, _second(omega_before, state[15], omega, h1, h2) ** 2, 0.0
+        later, _second(omega_before, state[15], omega, h1, h2, weight) ** 2, 0.0
     )
     return (
         rows + 1.0, x, y, yaw, path, rotation, largest, sign, reversals, last_regime,
