@@ -126,11 +126,9 @@ def register_with_numba() -> None:
             if isinstance(x, types.Float) and isinstance(y, types.Float | types.Integer):
 
                 def shortcut(x: Any, y: Any) -> Any:
-                    size = abs(x)
-                    if y > 0.0 and size < 2.0 * y:
-                        if size < y:
-                            return x
-                        rest = x - y if x > 0.0 else x + y
+                    if y > 0.0 and abs(x) < 2.0 * y:  # branch-free: the data decide
+                        rest = x - y if x >= y else x
+                        rest = x + y if x <= -y else rest
                         return rest if rest != 0.0 else np.copysign(0.0, x)
                     return np.fmod(x, y)
 

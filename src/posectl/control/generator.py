@@ -110,7 +110,8 @@ def ik_wheels(
     v = cos_a * xc_dot + sin_a * yc_dot
     omega = yawc_dot
     turn = half_track * omega
-    return (v + turn) / wheel_radius, (v - turn) / wheel_radius, v, omega
+    per_radius = 1.0 / wheel_radius  # one division for both wheels
+    return (v + turn) * per_radius, (v - turn) * per_radius, v, omega
 
 
 def wheel_jacobian(robot: DiffDriveRobot, angle: Any) -> NDArray[np.float64]:
