@@ -74,16 +74,22 @@ def test_rotation_only_cases_turn_in_place(reference_bench: BenchResult) -> None
         # Turned the whole way, short of the heading tolerance, and no further.
         assert degrees - 1.0 <= m.total_rotation_deg <= degrees + 1e-9
         assert m.regime_switches == 0  # in the rotate regime from the start
+        assert math.isnan(m.path_ratio)  # no straight line to compare with
+    forward = by_name["forward"]  # (0, 0, 0) to (2, 0, 0): straight ahead
+    assert forward.path_ratio == pytest.approx(forward.path_length_m / 2.0, rel=1e-12)
+    assert 0.98 < forward.path_ratio <= 1.0  # it stops inside e_tol, short of the goal
 
 
 def test_aggregates_are_the_median_and_p90_of_the_cases(reference_bench: BenchResult) -> None:
     [aggregate] = aggregate_bench(reference_bench)
     for metric in METRICS:
         values = [getattr(r.metrics, metric.name) for r in reference_bench.results]
+        defined = [v for v in values if math.isfinite(v)]  # path_ratio: not for rotations
         stat = aggregate.stats[metric.name]
-        assert stat.median == pytest.approx(np.median(values))
-        assert stat.p90 == pytest.approx(np.percentile(values, 90))
-        assert stat.count == len(REFERENCE_CASES)
+        assert stat.median == pytest.approx(np.median(defined))
+        assert stat.p90 == pytest.approx(np.percentile(defined, 90))
+        expected = len(REFERENCE_CASES) - (3 if metric.name == "path_ratio" else 0)
+        assert stat.count == len(defined) == expected
 
 
 def test_results_do_not_depend_on_the_number_of_jobs() -> None:

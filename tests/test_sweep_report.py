@@ -110,17 +110,21 @@ def test_report_html_renders_its_figures_and_sortable_tables(
           best: document.querySelectorAll("#best tbody tr").length,
           points: document.querySelectorAll("#points tbody tr").length,
           command: document.getElementById("command").textContent,
+          measured: document.getElementById("measured").textContent,
           versions: document.getElementById("versions").textContent,
         };""")
     assert state["ready"] == "complete"
     shown = {image[0]: image for image in state["images"]}
-    assert set(shown) == {"heatmap-success.png", "heatmap-time.png"}
+    assert set(shown) == {"heatmap-success.png", "heatmap-time.png", "heatmap-path.png"}
     for alt, complete, width, height, box_width, box_height in shown.values():
         assert complete and width > 400 and height > 300, alt  # decoded
         assert box_width > 100 and box_height > 100, alt  # laid out on the page
     assert state["best"] == 6 and state["points"] == 6
     assert state["command"].startswith("posectl sweep --grid k1=0.3:1.2:3")
     assert "numpy" in state["versions"] and "posectl" in state["versions"]
+    # k1 = 1.2 >= 1 (k2 0.5): the spiral regime, measured against the rest in numbers
+    assert state["measured"].startswith("Predicted at 6 points: 2 spiral (K ≥ 1), 4 without")
+    assert "% reach, p90 path / straight line" in state["measured"]
     order = """return Array.prototype.map.call(document.querySelectorAll("#points tbody tr"),
                  function (r) { return parseFloat(r.cells[1].dataset.value); });"""
     browser.run('document.querySelectorAll("#points th")[1].click(); return 0;')
@@ -129,3 +133,22 @@ def test_report_html_renders_its_figures_and_sortable_tables(
     descending = browser.run(order)
     assert ascending == sorted(ascending) and descending == sorted(ascending, reverse=True)
     assert ascending[0] < ascending[-1]
+
+
+def test_one_axis_report_shows_its_lines(tmp_path: Path, browser: Browser) -> None:
+    config = load_config(overrides={"run": {"backend": "kinematic"}})
+    plan = plan_sweep(config, resolve_suite("random:3:1"), grid=["k1,k2=0.5:1.7:3"])
+    run_sweep(plan, tmp_path, jobs=1)
+    browser.call("POST", f"/session/{browser.session}/url",
+                 {"url": (tmp_path / "report.html").as_uri()})  # fmt: skip
+    images = browser.run("""
+        return Array.prototype.map.call(document.querySelectorAll("#figures img"),
+          function (i) { var box = i.getBoundingClientRect();
+            return [i.alt, i.complete, i.naturalWidth, i.naturalHeight, box.height]; });""")
+    [(alt, complete, width, height, box_height)] = images
+    assert alt == "line-metrics.png" and complete and width > 400 and height > 1000
+    assert box_height > 100
+    regimes = browser.run("""
+        return Array.prototype.map.call(document.querySelectorAll("#points tbody tr"),
+          function (r) { return r.cells[r.cells.length - 1].textContent; });""")
+    assert regimes == ["ok", "spiral", "orbit"]  # K = 0.5, 1.1, 1.7

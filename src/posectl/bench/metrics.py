@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..cases import Case
 from ..geometry import Pose, end_errors
@@ -36,6 +36,7 @@ __all__ = [
     "direction_reversals",
     "measure",
     "measure_trace",
+    "path_ratio",
     "regime_switches",
     "rms_jerk",
     "total_rotation",
@@ -44,6 +45,10 @@ __all__ = [
 REVERSAL_SPEED_M_S = 1e-3
 """Forward speeds within +-1 mm/s count as standing still (no sign), so that turning
 in place (v = 0 up to rounding) is not read as a reversal."""
+
+PATH_RATIO_MIN_M = 1e-3
+"""Start and goal closer than this (1 mm) have no path ratio (NaN): a pure rotation's
+path over its straight line means nothing."""
 
 Array = NDArray[np.float64]
 
@@ -87,6 +92,7 @@ METRICS: tuple[Metric, ...] = (
     Metric("position_error_m", "position error", "mm", scale=1000.0, digits=1),
     Metric("heading_error_deg", "heading error", "°", digits=2),
     Metric("path_length_m", "path length", "m", digits=3),
+    Metric("path_ratio", "path / straight line", "", digits=2),
     Metric("total_rotation_deg", "total rotation", "°", digits=1),
     Metric("max_wheel_speed_rad_s", "max wheel speed", "rad/s"),
     Metric("direction_reversals", "direction reversals", "", digits=1),
@@ -124,6 +130,11 @@ class CaseMetrics:
         Absolute wrapped final heading error, degrees.
     path_length_m : float
         Length of the ground-truth path, m.
+    path_ratio : float
+        ``path_length_m`` over the straight-line distance from start to goal
+        (:func:`path_ratio`; NaN when they are less than 1 mm apart): about 1 for
+        a straight drive (a little less: it stops inside the tolerance), more for a
+        curve; the spiral of unstable gains shows here.
     total_rotation_deg : float
         Sum of the absolute heading changes, degrees.
     max_wheel_speed_rad_s : float
@@ -157,6 +168,7 @@ class CaseMetrics:
     position_error_m: float
     heading_error_deg: float
     path_length_m: float
+    path_ratio: float
     total_rotation_deg: float
     max_wheel_speed_rad_s: float
     direction_reversals: int
@@ -196,6 +208,31 @@ def total_rotation(trace: Trace) -> float:
     steps = np.diff(yaw)
     wrapped = np.mod(steps + np.pi, 2.0 * np.pi) - np.pi
     return float(np.sum(np.abs(wrapped)))
+
+
+def path_ratio(
+    path_length_m: ArrayLike, start_xy: ArrayLike, goal_xy: ArrayLike
+) -> NDArray[np.float64]:
+    """Path length over the straight-line distance from start to goal, per run.
+
+    Parameters
+    ----------
+    path_length_m : array (N,) or float
+        Length of each run's path, m.
+    start_xy, goal_xy : array (N, 2+) or (2+,)
+        Start and goal positions (x, y first; a heading column is ignored), m.
+
+    Returns
+    -------
+    ndarray (N,) or ()
+        The ratio; NaN where start and goal are less than :data:`PATH_RATIO_MIN_M`
+        apart.
+    """
+    start, goal = np.asarray(start_xy, dtype=float), np.asarray(goal_xy, dtype=float)
+    straight = np.hypot(goal[..., 0] - start[..., 0], goal[..., 1] - start[..., 1])
+    far = straight >= PATH_RATIO_MIN_M
+    ratio = np.asarray(path_length_m, dtype=float) / np.where(far, straight, 1.0)
+    return np.asarray(np.where(far, ratio, np.nan), dtype=np.float64)
 
 
 def direction_reversals(trace: Trace, robot: DiffDriveRobot) -> int:
@@ -311,6 +348,7 @@ def measure_trace(
     t = trace["t"] if len(trace) else np.zeros(0)
     # The summary's own measures of the end (one definition: geometry.end_errors).
     position_error, heading_error = (float(e[0]) for e in end_errors(final.as_row(), goal.as_row()))
+    path_length = trace.path_length()
     return CaseMetrics(
         reached=reached,
         reason=reason,
@@ -323,7 +361,8 @@ def measure_trace(
         time_over_rtr=_ratio(time_to_goal, rtr),
         position_error_m=position_error,
         heading_error_deg=math.degrees(heading_error),
-        path_length_m=trace.path_length(),
+        path_length_m=path_length,
+        path_ratio=float(path_ratio(path_length, start.as_row(), goal.as_row())[0]),
         total_rotation_deg=math.degrees(total_rotation(trace)),
         max_wheel_speed_rad_s=trace.max_wheel_speed(),
         direction_reversals=direction_reversals(trace, robot),

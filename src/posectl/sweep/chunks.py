@@ -23,10 +23,17 @@ from numpy.typing import NDArray
 
 from ..config import Config
 from .axes import point_config
-from .columns import METRIC_COLUMNS, empty_columns, run_single
+from .columns import METRIC_COLUMNS, RUN_COLUMNS, add_derived, empty_columns, run_single
 from .plan import Chunk
 
-__all__ = ["METRIC_COLUMNS", "ChunkResult", "empty_columns", "run_chunk", "run_single"]
+__all__ = [
+    "METRIC_COLUMNS",
+    "RUN_COLUMNS",
+    "ChunkResult",
+    "empty_columns",
+    "run_chunk",
+    "run_single",
+]
 
 
 @dataclass(frozen=True)
@@ -38,7 +45,8 @@ class ChunkResult:
     index, start, stop : int
         The chunk's position and runs (see :class:`~posectl.sweep.plan.Chunk`).
     columns : dict of str to ndarray
-        One array per metric of :data:`METRIC_COLUMNS`, ``stop - start`` values each.
+        One array per column of :data:`RUN_COLUMNS` (the engine's and the derived
+        ones), ``stop - start`` values each.
     elapsed_s : float
         Wall-clock time the chunk took where it ran, s.
     robot_steps : int
@@ -85,6 +93,7 @@ def run_chunk(chunk: Chunk) -> ChunkResult:
     """Run every run of ``chunk`` with its engine and collect the metrics."""
     began = time.perf_counter()
     columns = _engine(chunk.engine)(chunk)
+    add_derived(columns, [chunk.case_of(run) for run in range(chunk.start, chunk.stop)])
     elapsed = time.perf_counter() - began
     steps = int(np.sum(columns["steps"]))
     worker = f"{socket.gethostname()}:{os.getpid()}"

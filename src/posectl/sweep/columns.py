@@ -1,35 +1,65 @@
 """A sweep's per-run metric columns, and one run put into them the way ``posectl run``
-does it (the path every engine falls back to for a run it cannot take)."""
+does it (the path every engine falls back to for a run it cannot take).
+
+Every engine computes :data:`METRIC_COLUMNS`; the :data:`DERIVED_COLUMNS` follow from
+them and the cases (:func:`add_derived`, called once per chunk whatever the engine), so
+an engine need not know them: ``path_ratio`` is ``path_length_m`` over the case's
+straight line (:func:`posectl.bench.metrics.path_ratio`, the bench's definition)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import fields
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..bench.execute import CaseTask, case_config, run_case
-from ..bench.metrics import CaseMetrics
+from ..bench.metrics import CaseMetrics, path_ratio
 from ..cases import Case
 from ..config import Config
 
-__all__ = ["METRIC_COLUMNS", "empty_columns", "run_single"]
+__all__ = [
+    "DERIVED_COLUMNS",
+    "METRIC_COLUMNS",
+    "RUN_COLUMNS",
+    "add_derived",
+    "empty_columns",
+    "run_single",
+]
 
 _SKIPPED = ("detail",)
-METRIC_COLUMNS: tuple[tuple[str, type], ...] = tuple(
+DERIVED_COLUMNS = ("path_ratio",)
+"""The columns :func:`add_derived` computes from the others and the cases."""
+
+RUN_COLUMNS: tuple[tuple[str, type], ...] = tuple(
     (f.name, {"bool": bool, "int": np.int64, "str": str}.get(str(f.type), np.float64))
     for f in fields(CaseMetrics)
     if f.name not in _SKIPPED
 )
-"""(name, dtype) of the per-run metric columns, in :class:`CaseMetrics` order."""
+"""(name, dtype) of every per-run metric column, in :class:`CaseMetrics` order."""
+
+METRIC_COLUMNS: tuple[tuple[str, type], ...] = tuple(
+    (name, kind) for name, kind in RUN_COLUMNS if name not in DERIVED_COLUMNS
+)
+"""(name, dtype) of the columns an engine computes: :data:`RUN_COLUMNS` but the derived."""
 
 
 def empty_columns(runs: int) -> dict[str, NDArray[np.generic]]:
-    """Metric columns for ``runs`` runs, to be filled."""
+    """Every column of :data:`RUN_COLUMNS` for ``runs`` runs, to be filled."""
     out: dict[str, NDArray[np.generic]] = {}
-    for name, kind in METRIC_COLUMNS:
+    for name, kind in RUN_COLUMNS:
         out[name] = np.empty(runs, dtype=object) if kind is str else np.zeros(runs, dtype=kind)
     return out
+
+
+def add_derived(columns: dict[str, NDArray[np.generic]], cases: Sequence[Case]) -> None:
+    """Fill the :data:`DERIVED_COLUMNS` of ``columns`` (one row per run, run ``i`` of
+    case ``cases[i]``) from its other columns."""
+    starts = np.array([case.start[:2] for case in cases], dtype=float).reshape(-1, 2)
+    goals = np.array([case.goal[:2] for case in cases], dtype=float).reshape(-1, 2)
+    length = np.asarray(columns["path_length_m"], dtype=float)
+    columns["path_ratio"] = path_ratio(length, starts, goals)
 
 
 def run_single(

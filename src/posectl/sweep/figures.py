@@ -1,15 +1,17 @@
 """The sweep's figures: maps for two axes, lines with bands for one.
 
 Two axes
-    ``heatmap-success.png`` (success rate) and ``heatmap-time.png`` (median time over
-    the wheel bound), one cell per grid point (a scatter of the points for random
-    axes); the points where the gain check (:func:`posectl.run.config_warnings`)
-    predicts trouble (the literal law's straight approach unstable from K = 1,
-    orbits from pi/2, K3 dt >= 1 overshooting) are hatched and outlined, so that the
-    measured map can be read against the prediction.
+    ``heatmap-success.png`` (success rate), ``heatmap-time.png`` (median time over
+    the wheel bound) and ``heatmap-path.png`` (p90 of path over straight line, on a
+    log scale), one cell per grid point (a scatter of the points for random axes).
+    The regimes the gain check (:func:`posectl.jobs.config_warnings`) predicts are
+    hatched apart (:mod:`posectl.sweep.predicted`): the literal law's straight
+    approach unstable from K = 1 (the robot spirals in), orbits or runaways from
+    pi/2, and any other warning (K3 dt >= 1, ...), so that the measured map can be
+    read against the prediction.
 One axis
     ``line-metrics.png``: per metric the median over the cases with its p10-p90 band,
-    and the success rate; the predicted region shaded.
+    and the success rate; each predicted regime shaded in its own grey.
 """
 
 from __future__ import annotations
@@ -26,21 +28,35 @@ matplotlib.use("Agg")  # files only
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import LogNorm, Normalize
 from matplotlib.patches import Patch
+from matplotlib.ticker import FuncFormatter
 from numpy.typing import NDArray
 
 from ..record.outdir import ResultFiles, result_files
 from .axes import Axis
 from .plan import SweepPlan
+from .predicted import ORBIT, OTHER, REGIMES, SPIRAL
 from .sink import PointAggregate
 
-__all__ = ["HEATMAPS", "LINE_METRICS", "write_figures"]
+__all__ = [
+    "HEATMAPS",
+    "LINE_METRICS",
+    "draw_map",
+    "regime_handles",
+    "regime_title",
+    "write_figures",
+]
 
 HEATMAPS = (
-    ("success", "success rate", "success_rate", "viridis"),
-    ("time", "median time / wheel bound (reached runs)", "time_over_bound", "magma_r"),
+    ("success", "success rate", "success_rate", 1, "viridis", False),
+    ("time", "median time / wheel bound (reached runs)", "time_over_bound", 1, "magma_r", False),
+    ("path", "p90 path / straight line (all runs)", "path_ratio", 2, "viridis_r", True),
 )
-"""(file suffix, title, quantity, colour map) of the two-axis maps."""
+"""(file suffix, title, quantity, statistic (0 p10, 1 median, 2 p90), colour map, log
+colour scale) of the two-axis maps. The path map shows what the gain check's spiral
+does where every run still reaches: the paths curl, the ratio grows."""
 
 LINE_METRICS = (
     ("time_over_bound", "time / wheel bound", 1.0),
@@ -48,20 +64,30 @@ LINE_METRICS = (
     ("heading_error_deg", "heading error [°]", 1.0),
     ("direction_reversals", "direction reversals", 1.0),
     ("path_length_m", "path length [m]", 1.0),
+    ("path_ratio", "path / straight line", 1.0),
+    ("total_rotation_deg", "total rotation [°]", 1.0),
 )
 """(metric, axis label, scale) of the one-axis panels, after the success rate."""
 
-_HATCH = "////"
+_LOG_PANELS = ("path_ratio",)
+"""Panels on a logarithmic scale (the spiral's path grows by factors)."""
+
+_HATCHES = {SPIRAL: "///", ORBIT: "xxx", OTHER: "..."}
+_MARKERS = {SPIRAL: "x", ORBIT: "D", OTHER: "."}
+_SHADES = {SPIRAL: "0.88", ORBIT: "0.72", OTHER: "#f3e3c3"}
+_INK = "0.1"
 
 
 def _label(axis: Axis) -> str:
     return f"{axis.name} [{axis.unit}]" if axis.unit else axis.name
 
 
-def _quantity(aggregates: Sequence[PointAggregate], size: int, name: str) -> NDArray[np.float64]:
+def _quantity(
+    aggregates: Sequence[PointAggregate], size: int, name: str, stat: int = 1
+) -> NDArray[np.float64]:
     values = np.full(size, np.nan)
     for a in aggregates:
-        values[a.point] = a.success_rate if name == "success_rate" else a.stats[name][1]
+        values[a.point] = a.success_rate if name == "success_rate" else a.stats[name][stat]
     return values
 
 
@@ -77,66 +103,113 @@ def _edges(centres: NDArray[np.float64], log: bool) -> NDArray[np.float64]:
     return np.exp(edges) if log else edges
 
 
-def _heatmap(
-    plan: SweepPlan, values: NDArray[np.float64], unstable: NDArray[np.bool_], title: str,
-    cmap: str, path: Path, *, rate: bool,
-) -> None:  # fmt: skip
+def regime_handles(regimes: Sequence[str], *, shaded: bool = False) -> list[Patch]:
+    """Legend entries for the predicted regimes present in ``regimes``, in the order
+    spiral, orbit, other (hatched as on the maps, or shaded as on the lines)."""
+    present = set(regimes)
+    return [
+        Patch(facecolor=_SHADES[r] if shaded else "none", edgecolor=_INK,
+              hatch=None if shaded else _HATCHES[r], label=label, lw=0.5)
+        for r, label in REGIMES.items()
+        if r in present
+    ]  # fmt: skip
+
+
+def regime_title(regimes: Sequence[str]) -> str:
+    """The legend's title: the gain check, and which K it takes where it applies."""
+    if {SPIRAL, ORBIT} & set(regimes):
+        return "gain check predicts (K = max(k1, k2))"
+    return "gain check predicts"
+
+
+def draw_map(
+    ax: Axes, plan: SweepPlan, values: NDArray[np.float64], regimes: Sequence[str], *,
+    cmap: str, log: bool = False, rate: bool = False, legend: bool = True,
+) -> ScalarMappable:  # fmt: skip
+    """One two-axis map on ``ax``: ``values`` per point (a cell per grid point, a dot
+    per random one), each predicted regime hatched (marked, for random axes) over it;
+    the colour mapping (for a colour bar)."""
     ax_x, ax_y = plan.axes[0], plan.axes[1]
+    kinds = np.array(list(regimes), dtype=object)
+    finite = values[np.isfinite(values)]
+    norm: Normalize
+    if rate:
+        norm = Normalize(0.0, 1.0)
+    elif log and len(finite) and finite.min() > 0:
+        low, high = float(finite.min()), float(finite.max())
+        norm = LogNorm(low, high if high > low else low * 1.01)
+    else:
+        norm = Normalize()
+    mappable: ScalarMappable
+    if not ax_x.random and not ax_y.random:
+        xs, ys = ax_x.grid(), ax_y.grid()
+        x_edges, y_edges = _edges(xs, ax_x.log), _edges(ys, ax_y.log)
+        grid = values.reshape(len(xs), len(ys)).T
+        mappable = ax.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(grid), cmap=cmap,
+                                 shading="flat", norm=norm)  # fmt: skip
+        for regime, hatch in _HATCHES.items():
+            mask = (kinds == regime).reshape(len(xs), len(ys)).T
+            if mask.any():  # hatch the flagged cells whole
+                cells = ax.pcolor(x_edges, y_edges, np.ma.masked_where(~mask, mask),
+                                  shading="flat", cmap="Greys")  # fmt: skip
+                cells.set_facecolor("none")
+                cells.set_edgecolor(_INK)
+                cells.set_linewidth(0.0)
+                cells.set_hatch(hatch)
+    else:
+        x, y = plan.points[:, 0], plan.points[:, 1]
+        mappable = ax.scatter(x, y, c=values, cmap=cmap, s=28, norm=norm)
+        for regime, marker in _MARKERS.items():
+            chosen = kinds == regime
+            if chosen.any():
+                ax.scatter(x[chosen], y[chosen], marker=marker, facecolor="none",
+                           edgecolor=_INK, color=_INK, s=14, linewidths=0.8)  # fmt: skip
+    ax.set_xscale("log" if ax_x.log else "linear")
+    ax.set_yscale("log" if ax_y.log else "linear")
+    ax.set_xlabel(_label(ax_x))
+    ax.set_ylabel(_label(ax_y))
+    handles = regime_handles(regimes)
+    if legend and handles:
+        ax.legend(handles=handles, title=regime_title(regimes), loc="upper right", fontsize=7,
+                  title_fontsize=7, framealpha=0.85)  # fmt: skip
+    return mappable
+
+
+def _heatmap(
+    plan: SweepPlan, values: NDArray[np.float64], regimes: Sequence[str], title: str,
+    cmap: str, path: Path, *, rate: bool, log: bool,
+) -> None:  # fmt: skip
     figure, ax = plt.subplots(figsize=(7.5, 6), layout="constrained")
     try:
-        low, high = (0.0, 1.0) if rate else (None, None)
-        if not ax_x.random and not ax_y.random:
-            xs, ys = ax_x.grid(), ax_y.grid()
-            grid = values.reshape(len(xs), len(ys)).T
-            mesh = ax.pcolormesh(
-                _edges(xs, ax_x.log), _edges(ys, ax_y.log), np.ma.masked_invalid(grid),
-                cmap=cmap, shading="flat", vmin=low, vmax=high,
-            )  # fmt: skip
-            mask = unstable.reshape(len(xs), len(ys)).T
-            if mask.any():  # hatch the flagged cells whole
-                cells = ax.pcolor(
-                    _edges(xs, ax_x.log), _edges(ys, ax_y.log), np.ma.masked_where(~mask, mask),
-                    shading="flat", cmap="Greys",
-                )  # fmt: skip
-                cells.set_facecolor("none")
-                cells.set_edgecolor("0.15")
-                cells.set_linewidth(0.0)
-                cells.set_hatch(_HATCH)
-        else:
-            x, y = plan.points[:, 0], plan.points[:, 1]
-            mesh = ax.scatter(x, y, c=values, cmap=cmap, s=28, vmin=low, vmax=high)  # type: ignore[assignment]
-            ax.scatter(x[unstable], y[unstable], marker="x", color="black", s=14, linewidths=0.8)
-        figure.colorbar(mesh, ax=ax, label=title)
-        ax.set_xscale("log" if ax_x.log else "linear")
-        ax.set_yscale("log" if ax_y.log else "linear")
-        ax.set_xlabel(_label(ax_x))
-        ax.set_ylabel(_label(ax_y))
+        mappable = draw_map(ax, plan, values, regimes, cmap=cmap, log=log, rate=rate)
+        bar = figure.colorbar(mappable, ax=ax, label=title)
+        if log:  # plain numbers (2, 3, 4), not powers of ten
+            plain = FuncFormatter(lambda value, _: f"{value:g}")
+            bar.ax.yaxis.set_major_formatter(plain)
+            bar.ax.yaxis.set_minor_formatter(plain)
         ax.set_title(f"{title}\n{plan.suite.name}, {len(plan.suite.cases)} cases per point")
-        ax.legend(
-            handles=[Patch(facecolor="none", edgecolor="black", hatch=_HATCH,
-                           label="gain check predicts trouble")],
-            loc="upper right", fontsize=8, framealpha=0.8,
-        )  # fmt: skip
         figure.savefig(path, dpi=110)
     finally:
         plt.close(figure)
 
 
-def _shade(ax: Axes, xs: NDArray[np.float64], unstable: NDArray[np.bool_]) -> None:
-    edges = _edges(xs, False) if len(xs) else xs
-    for i in np.nonzero(unstable)[0]:
-        ax.axvspan(edges[i], edges[i + 1], color="0.85", zorder=0, lw=0)
+def _shade(ax: Axes, xs: NDArray[np.float64], regimes: NDArray[np.object_], log: bool) -> None:
+    edges = _edges(xs, log) if len(xs) else xs
+    for i, regime in enumerate(regimes):
+        if regime in _SHADES:
+            ax.axvspan(edges[i], edges[i + 1], color=_SHADES[regime], zorder=0, lw=0)
 
 
 def _lines(
-    plan: SweepPlan, aggregates: Sequence[PointAggregate], unstable: NDArray[np.bool_], path: Path
+    plan: SweepPlan, aggregates: Sequence[PointAggregate], regimes: Sequence[str], path: Path
 ) -> None:
     axis = plan.axes[0]
     order = np.argsort(plan.points[:, 0], kind="stable")
     xs = plan.points[order, 0]
+    kinds = np.array(list(regimes), dtype=object)[order]
     by_point = {a.point: a for a in aggregates}
     panels = len(LINE_METRICS) + 1
-    figure, axes = plt.subplots(panels, 1, figsize=(7.5, 2.0 * panels), sharex=True,
+    figure, axes = plt.subplots(panels, 1, figsize=(7.5, 1.8 * panels), sharex=True,
                                 layout="constrained")  # fmt: skip
     try:
         rate = np.array([by_point[p].success_rate if p in by_point else math.nan for p in order])
@@ -154,16 +227,20 @@ def _lines(
                             label="p10-p90", lw=0)  # fmt: skip
             ax.plot(xs, stats[:, 1], color="C1", marker=".", label="median")
             ax.set_ylabel(label)
+            if name in _LOG_PANELS and np.nanmin(stats, initial=np.inf) > 0:
+                ax.set_yscale("log")
+                ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
         axes[1].legend(loc="upper left", fontsize=8)
         for ax in axes:
-            _shade(ax, xs, unstable[order])
+            _shade(ax, xs, kinds, axis.log)
             ax.set_xscale("log" if axis.log else "linear")
             ax.grid(alpha=0.3)
+        handles = regime_handles(regimes, shaded=True)
+        if handles:
+            axes[0].legend(handles=handles, title=regime_title(regimes), loc="lower left",
+                           fontsize=7, title_fontsize=7, framealpha=0.85)  # fmt: skip
         axes[-1].set_xlabel(_label(axis))
-        axes[0].set_title(
-            f"{plan.suite.name}, {len(plan.suite.cases)} cases per point; grey: the gain check "
-            "predicts trouble"
-        )
+        axes[0].set_title(f"{plan.suite.name}, {len(plan.suite.cases)} cases per point")
         figure.savefig(path, dpi=100)
     finally:
         plt.close(figure)
@@ -177,25 +254,26 @@ def write_figures(
     out: ResultFiles | Path,
     plan: SweepPlan,
     aggregates: Sequence[PointAggregate],
-    unstable: Sequence[bool],
+    regimes: Sequence[str],
 ) -> list[Path]:
     """Write the figures that fit the sweep's axes into ``out`` (a folder or its
-    :class:`ResultFiles`), each atomically; the paths of those written (one that
+    :class:`ResultFiles`), each atomically, with the regimes the gain check predicts
+    per point (:mod:`posectl.sweep.predicted`); the paths of those written (one that
     fails is counted missing in ``out``)."""
     files = result_files(out)
-    flags = np.array(unstable, dtype=bool)
     written: list[Path] = []
     if len(plan.axes) == 2:
-        for suffix, title, quantity, cmap in HEATMAPS:
+        for suffix, title, quantity, stat, cmap, log in HEATMAPS:
             name = f"heatmap-{suffix}.png"
-            values = _quantity(aggregates, len(plan.points), quantity)
+            values = _quantity(aggregates, len(plan.points), quantity, stat)
             draw = functools.partial(
-                _heatmap, plan, values, flags, title, cmap, rate=quantity == "success_rate"
-            )
+                _heatmap, plan, values, regimes, title, cmap,
+                rate=quantity == "success_rate", log=log,
+            )  # fmt: skip
             if files.attempt(name, functools.partial(_to, draw)):
                 written.append(files.folder / name)
     elif len(plan.axes) == 1:
         name = "line-metrics.png"
-        if files.attempt(name, lambda temp: _lines(plan, aggregates, flags, temp)):
+        if files.attempt(name, lambda temp: _lines(plan, aggregates, regimes, temp)):
             written.append(files.folder / name)
     return written

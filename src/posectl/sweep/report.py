@@ -15,10 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from ..record.outdir import ResultFiles, result_files
+from .execute import SweepRun
 from .plan import SweepPlan
+from .predicted import NO_WARNING, REGIMES, measured_against_predicted
 from .sink import PointAggregate
 
-__all__ = ["REPORT_HTML", "TABLE_LIMIT", "write_report"]
+__all__ = ["REPORT_HTML", "TABLE_LIMIT", "sweep_html", "write_report"]
 
 REPORT_HTML = "report.html"
 
@@ -31,6 +33,13 @@ _SHOWN = (
     ("heading_error_deg", "heading error [°]", 1.0, 2),
     ("direction_reversals", "reversals", 1.0, 1),
 )
+_P90 = (
+    ("path_ratio", "p90 path / straight line", 1.0, 2),
+    ("total_rotation_deg", "p90 total rotation [°]", 1.0, 0),
+)
+"""(metric, heading, scale, decimals) of the median and the p90 columns."""
+
+_REGIME_TEXT = {NO_WARNING: "ok", **{r: r for r in REGIMES}}
 """(metric, heading, scale, decimals) of the metric columns in the page's tables."""
 
 _STYLE = """
@@ -83,15 +92,17 @@ def _cell(text: str, value: Any) -> str:
 
 
 def _points_table(
-    plan: SweepPlan, aggregates: Sequence[PointAggregate], unstable: Sequence[bool], table_id: str
+    plan: SweepPlan, aggregates: Sequence[PointAggregate], regimes: Sequence[str], table_id: str
 ) -> str:
     heads = ["point", *(a.name for a in plan.axes), "runs", "success rate"]
-    heads += [f"median {title}" for _, title, _, _ in _SHOWN] + ["gain check"]
+    heads += [f"median {title}" for _, title, _, _ in _SHOWN]
+    heads += [title for _, title, _, _ in _P90] + ["gain check"]
     lines = [f'<table class="sortable" id="{table_id}"><thead><tr>']
     lines += [f"<th>{html.escape(h)}</th>" for h in heads]
     lines.append("</tr></thead><tbody>")
     for a in aggregates:
-        flagged = unstable[a.point]
+        regime = regimes[a.point]
+        flagged = regime != NO_WARNING
         cells = [_cell(str(a.point), float(a.point))]
         cells += [_cell(f"{v:.4g}", v) for v in a.values]
         cells.append(_cell(str(a.runs), float(a.runs)))
@@ -99,7 +110,11 @@ def _points_table(
         for name, _, scale, digits in _SHOWN:
             median = a.stats[name][1] * scale
             cells.append(_cell(_number(median, digits), median))
-        cells.append(_cell("trouble" if flagged else "ok", "trouble" if flagged else "ok"))
+        for name, _, scale, digits in _P90:
+            p90 = a.stats[name][2] * scale
+            cells.append(_cell(_number(p90, digits), p90))
+        text = _REGIME_TEXT.get(regime, regime)
+        cells.append(_cell(text, text))
         row_class = ' class="unstable"' if flagged else ""
         lines.append(f"<tr{row_class}>" + "".join(cells) + "</tr>")
     lines.append("</tbody></table>")
@@ -120,12 +135,14 @@ def write_report(
     plan: SweepPlan,
     aggregates: Sequence[PointAggregate],
     best: Sequence[PointAggregate],
-    unstable: Sequence[bool],
+    regimes: Sequence[str],
     info: dict[str, Any],
     figures: Sequence[Path],
 ) -> Path:
     """Write ``report.html`` into ``out`` (a folder or its :class:`ResultFiles`)
-    atomically; its path (counted missing in ``out`` when it could not be written)."""
+    atomically, with the regime the gain check predicts per point (``regimes``,
+    :mod:`posectl.sweep.predicted`); its path (counted missing in ``out`` when it
+    could not be written)."""
     axes = ", ".join(f"{a.name} ({html.escape(a.spec)})" for a in plan.axes)
     done, runs = info["runs_done"], info["runs"]
     rate = info.get("runs_per_s") or 0.0
@@ -149,18 +166,22 @@ def write_report(
         "<h2>Best settings</h2>",
         '<p class="note">Highest success rate, then lowest median time over the wheel '
         "bound, then lowest p90 position error. Click a heading to sort.</p>",
-        _points_table(plan, best, unstable, "best"),
-        "<h2>What the gain check predicts</h2>",
+        _points_table(plan, best, regimes, "best"),
+        "<h2>What the gain check predicts, and what was measured</h2>",
     ]
     warnings = info.get("gain_check") or []
+    flagged = sum(r != NO_WARNING for r in regimes)
     if warnings:
         parts.append("<ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in warnings) + "</ul>")
-        parts.append(f"<p>{sum(unstable)} of {len(unstable)} points are flagged.</p>")
+        parts.append(f"<p>{flagged} of {len(regimes)} points are flagged.</p>")
     else:
         parts.append("<p>No point is outside the law's safe range.</p>")
+    measured = measured_against_predicted(aggregates, regimes)
+    if measured:
+        parts.append('<p id="measured">' + html.escape(" ".join(measured)) + "</p>")
     shown = aggregates[:TABLE_LIMIT]
     parts.append(f"<h2>All points ({len(shown)} of {len(aggregates)} shown)</h2>")
-    parts.append(_points_table(plan, shown, unstable, "points"))
+    parts.append(_points_table(plan, shown, regimes, "points"))
     parts.append('<h2>Versions</h2><table id="versions"><tbody>')
     parts += [
         f"<tr><td>{html.escape(k)}</td><td>{html.escape(v)}</td></tr>"
@@ -171,3 +192,61 @@ def write_report(
     files = result_files(out)
     files.text(REPORT_HTML, "\n".join(parts) + "\n")
     return files.folder / REPORT_HTML
+
+
+def sweep_html(
+    plan: SweepPlan,
+    aggregates: Sequence[PointAggregate],
+    best: Sequence[PointAggregate],
+    regimes: Sequence[str],
+    ran: SweepRun,
+    done: int,
+    files: Sequence[Path],
+) -> str:
+    """A sweep in a notebook (:class:`~posectl.sweep.run.SweepResult` hands itself
+    over): runs, reached and success rate, the ``best`` settings, the prediction
+    against the measurement, and the maps (or lines) among ``files``, read from disk
+    (a figure no longer there is left out)."""
+    from ..views.notebook import html_block, html_table
+
+    reached = sum(a.reached for a in aggregates)
+    rate = reached / done if done else math.nan
+    state = "interrupted: " if ran.interrupted else ""
+    axes = ", ".join(f"{a.name} {a.spec}" for a in plan.axes)
+    headline = (
+        f"posectl sweep: {state}{done} of {plan.runs} runs, {reached} reached "
+        f"({_number(100.0 * rate, 1)} %), {len(plan.points)} points × {len(plan.suite.cases)} "
+        f"cases of {plan.suite.name}, {plan.engine} engine, {ran.wall_time_s:.1f} s"
+    )
+    summary = [
+        ("axes", axes),
+        ("runs", f"{done} of {plan.runs}"),
+        ("reached", str(reached)),
+        ("success rate", _number(100.0 * rate, 1) + " %"),
+        ("where", ran.where),
+    ]
+    regimes = list(regimes) or [NO_WARNING] * len(plan.points)
+    header = ["point", *(a.name for a in plan.axes), "success rate"]
+    header += ["median time / bound", "p90 path / straight line", "gain check"]
+    rows = [
+        [
+            str(a.point),
+            *(f"{v:.4g}" for v in a.values),
+            _number(100.0 * a.success_rate, 1) + " %",
+            _number(a.stats["time_over_bound"][1], 2),
+            _number(a.stats["path_ratio"][2], 2),
+            _REGIME_TEXT.get(regimes[a.point], regimes[a.point]),
+        ]
+        for a in best
+    ]
+    measured = " ".join(measured_against_predicted(aggregates, regimes))
+    tables = [html_table(summary), "<p><b>Best settings</b></p>", html_table(rows, header)]
+    if measured:
+        tables.append(f"<p>{html.escape(measured)}</p>")
+    pngs = [
+        path.read_bytes()
+        for path in files
+        if path.suffix == ".png" and path.name.startswith(("heatmap-", "line-")) and path.exists()
+    ]
+    ok = bool(aggregates) and reached == done and not ran.interrupted
+    return html_block(headline, tables, pngs, ok=ok)

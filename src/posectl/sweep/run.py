@@ -6,17 +6,19 @@ Files in the results folder, besides ``runs.csv`` / ``runs.parquet``
 
 ``points.csv``
     One row per point: its axis values, runs, reached, success rate, whether the
-    gain check (:func:`posectl.run.config_warnings`) predicts trouble there, and p10,
-    median and p90 of every metric of :data:`~posectl.sweep.sink.AGGREGATED`.
+    gain check (:func:`posectl.jobs.config_warnings`) predicts trouble there and which
+    (``predicted_regime``: ``spiral``, ``orbit``, ``other`` or empty;
+    :mod:`posectl.sweep.predicted`), and p10, median and p90 of every metric of
+    :data:`~posectl.sweep.sink.AGGREGATED`.
 ``best.csv``
     The ten best points: highest success rate, then lowest median time over the
     wheel bound, then lowest p90 position error.
 ``sweep.json``
     The command line, versions, axes, suite, engine, where it ran, the timings.
 ``heatmap-*.png`` / ``line-*.png``
-    For two axes, maps of success rate and median time over the bound with the
-    points the gain check predicts unstable hatched; for one axis, the median of each
-    metric with its p10-p90 band (:mod:`posectl.sweep.figures`).
+    For two axes, maps of success rate, median time over the bound and p90 path over
+    the straight line, with the regimes the gain check predicts hatched; for one
+    axis, the median of each metric with its p10-p90 band (:mod:`posectl.sweep.figures`).
 ``report.html``
     All of it in one self-contained page (:mod:`posectl.sweep.report`).
 ``traces/point-P/CASE/``
@@ -36,7 +38,7 @@ import json
 import math
 import platform
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -49,6 +51,7 @@ from ..record.outdir import OutputFolder, ResultFiles
 from .axes import Axis, axis_points, parse_axes, point_config
 from .execute import SweepRun, execute_sweep
 from .plan import SweepPlan
+from .predicted import measured_against_predicted, predicted_regime
 from .sink import AGGREGATED, PointAggregate, ResultSink, parquet_available
 
 __all__ = [
@@ -59,6 +62,7 @@ __all__ = [
     "best_points",
     "gain_check",
     "plan_sweep",
+    "predicted_regimes",
     "run_sweep",
     "versions",
     "write_outputs",
@@ -153,6 +157,15 @@ def gain_check(plan: SweepPlan) -> list[list[str]]:
     return [config_warnings(config, control_period(config)) for config in configs]
 
 
+def predicted_regimes(plan: SweepPlan, checks: Sequence[Sequence[str]]) -> list[str]:
+    """Per point, the regime the gain check predicts (:func:`predicted_regime`) from
+    its sentences ``checks`` (:func:`gain_check`)."""
+    return [
+        predicted_regime(point_config(plan.base, plan.axes, values), check)
+        for values, check in zip(plan.points, checks, strict=True)
+    ]
+
+
 def best_points(aggregates: Sequence[PointAggregate], count: int = 10) -> list[PointAggregate]:
     """The ``count`` best points: highest success rate, then lowest median time over the
     wheel bound, then lowest p90 position error (NaN last)."""
@@ -183,16 +196,16 @@ def versions() -> dict[str, str]:
 def point_columns(axes: Sequence[Axis]) -> list[str]:
     """The columns of ``points.csv``."""
     columns = ["point", *(a.name for a in axes), "runs", "reached", "success_rate"]
-    columns.append("predicted_unstable")
+    columns += ["predicted_unstable", "predicted_regime"]
     for name in AGGREGATED:
         columns += [f"{name}_p10", f"{name}_median", f"{name}_p90"]
     return columns
 
 
-def point_row(aggregate: PointAggregate, unstable: bool) -> list[Any]:
+def point_row(aggregate: PointAggregate, unstable: bool, regime: str = "") -> list[Any]:
     """One row of ``points.csv``."""
     row: list[Any] = [aggregate.point, *aggregate.values, aggregate.runs, aggregate.reached]
-    row += [aggregate.success_rate, unstable]
+    row += [aggregate.success_rate, unstable, regime]
     for name in AGGREGATED:
         row += list(aggregate.stats[name])
     return row
@@ -228,6 +241,12 @@ class SweepResult:
         Runs finished.
     files : list of Path
         What was written.
+    regimes : list of str
+        Per point, what the gain check predicts (:mod:`posectl.sweep.predicted`).
+
+    In a notebook the result shows itself (``_repr_html_``): runs, reached, success
+    rate, the best settings, the prediction against the measurement, and the maps or
+    lines that were drawn.
     """
 
     plan: SweepPlan
@@ -235,6 +254,16 @@ class SweepResult:
     ran: SweepRun
     done: int
     files: list[Path]
+    regimes: list[str] = field(default_factory=list)
+
+    def _repr_html_(self) -> str:
+        """How a notebook shows the sweep (:func:`posectl.sweep.report.sweep_html`)."""
+        from .report import sweep_html
+
+        best = best_points(self.aggregates, 5)
+        return sweep_html(
+            self.plan, self.aggregates, best, self.regimes, self.ran, self.done, self.files
+        )
 
 
 def run_sweep(
@@ -260,12 +289,13 @@ def run_sweep(
             ran = execute_sweep(plan, sink, jobs=jobs, scheduler=scheduler)
         finally:
             aggregates = sink.finish()  # what finished is kept, whatever ended the sweep
+        checks = gain_check(plan)
         files = write_outputs(
             folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
-            trace_points=trace_points,
+            trace_points=trace_points, checks=checks,
         )  # fmt: skip
         folder.check()
-    return SweepResult(plan, aggregates, ran, sink.done, files)
+    return SweepResult(plan, aggregates, ran, sink.done, files, predicted_regimes(plan, checks))
 
 
 def write_outputs(
@@ -278,17 +308,20 @@ def write_outputs(
     command_line: str,
     plots: bool = True,
     trace_points: Sequence[int] = (),
+    checks: Sequence[Sequence[str]] | None = None,
 ) -> list[Path]:
     """Write points.csv, best.csv, sweep.json, the figures, report.html and the traces
     asked for into ``files`` (each atomically; one that fails is counted missing
-    there); the files written (``runs.csv`` first)."""
-    checks = gain_check(plan)
+    there); the files written (``runs.csv`` first). ``checks``: the gain check's
+    sentences per point (:func:`gain_check`) where the caller has them."""
+    checks = gain_check(plan) if checks is None else checks
     unstable = [bool(c) for c in checks]
+    regimes = predicted_regimes(plan, checks)
     header = point_columns(plan.axes)
-    rows = [point_row(a, unstable[a.point]) for a in aggregates]
+    rows = [point_row(a, unstable[a.point], regimes[a.point]) for a in aggregates]
     files.attempt(POINTS_CSV, lambda temp: _write_csv(temp, header, rows))
     best = best_points(aggregates)
-    best_rows = [point_row(a, unstable[a.point]) for a in best]
+    best_rows = [point_row(a, unstable[a.point], regimes[a.point]) for a in best]
     files.attempt(BEST_CSV, lambda temp: _write_csv(temp, header, best_rows))
     info = {
         "command": command_line,
@@ -314,6 +347,7 @@ def write_outputs(
         "robot_steps": sink.robot_steps,
         "chunk_compute_s": sink.compute_s,
         "gain_check": sorted({w for c in checks for w in c}),
+        "measured_against_predicted": measured_against_predicted(aggregates, regimes),
         "configuration": plan.base.to_dict(),
     }
     files.text(SWEEP_JSON, json.dumps(_json_ready(info), indent=2) + "\n")
@@ -321,10 +355,10 @@ def write_outputs(
     if plots and aggregates:
         from .figures import write_figures
 
-        figures = write_figures(files, plan, aggregates, unstable)
+        figures = write_figures(files, plan, aggregates, regimes)
     from .report import write_report
 
-    write_report(files, plan, aggregates, best, unstable, info, figures)
+    write_report(files, plan, aggregates, best, regimes, info, figures)
     if trace_points:
         write_traces(files, plan, trace_points)
     return list(files.written)

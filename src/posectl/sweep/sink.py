@@ -17,7 +17,7 @@ full disk) stops the streaming; the file is then counted as missing, not renamed
 
 ``runs.csv`` (and ``runs.parquet`` where pyarrow is installed)
     One row per run: ``run``, ``point``, the axis values, ``case``, then every
-    column of :data:`~posectl.sweep.chunks.METRIC_COLUMNS`; an empty CSV cell is a
+    column of :data:`~posectl.sweep.columns.RUN_COLUMNS`; an empty CSV cell is a
     metric not defined for that run (time to goal of a run that did not reach).
 """
 
@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from ..bench.metrics import MACHINE_DEPENDENT, METRICS
 from ..record.outdir import ResultFiles, os_cause, temp_path
 from .axes import Axis
-from .chunks import METRIC_COLUMNS, ChunkResult
+from .chunks import RUN_COLUMNS, ChunkResult
 
 __all__ = [
     "AGGREGATED",
@@ -117,7 +117,7 @@ def aggregate_point(
 
 def run_header(axes: Sequence[Axis]) -> list[str]:
     """The columns of ``runs.csv``."""
-    return ["run", "point", *(axis.name for axis in axes), "case", *(n for n, _ in METRIC_COLUMNS)]
+    return ["run", "point", *(axis.name for axis in axes), "case", *(n for n, _ in RUN_COLUMNS)]
 
 
 def _cells(values: NDArray[np.generic]) -> list[Any]:
@@ -244,7 +244,7 @@ class ResultSink:
         for i, axis in enumerate(self.axes):
             table[axis.name] = self.points[points, i]
         table["case"] = self.case_names[runs % cases]
-        table.update(chunk.columns)
+        table.update({name: chunk.columns[name] for name, _ in RUN_COLUMNS})
         rows = zip(*(_cells(values) for values in table.values()), strict=True)
         self._stream(RUNS_CSV, self._csv.writerows, rows)
         if self._parquet_streamed is not None:
@@ -272,7 +272,7 @@ class ResultSink:
             return
         points = np.concatenate([p for p, _ in self._open])
         columns = {
-            name: np.concatenate([c[name] for _, c in self._open]) for name, _ in METRIC_COLUMNS
+            name: np.concatenate([c[name] for _, c in self._open]) for name, _ in RUN_COLUMNS
         }
         cases = len(self.case_names)
         limit = points.max() + 1 if complete_before is None else complete_before // cases

@@ -1,0 +1,144 @@
+"""What the gain check predicts at each point of a sweep, and what the runs measured there.
+
+The gain check is ``posectl run``'s (:func:`posectl.jobs.config_warnings`). For the
+literal law (``--law lecture`` with the bearing projection) it names two regimes of
+K = max(K1, K2), the K :func:`posectl.control.lecture.stability_warnings` takes
+(docs/stability.md): from K = 1 the straight approach is unstable and the robot spirals
+in (it still reaches, on a longer, curling path); from K = pi/2 it orbits or runs away.
+The maps draw the two apart; any other warning (K3 dt >= 1, phi_norm above the wheels'
+limit, another law's own check) is a third kind. The heading projection has no K band
+(it converges at any gain).
+
+:func:`measured_against_predicted` puts the runs' numbers next to the prediction: the
+success rate and the p90 of path over straight line and of total rotation at the
+points of each regime against the points without a warning.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..config import Config
+from .sink import PointAggregate
+
+__all__ = [
+    "NO_WARNING",
+    "ORBIT",
+    "OTHER",
+    "REGIMES",
+    "SPIRAL",
+    "lecture_k",
+    "measured_against_predicted",
+    "predicted_regime",
+]
+
+NO_WARNING, SPIRAL, ORBIT, OTHER = "", "spiral", "orbit", "other"
+
+REGIMES: dict[str, str] = {
+    SPIRAL: "K ≥ 1: straight approach unstable: spirals in",
+    ORBIT: "K ≥ π/2: orbits or runs away",
+    OTHER: "another gain check warning",
+}
+"""The predicted regimes as the maps label them (K = max(k1, k2))."""
+
+
+def lecture_k(config: Config) -> float | None:
+    """K = max(K1, K2) where the literal law's stability analysis applies (the lecture
+    law with the bearing projection), else None."""
+    c = config.control
+    if c.law != "lecture" or c.projection != "bearing":
+        return None
+    return max(c.k1, c.k2)
+
+
+def predicted_regime(config: Config, warnings: Sequence[str]) -> str:
+    """The regime the gain check predicts for ``config``, given its ``warnings``
+    (:func:`posectl.jobs.config_warnings`): :data:`ORBIT` for K >= pi/2, :data:`SPIRAL`
+    for K >= 1 (the thresholds of :func:`~posectl.control.lecture.stability_warnings`;
+    a test holds them to it), :data:`OTHER` for any other warning, else
+    :data:`NO_WARNING`."""
+    k = lecture_k(config)
+    if k is not None and k >= math.pi / 2:
+        return ORBIT
+    if k is not None and k >= 1.0:
+        return SPIRAL
+    return OTHER if warnings else NO_WARNING
+
+
+def _span(values: Sequence[float], digits: int, unit: str = "") -> str:
+    finite = [v for v in values if math.isfinite(v)]
+    if not finite:
+        return "not defined"
+    low, high = min(finite), max(finite)
+    if round(low, digits) == round(high, digits):
+        return f"{low:.{digits}f}{unit}"
+    return f"{low:.{digits}f}–{high:.{digits}f}{unit}"
+
+
+def _group(aggregates: Sequence[PointAggregate]) -> tuple[float, str, str]:
+    runs = sum(a.runs for a in aggregates)
+    rate = sum(a.reached for a in aggregates) / runs if runs else math.nan
+    ratio = _span([a.stats["path_ratio"][2] for a in aggregates], 2)
+    rotation = _span([a.stats["total_rotation_deg"][2] for a in aggregates], 0, "°")
+    return rate, ratio, rotation
+
+
+def measured_against_predicted(
+    aggregates: Sequence[PointAggregate], regimes: Sequence[str]
+) -> list[str]:
+    """One or two sentences: how many points the gain check flags, in which regime, and
+    what the runs there measured (success rate; per-point p90 of path over straight
+    line and of total rotation, lowest to highest) against the points without a
+    warning. Empty when no point has a finished run."""
+    if not aggregates:
+        return []
+    groups: dict[str, list[PointAggregate]] = {}
+    for a in aggregates:
+        groups.setdefault(regimes[a.point], []).append(a)
+    names = {SPIRAL: "spiral (K ≥ 1)", ORBIT: "orbit (K ≥ π/2)", OTHER: "other warning"}
+    flagged = [r for r in (SPIRAL, ORBIT, OTHER) if r in groups]
+    total = len(aggregates)
+    if not flagged:
+        rate, ratio, rotation = _group(aggregates)
+        return [
+            f"The gain check flags none of the {total} points; measured: {100 * rate:.1f} % of "
+            f"the runs reach, p90 path / straight line {ratio}, p90 total rotation {rotation}."
+        ]
+    counts = ", ".join(f"{len(groups[r])} {names[r]}" for r in flagged)
+    safe = groups.get(NO_WARNING, [])
+    parts = [f"Predicted at {total} points: {counts}, {len(safe)} without a warning."]
+    measured = []
+    for r in flagged:
+        rate, ratio, rotation = _group(groups[r])
+        measured.append(
+            f"{names[r]}: {100 * rate:.1f} % reach, p90 path / straight line {ratio}, "
+            f"p90 total rotation {rotation}"
+        )
+    if safe:
+        rate, ratio, rotation = _group(safe)
+        measured.append(
+            f"without a warning: {100 * rate:.1f} % reach, p90 path / straight line {ratio}, "
+            f"p90 total rotation {rotation}"
+        )
+    sentence = "Measured (per point, lowest to highest): " + "; ".join(measured) + "."
+    spiral = groups.get(SPIRAL, [])
+    if spiral and safe:
+        spiral_rate, safe_rate = _group(spiral)[0], _group(safe)[0]
+        longer = np.nanmedian([a.stats["path_ratio"][2] for a in spiral]) > np.nanmedian(
+            [a.stats["path_ratio"][2] for a in safe]
+        )
+        if spiral_rate >= safe_rate - 0.005 and longer:
+            sentence += (
+                " Where the robot spirals in, it still reaches, on longer paths: the "
+                "instability shows in the path, not in the success rate."
+            )
+        elif spiral_rate < safe_rate - 0.005:
+            sentence += (
+                f" Where the robot spirals in, {100 * (safe_rate - spiral_rate):.1f} percentage "
+                "points fewer runs reach than without a warning."
+            )
+    parts.append(sentence)
+    return parts
