@@ -109,9 +109,12 @@ def test_a_sweep_writes_its_files_and_every_run_equals_a_single_run(tmp_path: Pa
         assert row["reason"] == single.reason and int(row["steps"]) == single.steps
         assert float(row["position_error_m"]) == single.position_error_m
         assert float(row["path_length_m"]) == single.path_length_m
+        assert float(row["path_ratio"]) == pytest.approx(single.path_ratio, rel=1e-12)
     points = _rows(tmp_path / "points.csv")
     unstable = {row["k1"]: row["predicted_unstable"] for row in points}
     assert unstable == {"0.3": "false", "1.2": "true"}  # max(k1, k2) >= 1, the bearing law
+    assert {row["k1"]: row["predicted_regime"] for row in points} == {"0.3": "", "1.2": "spiral"}
+    assert all(float(row["path_ratio_p90"]) >= float(row["path_ratio_median"]) for row in points)
     info = json.loads((tmp_path / "sweep.json").read_text())
     assert info["runs_done"] == 12 and info["versions"]["numpy"]
 

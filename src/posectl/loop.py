@@ -216,6 +216,14 @@ class BatchResult:
         """Absolute wrapped heading error of each final pose, rad."""
         return np.asarray(end_errors(self.final, self.goal)[1])
 
+    def _repr_html_(self) -> str:
+        """How a notebook shows the batch: end reasons and times
+        (:func:`posectl.views.notebook.batch_html`; the views draw)."""
+        from .views.notebook import batch_html
+
+        return batch_html(self.reason, self.time_s, self.steps, detail=self.detail,
+                          backend=self.backend, wall_time_s=self.wall_time_s)  # fmt: skip
+
     def run(self, index: int = 0) -> RunResult:
         """Robot ``index``'s run as a :class:`RunResult`."""
         trace = self.traces.trace(index) if self.traces is not None else Trace()

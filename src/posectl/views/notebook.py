@@ -1,8 +1,11 @@
 """Results that show themselves in a notebook: the figure and the key numbers as HTML.
 
-Jupyter calls an object's ``_repr_html_`` to display it; the run result (and the bench's)
-hand themselves to the functions here, which draw with the same figures as the files
-(``plot.png``, ``histograms.png``) and the same words as the command line.
+Jupyter calls an object's ``_repr_html_`` to display it; the run result (and the bench's,
+the sweep's, a batch's) hand themselves to the functions here, which draw with the same
+figures as the files (``plot.png``, ``histograms.png``) and the same words as the
+command line. A batch of N robots (:func:`posectl.jobs.run_batch`) shows its end reasons
+and time statistics (:func:`batch_html`); a sweep its table and maps
+(:func:`posectl.sweep.report.sweep_html`, with the helpers here).
 """
 
 from __future__ import annotations
@@ -12,7 +15,9 @@ import html
 import io
 from collections.abc import Sequence
 
+import numpy as np
 from matplotlib.figure import Figure
+from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import Pose
 from ..record.outcome import GoalCheck
@@ -20,7 +25,15 @@ from ..record.summary import RunSummary
 from ..record.trace import Trace
 from .scene import pose_label
 
-__all__ = ["NOTEBOOK_DPI", "figure_png", "html_block", "html_table", "run_html", "run_rows"]
+__all__ = [
+    "NOTEBOOK_DPI",
+    "batch_html",
+    "figure_png",
+    "html_block",
+    "html_table",
+    "run_html",
+    "run_rows",
+]
 
 NOTEBOOK_DPI = 72
 """The figures' resolution in a notebook: plot.png's 14 x 8.5 in at 1008 x 612 px."""
@@ -95,3 +108,53 @@ def run_html(trace: Trace, summary: RunSummary) -> str:
     headline, rows = run_rows(summary)
     pngs = [figure_png(make_figure(trace, summary))] if len(trace) else []
     return html_block(headline, [html_table(rows)], pngs, ok=summary.reached)
+
+
+def _spread(values: NDArray[np.float64], digits: int) -> str:
+    """Median / p90 / min–max of ``values``; "-" for none."""
+    if not len(values):
+        return "-"
+    low, median, p90, high = np.percentile(values, [0.0, 50.0, 90.0, 100.0])
+    return f"{median:.{digits}f} / {p90:.{digits}f} / {low:.{digits}f}–{high:.{digits}f}"
+
+
+def batch_html(
+    reason: ArrayLike,
+    time_s: ArrayLike,
+    steps: ArrayLike,
+    *,
+    detail: Sequence[str],
+    backend: str,
+    wall_time_s: float,
+) -> str:
+    """N robots' runs in a notebook (what :func:`posectl.jobs.run_batch` returns hands
+    itself over): how many reached, a row per end reason (robots, share, one robot's
+    end sentence), and the simulated time at the end (median / p90 / range) over the
+    robots that reached and over all."""
+    reasons = np.asarray(reason).astype(str)
+    times = np.asarray(time_s, dtype=float)
+    counts = np.asarray(steps, dtype=np.int64)
+    n = len(reasons)
+    reached = reasons == "reached"
+    share = f"{100.0 * np.count_nonzero(reached) / n:.1f} %" if n else "-"
+    headline = (
+        f"posectl batch: {np.count_nonzero(reached)} of {n} robots reached ({share}) on "
+        f"{backend}, {int(counts.sum())} robot-steps in {wall_time_s:.2f} s"
+    )
+    names, tally = np.unique(reasons, return_counts=True)
+    order = np.argsort(-tally, kind="stable")
+    rows = []
+    for i in order:
+        name = str(names[i])
+        first = next((d for d, r in zip(detail, reasons, strict=False) if r == name and d), "")
+        rows.append([name, str(int(tally[i])), f"{100.0 * tally[i] / n:.1f} %", first])
+    by_reason = html_table(rows, ["end reason", "robots", "share", "for example"])
+    timing = html_table(
+        [
+            ("time at the end, reached [s]", _spread(times[reached], 2)),
+            ("time at the end, all [s]", _spread(times, 2)),
+            ("steps per robot", _spread(counts.astype(float), 0)),
+        ],
+        ["", "median / p90 / min–max"],
+    )
+    return html_block(headline, [by_reason, timing], ok=bool(n) and bool(reached.all()))
