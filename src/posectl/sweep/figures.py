@@ -20,6 +20,7 @@ import functools
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -44,6 +45,8 @@ __all__ = [
     "HEATMAPS",
     "LINE_METRICS",
     "draw_map",
+    "plain_log_ticks",
+    "point_values",
     "regime_handles",
     "regime_title",
     "write_figures",
@@ -82,9 +85,11 @@ def _label(axis: Axis) -> str:
     return f"{axis.name} [{axis.unit}]" if axis.unit else axis.name
 
 
-def _quantity(
+def point_values(
     aggregates: Sequence[PointAggregate], size: int, name: str, stat: int = 1
 ) -> NDArray[np.float64]:
+    """Per point (``size`` of them), the success rate or a metric's statistic ``stat``
+    (0 p10, 1 median, 2 p90); NaN for a point without runs."""
     values = np.full(size, np.nan)
     for a in aggregates:
         values[a.point] = a.success_rate if name == "success_rate" else a.stats[name][stat]
@@ -101,6 +106,20 @@ def _edges(centres: NDArray[np.float64], log: bool) -> NDArray[np.float64]:
     inner = (c[1:] + c[:-1]) / 2.0
     edges = np.concatenate([[2 * c[0] - inner[0]], inner, [2 * c[-1] - inner[-1]]])
     return np.exp(edges) if log else edges
+
+
+def plain_log_ticks(axis: Any, norm: Any) -> None:
+    """Label a log colour bar's ``axis`` in plain numbers (2, 3, 5, 10), not powers of
+    ten; over more than a decade only the minor ticks at 2, 3 and 5 get a label."""
+    low, high = norm.vmin or 1.0, norm.vmax or 1.0
+    wide = high > 10.0 * low
+
+    def minor(value: float, _: object) -> str:
+        mantissa = round(value / 10.0 ** math.floor(math.log10(value)), 6)
+        return f"{value:g}" if not wide or mantissa in (2.0, 3.0, 5.0) else ""
+
+    axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    axis.set_minor_formatter(FuncFormatter(minor))
 
 
 def regime_handles(regimes: Sequence[str], *, shaded: bool = False) -> list[Patch]:
@@ -183,10 +202,8 @@ def _heatmap(
     try:
         mappable = draw_map(ax, plan, values, regimes, cmap=cmap, log=log, rate=rate)
         bar = figure.colorbar(mappable, ax=ax, label=title)
-        if log:  # plain numbers (2, 3, 4), not powers of ten
-            plain = FuncFormatter(lambda value, _: f"{value:g}")
-            bar.ax.yaxis.set_major_formatter(plain)
-            bar.ax.yaxis.set_minor_formatter(plain)
+        if log:
+            plain_log_ticks(bar.ax.yaxis, mappable.norm)
         ax.set_title(f"{title}\n{plan.suite.name}, {len(plan.suite.cases)} cases per point")
         figure.savefig(path, dpi=110)
     finally:
@@ -265,7 +282,7 @@ def write_figures(
     if len(plan.axes) == 2:
         for suffix, title, quantity, stat, cmap, log in HEATMAPS:
             name = f"heatmap-{suffix}.png"
-            values = _quantity(aggregates, len(plan.points), quantity, stat)
+            values = point_values(aggregates, len(plan.points), quantity, stat)
             draw = functools.partial(
                 _heatmap, plan, values, regimes, title, cmap,
                 rate=quantity == "success_rate", log=log,
