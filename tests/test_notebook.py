@@ -136,7 +136,7 @@ def test_a_sweep_shows_its_numbers_best_settings_and_maps(tmp_path: Path) -> Non
     reached = sum(a.reached for a in result.aggregates)
     assert f"posectl sweep: 12 of 12 runs, {reached} reached" in html
     assert "success rate" in html and "Best settings" in html and "p90 path / straight line" in html
-    assert "spiral" in html and "Predicted at 4 points: 2 spiral (K ≥ 1)" in html
+    assert "spiral" in html and "a spiral approach (K = max(k1, k2) ≥ 1) at 2 of 4 points" in html
     assert "<script>" not in html and "&lt;script&gt;cases&lt;/script&gt;" in html
     maps = _pngs(html)
     assert len(maps) == 3 and all(m.size[0] > 400 for m in maps)  # success, time, path

@@ -60,19 +60,25 @@ def _point(point: int, reached: list[bool], ratios: list[float]) -> PointAggrega
     return aggregate_point(point, [float(point)], columns)
 
 
-def test_the_sentence_reports_the_measured_numbers() -> None:
+def test_the_sentences_report_the_measured_numbers() -> None:
     safe = _point(0, [True] * 4, [1.0, 1.1, 1.2, 1.3])
     spiral = _point(1, [True] * 4, [2.0, 3.0, 4.0, 5.0])
     orbit = _point(2, [True, False, False, False], [9.0, 9.0, 9.0, 9.0])
-    text = " ".join(measured_against_predicted([safe, spiral, orbit],
-                                               [NO_WARNING, SPIRAL, ORBIT]))  # fmt: skip
-    assert text.startswith("Predicted at 3 points: 1 spiral (K ≥ 1), 1 orbit (K ≥ π/2), 1 without")
-    p90 = float(np.percentile([2.0, 3.0, 4.0, 5.0], 90))
-    assert f"spiral (K ≥ 1): 100.0 % reach, p90 path / straight line {p90:.2f}" in text
-    assert "orbit (K ≥ π/2): 25.0 % reach, p90 path / straight line 9.00" in text
-    assert "without a warning: 100.0 % reach" in text
-    assert "it still reaches, on longer paths" in text
-    fewer = _point(1, [True, True, True, False], [2.0, 3.0, 4.0, 5.0])
-    text = " ".join(measured_against_predicted([safe, fewer], [NO_WARNING, SPIRAL]))
-    assert "25.0 percentage points fewer runs reach" in text
+    first, second = measured_against_predicted([safe, spiral, orbit], [NO_WARNING, SPIRAL, ORBIT])
+    assert first == (
+        "The gain check predicts a spiral approach (K = max(k1, k2) ≥ 1) at 1 and an orbit or "
+        "runaway (K ≥ π/2) at 1 of 3 points; there 100.0 % (spiral) and 25.0 % (orbit) of the "
+        "runs reach, against 100.0 % at the 1 points without a warning."
+    )
+    p90 = [float(np.percentile(v, 90)) for v in ([2.0, 3.0, 4.0, 5.0], [1.0, 1.1, 1.2, 1.3])]
+    assert second.startswith(
+        f"The p90 path over the straight line is {p90[0]:.2f} (spiral) and 9.00 (orbit) there "
+        f"against {p90[1]:.2f}, the p90 total rotation {100 * p90[0]:.0f}° (spiral)"
+    )
+    # several points: the lowest to the highest per-point p90
+    other = _point(2, [True] * 4, [1.0, 1.0, 1.0, 7.0])
+    _, second = measured_against_predicted([safe, spiral, other], [NO_WARNING, SPIRAL, SPIRAL])
+    assert f"is {p90[0]:.2f}–{float(np.percentile([1.0, 1.0, 1.0, 7.0], 90)):.2f} there" in second
+    (none,) = measured_against_predicted([safe], [NO_WARNING])
+    assert none.startswith("The gain check flags none of the 1 points; 100.0 % of the runs reach")
     assert measured_against_predicted([], []) == []

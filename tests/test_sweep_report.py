@@ -123,8 +123,11 @@ def test_report_html_renders_its_figures_and_sortable_tables(
     assert state["command"].startswith("posectl sweep --grid k1=0.3:1.2:3")
     assert "numpy" in state["versions"] and "posectl" in state["versions"]
     # k1 = 1.2 >= 1 (k2 0.5): the spiral regime, measured against the rest in numbers
-    assert state["measured"].startswith("Predicted at 6 points: 2 spiral (K ≥ 1), 4 without")
-    assert "% reach, p90 path / straight line" in state["measured"]
+    assert state["measured"].startswith(
+        "The gain check predicts a spiral approach (K = max(k1, k2) ≥ 1) at 2 of 6 points; "
+        "there 100.0 % of the runs reach, against 100.0 % at the 4 points without a warning."
+    )
+    assert "The p90 path over the straight line is " in state["measured"]
     order = """return Array.prototype.map.call(document.querySelectorAll("#points tbody tr"),
                  function (r) { return parseFloat(r.cells[1].dataset.value); });"""
     browser.run('document.querySelectorAll("#points th")[1].click(); return 0;')

@@ -19,8 +19,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import numpy as np
-
 from ..config import Config
 from .sink import PointAggregate
 
@@ -68,6 +66,13 @@ def predicted_regime(config: Config, warnings: Sequence[str]) -> str:
     return OTHER if warnings else NO_WARNING
 
 
+_PREDICTS = {
+    SPIRAL: "a spiral approach (K = max(k1, k2) ≥ 1)",
+    ORBIT: "an orbit or runaway (K ≥ π/2)",
+    OTHER: "trouble of another kind",
+}
+
+
 def _span(values: Sequence[float], digits: int, unit: str = "") -> str:
     finite = [v for v in values if math.isfinite(v)]
     if not finite:
@@ -89,56 +94,44 @@ def _group(aggregates: Sequence[PointAggregate]) -> tuple[float, str, str]:
 def measured_against_predicted(
     aggregates: Sequence[PointAggregate], regimes: Sequence[str]
 ) -> list[str]:
-    """One or two sentences: how many points the gain check flags, in which regime, and
-    what the runs there measured (success rate; per-point p90 of path over straight
-    line and of total rotation, lowest to highest) against the points without a
-    warning. Empty when no point has a finished run."""
+    """Two sentences: where the gain check predicts which regime, and what the runs
+    measured there (success rate; the per-point p90 of path over straight line and of
+    total rotation, lowest to highest) against the points without a warning. Empty when
+    no point has a finished run."""
     if not aggregates:
         return []
     groups: dict[str, list[PointAggregate]] = {}
     for a in aggregates:
         groups.setdefault(regimes[a.point], []).append(a)
-    names = {SPIRAL: "spiral (K ≥ 1)", ORBIT: "orbit (K ≥ π/2)", OTHER: "other warning"}
     flagged = [r for r in (SPIRAL, ORBIT, OTHER) if r in groups]
+    safe = groups.get(NO_WARNING, [])
     total = len(aggregates)
     if not flagged:
-        rate, ratio, rotation = _group(aggregates)
+        rate, ratio, rotation = _group(safe)
         return [
-            f"The gain check flags none of the {total} points; measured: {100 * rate:.1f} % of "
-            f"the runs reach, p90 path / straight line {ratio}, p90 total rotation {rotation}."
+            f"The gain check flags none of the {total} points; {100 * rate:.1f} % of the runs "
+            f"reach, the p90 path over the straight line is {ratio} and the p90 total "
+            f"rotation {rotation} (per point, lowest to highest)."
         ]
-    counts = ", ".join(f"{len(groups[r])} {names[r]}" for r in flagged)
-    safe = groups.get(NO_WARNING, [])
-    parts = [f"Predicted at {total} points: {counts}, {len(safe)} without a warning."]
-    measured = []
-    for r in flagged:
-        rate, ratio, rotation = _group(groups[r])
-        measured.append(
-            f"{names[r]}: {100 * rate:.1f} % reach, p90 path / straight line {ratio}, "
-            f"p90 total rotation {rotation}"
-        )
+    measured = {r: _group(groups[r]) for r in flagged}
+    shown = {
+        r: (f"{100 * rate:.1f} %", ratio, rotation)
+        for r, (rate, ratio, rotation) in measured.items()
+    }
+    several = len(flagged) > 1
+    where = " and ".join(f"{_PREDICTS[r]} at {len(groups[r])}" for r in flagged)
+
+    def each(index: int) -> str:
+        """The regimes' figure ``index`` (rate, ratio, rotation), named when several."""
+        return " and ".join(shown[r][index] + (f" ({r})" if several else "") for r in flagged)
+
+    first = f"The gain check predicts {where} of {total} points; there {each(0)} of the runs reach"
+    second = f"The p90 path over the straight line is {each(1)}, the p90 total rotation {each(2)}"
     if safe:
         rate, ratio, rotation = _group(safe)
-        measured.append(
-            f"without a warning: {100 * rate:.1f} % reach, p90 path / straight line {ratio}, "
-            f"p90 total rotation {rotation}"
+        first += f", against {100 * rate:.1f} % at the {len(safe)} points without a warning"
+        second = (
+            f"The p90 path over the straight line is {each(1)} there against {ratio}, "
+            f"the p90 total rotation {each(2)} against {rotation}"
         )
-    sentence = "Measured (per point, lowest to highest): " + "; ".join(measured) + "."
-    spiral = groups.get(SPIRAL, [])
-    if spiral and safe:
-        spiral_rate, safe_rate = _group(spiral)[0], _group(safe)[0]
-        longer = np.nanmedian([a.stats["path_ratio"][2] for a in spiral]) > np.nanmedian(
-            [a.stats["path_ratio"][2] for a in safe]
-        )
-        if spiral_rate >= safe_rate - 0.005 and longer:
-            sentence += (
-                " Where the robot spirals in, it still reaches, on longer paths: the "
-                "instability shows in the path, not in the success rate."
-            )
-        elif spiral_rate < safe_rate - 0.005:
-            sentence += (
-                f" Where the robot spirals in, {100 * (safe_rate - spiral_rate):.1f} percentage "
-                "points fewer runs reach than without a warning."
-            )
-    parts.append(sentence)
-    return parts
+    return [first + ".", second + " (per point, lowest to highest)."]
