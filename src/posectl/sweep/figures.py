@@ -72,6 +72,15 @@ LINE_METRICS = (
 )
 """(metric, axis label, scale) of the one-axis panels, after the success rate."""
 
+REACHED_ONLY = ("time_over_bound",)
+"""Map quantities defined over the reached runs only: a point where fewer than
+:data:`FEW_REACH` of the runs reached is left grey (its few reached runs are the easy
+cases, and would paint it fast)."""
+
+FEW_REACH = 0.5
+
+_GREY = "0.82"
+
 _LOG_PANELS = ("path_ratio",)
 """Panels on a logarithmic scale (the spiral's path grows by factors)."""
 
@@ -144,11 +153,14 @@ def regime_title(regimes: Sequence[str]) -> str:
 def draw_map(
     ax: Axes, plan: SweepPlan, values: NDArray[np.float64], regimes: Sequence[str], *,
     cmap: str, log: bool = False, rate: bool = False, legend: bool = True,
+    extra: Sequence[Patch] = (),
 ) -> ScalarMappable:  # fmt: skip
     """One two-axis map on ``ax``: ``values`` per point (a cell per grid point, a dot
-    per random one), each predicted regime hatched (marked, for random axes) over it;
-    the colour mapping (for a colour bar)."""
+    per random one; NaN grey), each predicted regime hatched (marked, for random axes)
+    over it; ``extra`` legend entries after the regimes'; the colour mapping (for a
+    colour bar)."""
     ax_x, ax_y = plan.axes[0], plan.axes[1]
+    ax.set_facecolor(_GREY)
     kinds = np.array(list(regimes), dtype=object)
     finite = values[np.isfinite(values)]
     norm: Normalize
@@ -187,7 +199,7 @@ def draw_map(
     ax.set_yscale("log" if ax_y.log else "linear")
     ax.set_xlabel(_label(ax_x))
     ax.set_ylabel(_label(ax_y))
-    handles = regime_handles(regimes)
+    handles = [*regime_handles(regimes), *extra]
     if legend and handles:
         ax.legend(handles=handles, title=regime_title(regimes), loc="upper right", fontsize=7,
                   title_fontsize=7, framealpha=0.85)  # fmt: skip
@@ -196,11 +208,14 @@ def draw_map(
 
 def _heatmap(
     plan: SweepPlan, values: NDArray[np.float64], regimes: Sequence[str], title: str,
-    cmap: str, path: Path, *, rate: bool, log: bool,
+    cmap: str, path: Path, *, rate: bool, log: bool, greyed: bool = False,
 ) -> None:  # fmt: skip
     figure, ax = plt.subplots(figsize=(7.5, 6), layout="constrained")
     try:
-        mappable = draw_map(ax, plan, values, regimes, cmap=cmap, log=log, rate=rate)
+        label = f"fewer than {FEW_REACH:.0%} of the runs reach"
+        extra = [Patch(facecolor=_GREY, edgecolor=_INK, lw=0.5, label=label)] if greyed else []
+        mappable = draw_map(ax, plan, values, regimes, cmap=cmap, log=log, rate=rate,
+                            extra=extra)  # fmt: skip
         bar = figure.colorbar(mappable, ax=ax, label=title)
         if log:
             plain_log_ticks(bar.ax.yaxis, mappable.norm)
@@ -283,9 +298,14 @@ def write_figures(
         for suffix, title, quantity, stat, cmap, log in HEATMAPS:
             name = f"heatmap-{suffix}.png"
             values = point_values(aggregates, len(plan.points), quantity, stat)
+            greyed = False
+            if quantity in REACHED_ONLY:
+                few = point_values(aggregates, len(plan.points), "success_rate") < FEW_REACH
+                greyed = bool(few.any())
+                values = np.where(few, np.nan, values)
             draw = functools.partial(
                 _heatmap, plan, values, regimes, title, cmap,
-                rate=quantity == "success_rate", log=log,
+                rate=quantity == "success_rate", log=log, greyed=greyed,
             )  # fmt: skip
             if files.attempt(name, functools.partial(_to, draw)):
                 written.append(files.folder / name)
