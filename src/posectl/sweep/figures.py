@@ -28,9 +28,11 @@ matplotlib.use("Agg")  # files only
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import LogNorm, Normalize
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter
 from numpy.typing import NDArray
@@ -85,7 +87,8 @@ _LOG_PANELS = ("path_ratio",)
 """Panels on a logarithmic scale (the spiral's path grows by factors)."""
 
 _HATCHES = {SPIRAL: "///", ORBIT: "xxx", OTHER: "..."}
-_MARKERS = {SPIRAL: "x", ORBIT: "D", OTHER: "."}
+_MARKERS = {SPIRAL: "x", ORBIT: "+", OTHER: "1"}
+"""Regime markers over the dots of random axes (unfilled markers: drawn in ink)."""
 _SHADES = {SPIRAL: "0.88", ORBIT: "0.72", OTHER: "#f3e3c3"}
 _INK = "0.1"
 
@@ -131,15 +134,20 @@ def plain_log_ticks(axis: Any, norm: Any) -> None:
     axis.set_minor_formatter(FuncFormatter(minor))
 
 
-def regime_handles(regimes: Sequence[str], *, shaded: bool = False) -> list[Patch]:
+def regime_handles(
+    regimes: Sequence[str], *, shaded: bool = False, marked: bool = False
+) -> list[Artist]:
     """Legend entries for the predicted regimes present in ``regimes``, in the order
-    spiral, orbit, other (hatched as on the maps, or shaded as on the lines)."""
-    present = set(regimes)
+    spiral, orbit, other: hatched as on the grid maps, shaded as on the lines, or
+    ``marked`` as on the maps of random axes."""
+    present = [(r, label) for r, label in REGIMES.items() if r in set(regimes)]
+    if marked:
+        return [Line2D([], [], ls="none", marker=_MARKERS[r], color=_INK, label=label)
+                for r, label in present]  # fmt: skip
     return [
         Patch(facecolor=_SHADES[r] if shaded else "none", edgecolor=_INK,
               hatch=None if shaded else _HATCHES[r], label=label, lw=0.5)
-        for r, label in REGIMES.items()
-        if r in present
+        for r, label in present
     ]  # fmt: skip
 
 
@@ -160,7 +168,7 @@ def draw_map(
     over it; ``extra`` legend entries after the regimes'; the colour mapping (for a
     colour bar)."""
     ax_x, ax_y = plan.axes[0], plan.axes[1]
-    ax.set_facecolor(_GREY)
+    scattered = ax_x.random or ax_y.random
     kinds = np.array(list(regimes), dtype=object)
     finite = values[np.isfinite(values)]
     norm: Normalize
@@ -172,7 +180,8 @@ def draw_map(
     else:
         norm = Normalize()
     mappable: ScalarMappable
-    if not ax_x.random and not ax_y.random:
+    if not scattered:
+        ax.set_facecolor(_GREY)  # cells without a value
         xs, ys = ax_x.grid(), ax_y.grid()
         x_edges, y_edges = _edges(xs, ax_x.log), _edges(ys, ax_y.log)
         grid = values.reshape(len(xs), len(ys)).T
@@ -193,13 +202,13 @@ def draw_map(
         for regime, marker in _MARKERS.items():
             chosen = kinds == regime
             if chosen.any():
-                ax.scatter(x[chosen], y[chosen], marker=marker, facecolor="none",
-                           edgecolor=_INK, color=_INK, s=14, linewidths=0.8)  # fmt: skip
+                ax.scatter(x[chosen], y[chosen], marker=marker, color=_INK, s=40,
+                           linewidths=1.0)  # fmt: skip
     ax.set_xscale("log" if ax_x.log else "linear")
     ax.set_yscale("log" if ax_y.log else "linear")
     ax.set_xlabel(_label(ax_x))
     ax.set_ylabel(_label(ax_y))
-    handles = [*regime_handles(regimes), *extra]
+    handles = [*regime_handles(regimes, marked=scattered), *extra]
     if legend and handles:
         ax.legend(handles=handles, title=regime_title(regimes), loc="upper right", fontsize=7,
                   title_fontsize=7, framealpha=0.85)  # fmt: skip
