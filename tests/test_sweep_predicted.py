@@ -82,3 +82,39 @@ def test_the_sentences_report_the_measured_numbers() -> None:
     (none,) = measured_against_predicted([safe], [NO_WARNING])
     assert none.startswith("The gain check flags none of the 1 points; 100.0 % of the runs reach")
     assert measured_against_predicted([], []) == []
+
+
+def _hatches(overrides: dict[str, dict[str, object]], grid: list[str]) -> list[str]:
+    import matplotlib.pyplot as plt
+
+    from posectl.bench import resolve_suite
+    from posectl.sweep import plan_sweep
+    from posectl.sweep.figures import draw_map, regime_handles
+    from posectl.sweep.run import gain_check, predicted_regimes
+
+    config = load_config(overrides={"run": {"backend": "kinematic"}, **overrides})
+    plan = plan_sweep(config, resolve_suite("random:1:0"), grid=grid)
+    regimes = predicted_regimes(plan, gain_check(plan))
+    figure, ax = plt.subplots()
+    try:
+        draw_map(ax, plan, np.linspace(0.0, 1.0, len(plan.points)), regimes, cmap="viridis")
+        labels = [h.get_label() for h in regime_handles(regimes)]
+        legend = ax.get_legend()
+        shown = [t.get_text() for t in legend.get_texts()] if legend is not None else []
+        assert shown == labels
+        return sorted(c.get_hatch() for c in ax.collections if c.get_hatch()) + shown
+    finally:
+        plt.close(figure)
+
+
+def test_the_maps_hatch_each_regime_where_the_check_applies() -> None:
+    tied = ["k1,k2=0.5:1.7:3", "k3=1:3:2"]  # K = 0.5, 1.1, 1.7
+    assert _hatches({}, tied) == [
+        "///", "xxx",
+        "K ≥ 1: straight approach unstable: spirals in", "K ≥ π/2: orbits or runs away",
+    ]  # fmt: skip
+    assert _hatches({"control": {"projection": "heading"}}, tied) == []  # no band
+    # K3 dt >= 1 (dt 0.05 s: k3 = 30) under the heading projection: another warning
+    assert _hatches({"control": {"projection": "heading"}}, ["k1=0.5:1.7:2", "k3=1:30:2"]) == [
+        "...", "another gain check warning",
+    ]  # fmt: skip
