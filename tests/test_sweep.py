@@ -50,6 +50,21 @@ def test_grid_and_random_axes_cross_in_order() -> None:
     assert np.array_equal(axis_points(axes, 4, seed=1), points)  # seeded
 
 
+def test_random_axes_alone_are_the_draws(tmp_path: Path) -> None:
+    axes = parse_axes([], ["k1=0.1:1.5", "k3=0.5:5"], samples=5)
+    points = axis_points(axes, 5, seed=1)
+    assert points.shape == (5, 2)
+    assert np.all((points[:, 0] >= 0.1) & (points[:, 0] <= 1.5))
+    # README's example, on the kinematic backend and a small suite
+    out = tmp_path / "random"
+    code = main(["sweep", "--backend", "kinematic", "--random", "k1=0.1:1.5", "--random",
+                 "k3=0.5:5", "--samples", "5", "--seed", "1", "--suite", "random:3:0",
+                 "--no-plots", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    rows = _rows(out / "runs.csv")
+    assert len(rows) == 15 and len({row["k1"] for row in rows}) == 5
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -231,7 +231,8 @@ def axis_points(axes: Sequence[Axis], samples: int = 0, seed: int = 0) -> NDArra
     """
     grids = [axis.grid() for axis in axes if not axis.random]
     randoms = [axis for axis in axes if axis.random]
-    grid_points = np.array(list(itertools.product(*grids)), dtype=float).reshape(-1, len(grids))
+    crossed = list(itertools.product(*grids))  # [()] without grid axes: one point
+    grid_points = np.array(crossed, dtype=float).reshape(len(crossed), len(grids))
     if randoms:
         uniform = np.random.default_rng(seed).random((samples, len(randoms)))
         draws = np.column_stack([axis.draw(uniform[:, i]) for i, axis in enumerate(randoms)])
