@@ -50,6 +50,21 @@ def test_grid_and_random_axes_cross_in_order() -> None:
     assert np.array_equal(axis_points(axes, 4, seed=1), points)  # seeded
 
 
+def test_random_axes_alone_are_the_draws(tmp_path: Path) -> None:
+    axes = parse_axes([], ["k1=0.1:1.5", "k3=0.5:5"], samples=5)
+    points = axis_points(axes, 5, seed=1)
+    assert points.shape == (5, 2)
+    assert np.all((points[:, 0] >= 0.1) & (points[:, 0] <= 1.5))
+    # README's example, on the kinematic backend and a small suite
+    out = tmp_path / "random"
+    code = main(["sweep", "--backend", "kinematic", "--random", "k1=0.1:1.5", "--random",
+                 "k3=0.5:5", "--samples", "5", "--seed", "1", "--suite", "random:3:0",
+                 "--no-plots", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    rows = _rows(out / "runs.csv")
+    assert len(rows) == 15 and len({row["k1"] for row in rows}) == 5
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -109,9 +124,12 @@ def test_a_sweep_writes_its_files_and_every_run_equals_a_single_run(tmp_path: Pa
         assert row["reason"] == single.reason and int(row["steps"]) == single.steps
         assert float(row["position_error_m"]) == single.position_error_m
         assert float(row["path_length_m"]) == single.path_length_m
+        assert float(row["path_ratio"]) == pytest.approx(single.path_ratio, rel=1e-12)
     points = _rows(tmp_path / "points.csv")
     unstable = {row["k1"]: row["predicted_unstable"] for row in points}
     assert unstable == {"0.3": "false", "1.2": "true"}  # max(k1, k2) >= 1, the bearing law
+    assert {row["k1"]: row["predicted_regime"] for row in points} == {"0.3": "", "1.2": "spiral"}
+    assert all(float(row["path_ratio_p90"]) >= float(row["path_ratio_median"]) for row in points)
     info = json.loads((tmp_path / "sweep.json").read_text())
     assert info["runs_done"] == 12 and info["versions"]["numpy"]
 
