@@ -144,7 +144,7 @@ def rotate_to(angle: Any, factor: Any, omega_max: Any, omega_min: Any) -> Any:
     return select(omega < 0.0, -1.0, 1.0) * np.maximum(np.abs(omega), omega_min)
 
 
-@jitable
+@jitable(inline=True)
 def graceful_step(
     x: Any, y: Any, yaw: Any, gx: Any, gy: Any, gyaw: Any, phase: Any,
     k_phi: Any, k_delta: Any, beta: Any, lambda_: Any, v_min: Any, v_max: Any,

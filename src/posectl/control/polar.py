@@ -122,7 +122,7 @@ def polar_warnings(gains: PolarGains, setup: ControlSetup) -> list[str]:
     return out
 
 
-@jitable
+@jitable(inline=True)
 def polar_step(
     x: Any, y: Any, yaw: Any, gx: Any, gy: Any, gyaw: Any,
     direction: Any, turning: Any,

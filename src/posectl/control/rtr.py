@@ -138,7 +138,7 @@ def plan_time(
     )
 
 
-@jitable
+@jitable(inline=True)
 def rtr_step(
     x: Any, y: Any, yaw: Any, gx: Any, gy: Any, gyaw: Any,
     phase: Any, direction: Any, prev_r: Any, prev_l: Any,
@@ -198,7 +198,10 @@ def rtr_step(
     # Mason's turn about a wheel): the inner wheel never reverses, the outer one is
     # already at speed when the turn ends. The turning part then plans with half the
     # acceleration and leaves the other half to the driving part.
-    pivot_on = (pivot > 0.5) & np.isfinite(stop_change) & (rho > PIVOT_TRACKS * half_track)
+    # (stop_change < inf, not np.isfinite: the sweep engine compiles with numba's nnan,
+    # under which isfinite(inf) is true; stop_change is never NaN)
+    limited = stop_change < np.inf
+    pivot_on = (pivot > 0.5) & limited & (rho > PIVOT_TRACKS * half_track)
     pivoting = pivot_on & (phase == 1.0)
     share = select(pivot_on & (phase <= 2.0), 0.5, 1.0)
     # Turning part s of the wheels: towards the bearing (rotate, translate) or the goal
