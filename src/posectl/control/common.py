@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..geometry import wrap_angles
 from ..kernels import jitable, select
 from ..robot import DiffDriveRobot
 from .contract import Command, FloatArray
@@ -172,10 +173,10 @@ def validate_gains(settings: Any) -> None:
 # --- kernels ---------------------------------------------------------------------------------
 
 
-@jitable
-def wrap(angle: Any) -> Any:
-    """``angle`` (rad) wrapped to (-pi, pi]."""
-    return np.arctan2(np.sin(angle), np.cos(angle))
+wrap = wrap_angles
+"""``angle`` (rad) wrapped to (-pi, pi]: the lecture law's own wrap
+(:func:`posectl.geometry.wrap_angles`, exact; atan2 of sin and cos, which the laws took
+before, cost three calls of libm and half of a law's step in the sweep engine)."""
 
 
 @jitable

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from ..geometry import distance_m
 from ..kernels import jitable, select
 from .common import (
     ControlSetup,
@@ -156,7 +157,7 @@ def graceful_step(
     rotation), 1 (drive) or 2 (final rotation). Returns (phi_r, phi_l rad/s, mode,
     done, scale, phase, r m, kappa 1/m, phi_r, phi_l before the common scale)."""
     dx, dy = gx - x, gy - y
-    r = np.hypot(dx, dy)
+    r = distance_m(dx, dy)
     bearing = np.arctan2(dy, dx)
     e_yaw = wrap(gyaw - yaw)
     off = wrap(bearing - yaw)

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from ..geometry import distance_m
 from ..kernels import jitable, select
 from .common import (
     PI,
@@ -137,7 +138,7 @@ def polar_step(
     beta rad, and phi_r, phi_l before the common scale).
     """
     dx, dy = gx - x, gy - y
-    rho = np.hypot(dx, dy)
+    rho = distance_m(dx, dy)
     bearing = np.arctan2(dy, dx)
     e_yaw = wrap(gyaw - yaw)
     ahead = np.abs(wrap(bearing - yaw)) <= 0.5 * PI

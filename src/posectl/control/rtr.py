@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from ..geometry import distance_m
 from ..kernels import jitable, select
 from .common import (
     PI,
@@ -162,7 +163,7 @@ def rtr_step(
     limit).
     """
     dx, dy = gx - x, gy - y
-    rho = np.hypot(dx, dy)
+    rho = distance_m(dx, dy)
     bearing = np.arctan2(dy, dx)
     e_yaw = wrap(gyaw - yaw)
     stop_change = accel * dt
