@@ -76,15 +76,19 @@ class MujocoBatchBackend(Backend):
         self._datas = [mujoco.MjData(first.model) for _ in range(self.threads)]
         self._rollout: Any = rollout.Rollout(nthread=self.threads)
         size = mujoco.mj_stateSize(first.model, _STATE)
+        # The running robots' rows come first, in the order of ``_live`` (their robot
+        # indices): rollout takes the leading rows of these arrays as they are (views of
+        # contiguous memory, no copies); ``retire`` moves the rows that go on up.
+        self._live = np.arange(n)
         self._state = np.zeros((n, size))
         self._warm = np.zeros((n, first.model.nv))
         # The wheel targets held over the decimation's physics steps, one row per step
         # (whole, as rollout reads them without its checks).
         self._ctrl = np.zeros((n, self.substeps, first.model.nu))
         self._out = np.zeros((n, self.substeps, size))  # rollout's output, reused
-        self._models = [first.model] * n
+        self._models = [first.model] * n  # rollout reads the first ones, as many as it steps
         self._qpos = 1 + first._free_qpos  # the state starts with the time
-        self._running = np.ones(n, dtype=bool)
+        self._poses = np.zeros((n, 3))
         self._steps = 0
 
     @property
@@ -100,43 +104,64 @@ class MujocoBatchBackend(Backend):
             single.reset_pose(None if poses is None else Pose.from_row(poses[i]))
             mujoco.mj_getState(single.model, single.data, self._state[i], _STATE)
             self._warm[i] = single.data.qacc_warmstart
+        self._live = np.arange(self.n)
         self._ctrl[:] = 0.0
-        self._running[:] = True
         self._steps = 0
+        self._measure()
         return self.localize()
+
+    def _measure(self) -> None:
+        """The poses after a reset or a step: the running robots' read from their
+        states, the others' kept; a new array each time (the loop and the trace keep
+        the arrays they are given)."""
+        live = self._live
+        qpos = self._state[: len(live), self._qpos : self._qpos + 7]
+        w, x, y, z = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
+        yaw = np.arctan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+        if len(live) == self.n:  # all running: the rows are in robot order
+            poses = np.empty((self.n, 3))
+            poses[:, :2] = qpos[:, :2]
+            poses[:, 2] = yaw
+        else:
+            poses = self._poses.copy()
+            poses[live, :2] = qpos[:, :2]
+            poses[live, 2] = yaw
+        self._poses = poses
 
     def localize(self) -> FloatArray:
         """Each robot's pose (N, 3): x m, y m, yaw rad (the chassis' free joint, as
         :meth:`MujocoBackend.ground_truth_pose` reads it)."""
-        qpos = self._state[:, self._qpos : self._qpos + 7]
-        w, x, y, z = qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6]
-        yaw = np.arctan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
-        return np.asarray(np.column_stack([qpos[:, 0], qpos[:, 1], yaw]), dtype=np.float64)
+        return self._poses
 
     def command(self, wheels: FloatArray) -> None:
         # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
-        self._ctrl[:] = np.asarray(wheels, dtype=float)[:, None, :]
+        live = self._live
+        chosen = wheels if len(live) == self.n else wheels[live]
+        self._ctrl[: len(live)] = chosen[:, None, :]
 
     def retire(self, ended: NDArray[np.bool_]) -> None:
-        self._running &= ~np.asarray(ended, dtype=bool)
+        live = self._live
+        going_on = ~ended[live]
+        if np.count_nonzero(going_on) == len(live):
+            return
+        # Move the rows of the robots that go on up, in their order.
+        for rows in (self._state, self._warm, self._ctrl):
+            rows[: np.count_nonzero(going_on)] = rows[: len(live)][going_on]
+        self._live = live[going_on]
 
     def step(self) -> None:
-        chosen = np.flatnonzero(self._running)
-        if len(chosen) == self.n:  # all running: no copies in or out
+        running = len(self._live)
+        if running:
+            state = self._state[:running]
+            out = self._out[:running]
             self._rollout.rollout(
-                self._models, self._datas, self._state, self._ctrl, nstep=self.substeps,
-                initial_warmstart=self._warm, state=self._out, skip_checks=True,
+                self._models, self._datas, state, self._ctrl[:running], nstep=self.substeps,
+                initial_warmstart=self._warm[:running], state=out, skip_checks=True,
+                chunk_size=-(-running // self.threads),  # one task per thread: fewer wake-ups
             )  # fmt: skip
-            self._state[:] = self._out[:, -1, :]
-        elif len(chosen):
-            out = self._out[: len(chosen)]
-            self._rollout.rollout(
-                self._models[: len(chosen)], self._datas, self._state[chosen],
-                self._ctrl[chosen], nstep=self.substeps, initial_warmstart=self._warm[chosen],
-                state=out, skip_checks=True,
-            )  # fmt: skip
-            self._state[chosen] = out[:, -1, :]
+            state[:] = out[:, -1, :]
         self._steps += 1
+        self._measure()
 
     @property
     def time(self) -> float:
