@@ -16,13 +16,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..backends.mujoco import from_config
-from ..backends.mujoco.batch import MujocoBatchBackend
+from ..backends.mujoco.batch import AVAILABLE, MujocoBatchBackend
 from ..bench.metrics import measure
 from ..control.lecture import LectureController
+from ..geometry import Pose
 from ..jobs import make_progress
 from ..loop import drive_batch
 from .columns import METRIC_COLUMNS, empty_columns, run_single
-from .groups import CONTROLLER_ARRAYS, Batch, batches, poses_of
+from .groups import CONTROLLER_ARRAYS, Batch, batches
 from .plan import Chunk
 from .vector import lecture_law
 
@@ -55,11 +56,14 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     columns = empty_columns(chunk.runs)
     for batch in batches(chunk, CONTROLLER_ARRAYS, BATCH_ROBOTS):
         config = batch.config
-        if not (lecture_law(config) and config.mujoco.localization == "truth"):
+        if not (AVAILABLE and lecture_law(config) and config.mujoco.localization == "truth"):
             for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
                 run_single(columns, int(offset), batch.cases[i], batch.configs[i])
             continue
-        starts, goals = poses_of(batch.cases)
+        # The poses as a single run's configuration makes them (Config.start: headings
+        # wrapped), so that every run is that run's bit for bit.
+        starts = np.vstack([Pose.from_deg(*case.start).as_row() for case in batch.cases])
+        goals = np.vstack([Pose.from_deg(*case.goal).as_row() for case in batch.cases])
         began = time.perf_counter()
         backend = MujocoBatchBackend(len(batch.cases), from_config(config))
         try:

@@ -126,6 +126,13 @@ class ModelFacts:
         )
 
 
+def yaw_sine_cosine(w: Any, x: Any, y: Any, z: Any) -> tuple[Any, Any]:
+    """The two arguments of ``atan2`` whose angle is the yaw of the unit quaternion
+    (w, x, y, z): floats or arrays (the same operations, so the same bits, in a single
+    run and in a batch)."""
+    return 2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z)
+
+
 def _attitude(quat: Sequence[float]) -> tuple[float, float, float]:
     """Yaw, pitch and roll (rad, Z-Y-X Euler angles) of a unit quaternion (w, x, y, z).
 
@@ -133,7 +140,7 @@ def _attitude(quat: Sequence[float]) -> tuple[float, float, float]:
     degrees of roll or pitch do not disturb it.
     """
     w, x, y, z = (float(q) for q in quat)
-    yaw = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+    yaw = math.atan2(*yaw_sine_cosine(w, x, y, z))
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - x * z))))
     roll = math.atan2(2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
     return yaw, pitch, roll
