@@ -6,7 +6,9 @@
 2. the vectorized kinematic engine (``posectl sweep --engine vector``): robot-steps per
    second on one core, in both formulations, and the ratio to (1);
 3. MuJoCo in batches (``--engine mujoco-batch``) against the single-robot loop
-   (``posectl run``): control steps per second, and the ratio;
+   (``posectl run``): control steps per CPU second and per wall second, and the ratios,
+   for batches of 16 to 256 robots (the sweep's size marked), with the physics alone
+   (what a batch cannot go below);
 4. what one chunk costs on each engine: time, peak memory, bytes sent and returned;
 5. a sweep through a 2-worker ``dask.distributed.LocalCluster`` against the same sweep
    on 2 local processes: wall time of each (the local one includes starting its two
@@ -186,43 +188,76 @@ def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, referenc
         )
 
 
-def mujoco_batch_against_single(cases: tuple[Case, ...]) -> None:
-    """Control steps per second: ``posectl run`` on MuJoCo one case after the other, and
-    the same cases as one batch (mujoco.rollout on every core) through the same loop."""
+def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repeats: int) -> None:
+    """Control steps per second, per CPU second (this process, all its threads) and on
+    the wall clock: ``posectl run`` on MuJoCo one case after the other (the reference),
+    the physics alone (the ten ``mj_step`` of a control step: the most a batch can reach
+    per core), and batches of each size (``mujoco.batch`` on every core) through the same
+    loop, the sweep's batch size among them. Best of ``repeats``, taken in turn."""
+    import mujoco
+
     from posectl.backends.mujoco import from_config
     from posectl.backends.mujoco.batch import MujocoBatchBackend
     from posectl.bench.execute import case_config
+    from posectl.geometry import Pose
     from posectl.jobs import make_controller, make_progress, run
     from posectl.loop import drive_batch
-    from posectl.sweep.groups import poses_of
+    from posectl.sweep.mujoco_batch import BATCH_ROBOTS
 
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
-    cpu, wall = time.process_time(), time.perf_counter()
-    single_steps = sum(run(case_config(base, case)).steps for case in cases)
-    single_cpu = single_steps / (time.process_time() - cpu)
-    single_wall = single_steps / (time.perf_counter() - wall)
-    starts, goals = poses_of(cases)
-    backend = MujocoBatchBackend(len(cases), from_config(base))
-    cpu, wall = time.process_time(), time.perf_counter()
-    try:
-        batch = drive_batch(backend, make_controller(base, backend.robot), goals, starts=starts,
-                            time_limit=base.run.time_limit, progress=make_progress(base),
-                            record=True)  # fmt: skip
-    finally:
-        backend.close()
-    steps = float(batch.steps.sum())
-    batch_cpu = steps / (time.process_time() - cpu)
-    batch_wall = steps / (time.perf_counter() - wall)
-    print(
-        f"MuJoCo single-robot loop (posectl run)    {single_wall:12,.0f} control steps/s "
-        f"({single_cpu:,.0f} per CPU second)"
-    )
-    print(
-        f"MuJoCo batch of {len(cases)} ({backend.threads} threads)       {batch_wall:12,.0f} "
-        "control "
-        f"steps/s ({batch_wall / single_wall:.2f}x; {batch_cpu:,.0f} per CPU second, "
-        f"{batch_cpu / single_cpu:.2f}x per core; traces kept, as the sweep keeps them)"
-    )
+    single_cases = resolve_suite(single_suite).cases
+
+    def single() -> int:
+        return sum(run(case_config(base, case)).steps for case in single_cases)
+
+    plant = from_config(base)
+
+    def physics() -> int:  # one robot, driving: the ten mj_step of each control step
+        plant.reset_pose(Pose(0.0, 0.0, 0.0))
+        plant.command_wheels(8.0, 6.0)
+        for _ in range(2000):
+            mujoco.mj_step(plant.model, plant.data, nstep=plant.substeps)
+        return 2000
+
+    def batch(n: int) -> Callable[[], int]:
+        configs = [case_config(base, case) for case in resolve_suite(f"random:{n}:1").cases]
+        starts = np.vstack([config.start.as_row() for config in configs])
+        goals = np.vstack([config.goal.as_row() for config in configs])
+
+        def job() -> int:
+            backend = MujocoBatchBackend(n, from_config(base))
+            try:
+                result = drive_batch(backend, make_controller(base, backend.robot), goals,
+                                     starts=starts, time_limit=base.run.time_limit,
+                                     progress=make_progress(base), record=True)  # fmt: skip
+            finally:
+                backend.close()
+            return int(result.steps.sum())
+
+        return job
+
+    jobs: dict[str, Callable[[], int]] = {"single": single, "physics": physics}
+    jobs.update({f"batch {n}": batch(n) for n in sizes})
+    best = {name: (0.0, 0.0) for name in jobs}  # (per CPU second, per wall second)
+    for _ in range(repeats):
+        for name, job in jobs.items():
+            cpu, wall = time.process_time(), time.perf_counter()
+            steps = job()
+            rates = steps / (time.process_time() - cpu), steps / (time.perf_counter() - wall)
+            best[name] = (max(best[name][0], rates[0]), max(best[name][1], rates[1]))
+    cpu_1, wall_1 = best["single"]
+    threads = len(os.sched_getaffinity(0))  # the batch's threads: one per CPU
+    print(f"MuJoCo single-robot loop (posectl run)    {cpu_1:9,.0f} control steps per CPU second, "
+          f"{wall_1:,.0f} per wall second ({single_suite}, one after the other)")  # fmt: skip
+    cpu, _ = best["physics"]
+    print(f"MuJoCo physics alone (10 mj_step a step)  {cpu:9,.0f} per CPU second "
+          f"({cpu / cpu_1:.2f}x the loop: the most a batch can reach per core)")  # fmt: skip
+    for n in sizes:
+        cpu, wall = best[f"batch {n}"]
+        label = f"MuJoCo batch of {n:<3d} ({threads} threads)"
+        used = "  <- the sweep's batch" if n == BATCH_ROBOTS else ""
+        print(f"{label:41s} {cpu:9,.0f} per CPU second ({cpu / cpu_1:.2f}x per core), "
+              f"{wall:,.0f} per wall second ({wall / wall_1:.2f}x){used}")  # fmt: skip
 
 
 def chunk_cost() -> None:
@@ -288,7 +323,13 @@ def main() -> None:
     reference = python_reference(kinematic, cases, repeats)
     engine_speed(load_config(overrides={"run": {"backend": "kinematic"}}), cases, repeats,
                  reference)  # fmt: skip
-    mujoco_batch_against_single(resolve_suite("random:16:1" if args.quick else "random:64:1").cases)
+    from posectl.sweep.mujoco_batch import BATCH_ROBOTS
+
+    mujoco_batch_against_single(
+        "random:16:1" if args.quick else "random:64:1",
+        tuple(sorted({16, BATCH_ROBOTS} if args.quick else {16, 64, BATCH_ROBOTS, 256})),
+        1 if args.quick else 2,
+    )
     chunk_cost()
     dask_against_local(
         kinematic, "random:50:0" if args.quick else "random:200:0", ["k1=0.2:1.2:10", "k3=0.5:5:10"]
