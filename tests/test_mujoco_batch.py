@@ -12,6 +12,7 @@ from posectl.backends.mujoco import from_config
 from posectl.backends.mujoco.batch import MujocoBatchBackend
 from posectl.bench import resolve_suite
 from posectl.bench.execute import case_config
+from posectl.errors import BackendError
 from posectl.jobs import make_controller, make_progress, run
 from posectl.loop import drive_batch
 
@@ -65,6 +66,9 @@ def test_retired_robots_stand_still_while_the_others_go_on() -> None:
         assert np.array_equal(backend.localize(), after)
     finally:
         backend.close()
+    backend.stop()  # after the close: nothing to command, no error
+    with pytest.raises(BackendError, match="closed"):
+        backend.step()
 
 
 def test_the_sweeps_batches_give_every_run_a_single_runs_metrics() -> None:

@@ -142,6 +142,8 @@ class MujocoBatchBackend(Backend):
         self._ids = np.flatnonzero(~np.asarray(ended, dtype=bool)).astype(np.int32)
 
     def step(self) -> None:
+        if self._batch is None:
+            raise BackendError("the MuJoCo batch is closed")
         ids = self._ids
         if ids is None or len(ids):
             self._batch.step(ids, nstep=self.substeps)
@@ -156,5 +158,8 @@ class MujocoBatchBackend(Backend):
         return {**self.single.info(), "batch": self.n, "threads": self.threads}
 
     def close(self) -> None:
-        self._batch = None
+        # The rows' views keep MuJoCo's batch alive: let go of them too (a command
+        # after the close goes to an array of its own, as the single backend ignores it).
+        self._batch = self._rows = self._chassis = None
+        self._ctrl = np.zeros((self.n, 2))
         self.single.close()
