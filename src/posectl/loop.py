@@ -26,7 +26,7 @@ from .backends.base import Backend, RunEnded, as_poses
 from .control.checks import ProgressChecker
 from .control.contract import Command, Controller
 from .errors import BackendError
-from .geometry import Pose, end_errors
+from .geometry import Pose, distance_m, end_errors
 from .record.trace import BatchTrace, Trace
 from .robot import DiffDriveRobot
 
@@ -215,6 +215,14 @@ class BatchResult:
     def heading_error_rad(self) -> FloatArray:
         """Absolute wrapped heading error of each final pose, rad."""
         return np.asarray(end_errors(self.final, self.goal)[1])
+
+    def _repr_html_(self) -> str:
+        """How a notebook shows the batch: end reasons and times
+        (:func:`posectl.views.notebook.batch_html`; the views draw)."""
+        from .views.notebook import batch_html
+
+        return batch_html(self.reason, self.time_s, self.steps, detail=self.detail,
+                          backend=self.backend, wall_time_s=self.wall_time_s)  # fmt: skip
 
     def run(self, index: int = 0) -> RunResult:
         """Robot ``index``'s run as a :class:`RunResult`."""
@@ -481,7 +489,7 @@ class _Checks:
         if progress is None or state is None:
             return self.nobody
         gx, gy = self.goals
-        distance = np.hypot(gx - poses[:, 0], gy - poses[:, 1])
+        distance = distance_m(gx - poses[:, 0], gy - poses[:, 1])
         if len(self.paused_codes) == 1:
             paused = command.mode == self.paused_codes[0]
         else:
