@@ -16,9 +16,9 @@ out. Robots whose runs ended (``retire``) are no longer simulated.
 The result is the single run's bit for bit: the batch runs ``mj_step`` on each row as
 a single run's MjData would (MuJoCo guarantees it at any thread count), and the row
 holds everything a step reads, the warm start included (tests/test_mujoco_batch.py
-compares the reference cases exactly). The speed is the physics': the batch costs
-about 60 µs of CPU per robot and control step, of which the ten ``mj_step`` are all
-but 2-3 µs (docs/mujoco.md).
+compares the reference cases exactly). The speed is the physics': a batch of 128
+costs about 64 µs of CPU per robot and control step, of which the ten ``mj_step`` take
+59 (docs/mujoco.md).
 
 ``mujoco.batch`` came with MuJoCo 4.0 (:data:`AVAILABLE`); the sweep runs its MuJoCo
 runs one by one without it. Localization is the ground truth (``[mujoco]
