@@ -45,3 +45,45 @@ def test_a_kernel_gives_the_same_numbers_compiled_and_on_arrays() -> None:
     assert np.allclose(compiled, batch, rtol=1e-14, atol=1e-15)
     assert np.all(compiled[inside] == 0.0)
     register_with_numba()  # idempotent
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(np.all((a.view(np.int64) == b.view(np.int64)) | (np.isnan(a) & np.isnan(b))))
+
+
+def test_the_compiled_shortcuts_give_numpys_bits() -> None:
+    """fmod and remainder (exact shortcuts), maximum and minimum (no NaN cases) compiled
+    equal NumPy's on arrays bit for bit, signed zeros and the edges of |x| < 2y included."""
+    import numba
+
+    from posectl.kernels import fmod, maximum, minimum, remainder
+
+    register_with_numba()
+
+    @numba.njit
+    def each(x, y):  # type: ignore[no-untyped-def]
+        out = np.empty((4, len(x)))
+        for i in range(len(x)):
+            out[0, i] = fmod(x[i], y[i])
+            out[1, i] = remainder(x[i], y[i])
+            out[2, i] = maximum(x[i], y[i])
+            out[3, i] = minimum(x[i], y[i])
+        return out
+
+    two_pi = 2.0 * np.pi
+    edges = [0.0, -0.0, two_pi, -two_pi, 2 * two_pi, -2 * two_pi, np.pi, -np.pi, 1e-300,
+             -1e-320, 1e300, np.nextafter(two_pi, 0), np.nextafter(-two_pi, 0),
+             np.nextafter(2 * two_pi, 0), -np.nextafter(2 * two_pi, 0)]  # fmt: skip
+    x = np.concatenate([np.random.default_rng(5).uniform(-20.0, 20.0, 100_000), edges])
+    x = np.concatenate([x, np.pi - x])
+    for y_value in (two_pi, 1.0, 3.0):
+        y = np.full_like(x, y_value)
+        compiled = each(x, y)
+        assert _same_bits(compiled[0], np.fmod(x, y))
+        assert _same_bits(compiled[1], np.remainder(x, y))
+        assert _same_bits(compiled[2], np.maximum(x, y))
+        assert _same_bits(compiled[3], np.minimum(x, y))
+    zeros = np.array([0.0, -0.0, -0.0, 0.0])
+    other = np.array([-0.0, 0.0, -0.0, 0.0])
+    assert _same_bits(each(zeros, other)[2], np.maximum(zeros, other))
+    assert _same_bits(each(zeros, other)[3], np.minimum(zeros, other))

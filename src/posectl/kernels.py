@@ -18,7 +18,9 @@ numba-compiled code may call it, and teaches numba :func:`select` on scalars.
 A kernel that a compiled loop calls once per step as a whole (a controller's step, the
 plant's step, the progress check, the streamed metrics) is marked
 ``@jitable(inline=True)``: numba inlines it, so the loop's constants fold into it.
-:func:`fmod` and :func:`remainder` are NumPy's, with exact shortcuts in compiled code.
+:func:`fmod` and :func:`remainder` are NumPy's, with exact shortcuts in compiled code;
+:func:`maximum` and :func:`minimum` are NumPy's, compiled without NaN cases (no kernel
+value is NaN).
 
 Rules for a kernel: no Python ``if`` on values (use :func:`select`), no ``math.*``
 (use the ``np.*`` ufunc), no allocation of arrays, state passed in and returned
@@ -33,7 +35,16 @@ from typing import overload as overload_type
 
 import numpy as np
 
-__all__ = ["KERNELS", "fmod", "jitable", "register_with_numba", "remainder", "select"]
+__all__ = [
+    "KERNELS",
+    "fmod",
+    "jitable",
+    "maximum",
+    "minimum",
+    "register_with_numba",
+    "remainder",
+    "select",
+]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -60,6 +71,20 @@ def remainder(x: Any, y: Any) -> Any:
     negative remainder plus ``y``, a zero one ``+0.0``): the same numbers, bit for bit,
     without libm's fmod (wrapping an angle is a remainder)."""
     return np.remainder(x, y)
+
+
+def maximum(a: Any, b: Any) -> Any:
+    """``np.maximum(a, b)``, elementwise; compiled on floats, NumPy's result for numbers
+    that are not NaN (``a if a > b else b``: ``b`` when they are equal, so -0.0 against
+    0.0 too) without its NaN cases (no value of a kernel is NaN: inputs are checked
+    finite, divisions guarded), which numba's own ``np.maximum`` spends time on."""
+    return np.maximum(a, b)
+
+
+def minimum(a: Any, b: Any) -> Any:
+    """``np.minimum(a, b)``, elementwise; compiled on floats ``a if a < b else b``
+    (NumPy's result for numbers that are not NaN, see :func:`maximum`)."""
+    return np.minimum(a, b)
 
 
 KERNELS: list[Callable[..., Any]] = []
@@ -150,6 +175,30 @@ def register_with_numba() -> None:
                     return np.remainder(x, y)
 
                 return shortcut
+            return None
+
+        @overload(maximum)
+        def _maximum_scalar(a: Any, b: Any) -> Any:
+            if isinstance(a, types.Float | types.Integer) and isinstance(
+                b, types.Float | types.Integer
+            ):
+
+                def larger(a: Any, b: Any) -> Any:
+                    return a if a > b else b
+
+                return larger
+            return None
+
+        @overload(minimum)
+        def _minimum_scalar(a: Any, b: Any) -> Any:
+            if isinstance(a, types.Float | types.Integer) and isinstance(
+                b, types.Float | types.Integer
+            ):
+
+                def smaller(a: Any, b: Any) -> Any:
+                    return a if a < b else b
+
+                return smaller
             return None
 
         _registered.add(id(select))

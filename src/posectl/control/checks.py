@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..kernels import jitable, select
+from ..kernels import jitable, maximum, select
 
 __all__ = [
     "GoalChecker",
@@ -71,7 +71,7 @@ def progress_update(
     """
     grew = distance > limit
     active = np.logical_not(grew | paused)
-    improved = active & (distance < best - np.maximum(1e-4, 1e-3 * best))
+    improved = active & (distance < best - maximum(1e-4, 1e-3 * best))
     new_best = select(improved, distance, best)
     # The clock runs while active and restarts on a new best (exact: since >= 0, and
     # adding or multiplying by the masks' 0 or 1 rounds nothing).

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..geometry import distance_m, wrap_angles
-from ..kernels import jitable, select
+from ..kernels import jitable, maximum, select
 
 __all__ = ["PoseControlLaw", "bearing_direction", "pose_control", "pose_error"]
 
@@ -53,7 +53,7 @@ def bearing_direction(e_x: Any, e_y: Any) -> tuple[Any, Any]:
     (1, 0)."""
     rho = distance_m(e_x, e_y)
     away = rho > 0.0
-    scale = 1.0 / np.maximum(rho, 1e-300)
+    scale = 1.0 / maximum(rho, 1e-300)
     return select(away, e_x * scale, 1.0), select(away, e_y * scale, 0.0)
 
 

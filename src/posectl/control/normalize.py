@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from ..kernels import jitable, select
+from ..kernels import jitable, maximum, minimum, select
 
 __all__ = ["normalize"]
 
@@ -36,23 +36,23 @@ def normalize(phi_r: Any, phi_l: Any, phi_norm: Any) -> tuple[Any, Any, Any]:
         simulated time to the law's own time.
     """
     abs_r, abs_l = np.abs(phi_r), np.abs(phi_l)
-    phi_max = np.maximum(abs_r, abs_l)
+    phi_max = maximum(abs_r, abs_l)
     # phi_norm / phi_max where phi_max > phi_norm, else 1 (the ratio is >= 1 there;
     # 1e-300 keeps a robot at rest from dividing by zero).
-    factor = np.minimum(phi_norm / np.maximum(phi_max, 1e-300), 1.0)
+    factor = minimum(phi_norm / maximum(phi_max, 1e-300), 1.0)
     # The faster wheel lands on the limit exactly: min(phi_max, phi_norm) with its sign
     # (itself where nothing is over). The slower one is scaled by the factor, and
     # clipped to the limit against rounding (itself where the factor is 1).
-    top = np.minimum(phi_max, phi_norm)
+    top = minimum(phi_max, phi_norm)
     right_fast = abs_r >= abs_l
     phi_rn = select(
         right_fast,
         np.copysign(top, phi_r),
-        np.copysign(np.minimum(abs_r * factor, phi_norm), phi_r),
+        np.copysign(minimum(abs_r * factor, phi_norm), phi_r),
     )
     phi_ln = select(
         right_fast,
-        np.copysign(np.minimum(abs_l * factor, phi_norm), phi_l),
+        np.copysign(minimum(abs_l * factor, phi_norm), phi_l),
         np.copysign(top, phi_l),
     )
     return phi_rn, phi_ln, factor

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..bench.metrics import REVERSAL_SPEED_M_S
 from ..geometry import distance_m
-from ..kernels import fmod, jitable, select
+from ..kernels import fmod, jitable, maximum, select
 
 __all__ = [
     "MODE_OTHER",
@@ -89,7 +89,7 @@ def metrics_row(
     wrapped = remainder - np.pi
     path = state[4] + select(later, distance_m(x - state[1], y - state[2]), 0.0)
     rotation = state[5] + select(later, np.abs(wrapped), 0.0)
-    largest = np.maximum(state[6], np.maximum(np.abs(phi_r_n), np.abs(phi_l_n)))
+    largest = maximum(state[6], maximum(np.abs(phi_r_n), np.abs(phi_l_n)))
     v = wheel_radius * (phi_r_n + phi_l_n) / 2.0
     omega = wheel_radius * (phi_r_n - phi_l_n) / (2.0 * half_track)
     moving = np.abs(v) > REVERSAL_SPEED_M_S
@@ -126,7 +126,7 @@ def metrics_result(state: tuple[Any, ...]) -> tuple[Any, ...]:
     """(path length m, total rotation rad, largest wheel speed rad/s, direction
     reversals, regime switches, control effort rad^2/s, RMS jerk of v m/s^3, RMS jerk of
     omega rad/s^3) of the rows seen."""
-    inner = np.maximum(state[0] - 1.0, 1.0)
+    inner = maximum(state[0] - 1.0, 1.0)
     some = state[0] >= 2.0
     return (
         state[4],

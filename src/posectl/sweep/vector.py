@@ -78,12 +78,7 @@ REACHED_MODE = {reached_mode}
 STOPPED_MODE = {stopped_mode}
 
 
-# nnan: no value here is NaN (starts, goals and settings are checked finite before a
-# sweep runs, and every division is guarded), so numba's NaN cases of np.maximum,
-# np.minimum and comparisons are dropped; nothing else of IEEE arithmetic is relaxed
-# (no reassociation, reciprocals or contraction), so the numbers stay those of the
-# NumPy path bit for bit (tests/test_sweep_engine.py).
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={{"nnan"}})
+@njit(cache=True, nogil=True, error_model="numpy")
 def run(starts, goals, params, settings, out):
     n = starts.shape[0]
     following = 0
