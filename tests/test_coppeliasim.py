@@ -193,7 +193,8 @@ def test_few_round_trips_per_step_counted_as_the_server_sees_them() -> None:
             info["requests_per_step"] + info["waits_per_step"]
         )
         executed = server.calls["_*executed*_"]
-        assert executed >= info["waits_per_step"] * info["control_steps"]
+        # waits_per_step is a ratio: times the steps it is the count, up to rounding
+        assert executed >= round(info["waits_per_step"] * info["control_steps"])
 
 
 def test_numpy_values_are_sent_as_plain_numbers() -> None:
