@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..geometry import wrap_angles
-from ..kernels import jitable, select
+from ..kernels import jitable, maximum, minimum, select
 from ..robot import DiffDriveRobot
 from .contract import Command, FloatArray
 
@@ -201,8 +201,8 @@ def common_scale(phi_r: Any, phi_l: Any, limit: Any) -> Any:
     Scaling both wheels by one factor keeps their ratio, hence the path's curvature:
     it slows the robot down along the same path (the lecture's normalization).
     """
-    fastest = np.maximum(np.abs(phi_r), np.abs(phi_l))
-    return np.minimum(1.0, limit / np.maximum(fastest, _TINY))
+    fastest = maximum(np.abs(phi_r), np.abs(phi_l))
+    return minimum(1.0, limit / maximum(fastest, _TINY))
 
 
 @jitable
@@ -216,17 +216,17 @@ def brake_speed(distance: Any, accel: Any, dt: Any) -> Any:
     unlimited acceleration the answer is ``distance / dt``, the speed that lands on
     the goal in one period. Both are bounds: the smaller is taken.
     """
-    distance = np.maximum(distance, 0.0)
+    distance = maximum(distance, 0.0)
     one_step = distance / dt
     x = 2.0 * distance / (accel * dt * dt)  # 0 when accel is inf
     staircase = (2.0 * distance / dt) / (np.sqrt(0.25 + x) + 0.5)
-    return np.minimum(one_step, staircase)
+    return minimum(one_step, staircase)
 
 
 @jitable
 def clamp(value: Any, low: Any, high: Any) -> Any:
     """``value`` limited to [low, high] (``np.clip``, which numba lacks for floats)."""
-    return np.minimum(np.maximum(value, low), high)
+    return minimum(maximum(value, low), high)
 
 
 @jitable

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from ..geometry import distance_m
-from ..kernels import jitable, select
+from ..kernels import jitable, maximum, minimum, select
 from .common import (
     ControlSetup,
     clamp,
@@ -135,14 +135,14 @@ def graceful_curvature(r: Any, phi: Any, delta: Any, k_phi: Any, k_delta: Any) -
     """Park & Kuipers' path curvature (1/m) from the egocentric (r m, phi rad, delta rad)."""
     prop = k_delta * (delta - np.arctan(-k_phi * phi))
     feedback = (1.0 + k_phi / (1.0 + (k_phi * phi) ** 2)) * np.sin(delta)
-    return -(prop + feedback) / np.maximum(r, 1e-9)
+    return -(prop + feedback) / maximum(r, 1e-9)
 
 
 @jitable
 def rotate_to(angle: Any, factor: Any, omega_max: Any, omega_min: Any) -> Any:
     """Nav2's rotation on the spot towards ``angle`` rad: yaw rate, rad/s."""
     omega = factor * angle * omega_max
-    return select(omega < 0.0, -1.0, 1.0) * np.maximum(np.abs(omega), omega_min)
+    return select(omega < 0.0, -1.0, 1.0) * maximum(np.abs(omega), omega_min)
 
 
 @jitable(inline=True)
@@ -171,8 +171,8 @@ def graceful_step(
     delta = wrap(yaw + los)
     kappa = graceful_curvature(r, phi, delta, k_phi, k_delta)
     v = v_max / (1.0 + beta * np.abs(kappa) ** lambda_)
-    v = np.minimum(v, v_max * r / slowdown_radius)
-    v = np.minimum(v, np.sqrt(2.0 * r * decel_max))
+    v = minimum(v, v_max * r / slowdown_radius)
+    v = minimum(v, np.sqrt(2.0 * r * decel_max))
     v = clamp(v, v_min, v_max)
     omega = clamp(kappa * v, -w_max, w_max)
     v = select(kappa != 0.0, omega / select(kappa != 0.0, kappa, 1.0), v)

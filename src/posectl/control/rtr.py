@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from ..geometry import distance_m
-from ..kernels import jitable, select
+from ..kernels import jitable, maximum, minimum, select
 from .common import (
     PI,
     ControlSetup,
@@ -184,7 +184,7 @@ def rtr_step(
     spin_prev = 0.5 * (prev_r - prev_l)
     drive_prev = 0.5 * (prev_r + prev_l)
     can_stop_spin = np.abs(spin_prev) <= stop_change * (1.0 + 1e-9)
-    can_stop = np.maximum(np.abs(prev_r), np.abs(prev_l)) <= stop_change * (1.0 + 1e-9)
+    can_stop = maximum(np.abs(prev_r), np.abs(prev_l)) <= stop_change * (1.0 + 1e-9)
 
     # Phase changes; several may happen in one step, so no step idles.
     aligned = (np.abs(e_bearing) <= align) & ((blend > 0.5) | can_stop_spin)
@@ -199,8 +199,8 @@ def rtr_step(
     # Mason's turn about a wheel): the inner wheel never reverses, the outer one is
     # already at speed when the turn ends. The turning part then plans with half the
     # acceleration and leaves the other half to the driving part.
-    # (stop_change < inf, not np.isfinite: the sweep engine compiles with numba's nnan,
-    # under which isfinite(inf) is true; stop_change is never NaN)
+    # (a comparison rather than np.isfinite, which numba's fast-math nnan folds to true
+    # for inf; stop_change is never NaN)
     limited = stop_change < np.inf
     pivot_on = (pivot > 0.5) & limited & (rho > PIVOT_TRACKS * half_track)
     pivoting = pivot_on & (phase == 1.0)
@@ -211,15 +211,15 @@ def rtr_step(
     steer = select((phase == 2.0) & (rho < STEER_RADIUS_M), 0.0, 1.0)
     turn_angle = np.abs(turn_error) * ratio * steer
     # The plant still covers lag * (speed now) of each remaining angle before it follows.
-    spin = np.minimum(
+    spin = minimum(
         wheel_max * select(pivoting, 0.5, 1.0),
         brake_speed(turn_angle - lag * np.abs(spin_prev), accel * share, dt),
     )
-    spin = select(phase == 2.0, np.minimum(spin, k_steer * turn_angle), spin)
+    spin = select(phase == 2.0, minimum(spin, k_steer * turn_angle), spin)
     spin = select(turn_error < 0.0, -spin, spin)
     # Driving part u: along the heading, with what the wheel limit leaves; in the final
     # turn it holds the position along the heading (against creep and drift).
-    drive = np.minimum(
+    drive = minimum(
         wheel_max - np.abs(spin), brake_speed(np.abs(along) - lag * np.abs(drive_prev), accel, dt)
     )
     drive = select(phase >= 2.0, select(along < 0.0, -drive, drive), 0.0) * direction
@@ -238,7 +238,7 @@ def rtr_step(
     spin = select(translating, spin_first, spin_then)
     drive = select(translating, drive_then, drive_first)
     # The wheel limit is hard: the driving part yields where the two parts add up past it.
-    room = np.maximum(wheel_max - np.abs(spin), 0.0)
+    room = maximum(wheel_max - np.abs(spin), 0.0)
     drive = clamp(drive, -room, room)
     phi_r, phi_l = drive + spin, drive - spin
     done = goal_reached(rho, e_yaw, e_tol, yaw_tol) & can_stop
