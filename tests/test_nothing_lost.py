@@ -758,8 +758,11 @@ def test_a_run_folder_from_before_manifests_counts_as_an_earlier_result(
     assert set(files_in(folder)) == {"summary.json", "trace.csv", "plot.png", MANIFEST}
 
 
+@pytest.mark.parametrize(
+    ("stop", "said"), [(signal.SIGINT, "interrupted"), (signal.SIGTERM, "terminated (SIGTERM)")]
+)
 def test_an_interrupted_bench_lists_the_traces_it_kept(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], stop: signal.Signals, said: str
 ) -> None:
     out = tmp_path / "bench"
     bench = subprocess.Popen(
@@ -770,10 +773,10 @@ def test_an_interrupted_bench_lists_the_traces_it_kept(
     assert bench.stderr is not None
     line = bench.stderr.readline()
     assert line.startswith("posectl bench: 1/40 runs"), line
-    bench.send_signal(signal.SIGINT)
+    bench.send_signal(stop)
     _, err = bench.communicate(timeout=60)
     assert bench.returncode == 130, err
-    assert "Traceback" not in err
+    assert "Traceback" not in err and f"posectl: {said}" in err
     kept = {name for name in files_in(out) if name.startswith("runs/")}
     assert kept and kept <= set(json.loads((out / MANIFEST).read_text())["files"])
     assert_whole(out)

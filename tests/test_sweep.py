@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -190,13 +191,33 @@ def test_a_scheduler_that_does_not_answer_is_one_line(
     assert len(err.strip().splitlines()) == 1
 
 
-def test_ctrl_c_keeps_and_reports_what_finished(tmp_path: Path) -> None:
+def _group_members(group: int) -> list[int]:
+    """The processes still alive in process group ``group`` (from /proc)."""
+    alive = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # ended meanwhile
+            continue
+        if fields[0] != "Z" and int(fields[2]) == group:
+            alive.append(int(stat.parent.name))
+    return alive
+
+
+@pytest.mark.parametrize(
+    ("stop", "said"), [(signal.SIGINT, "interrupted"), (signal.SIGTERM, "terminated (SIGTERM)")]
+)
+def test_ctrl_c_keeps_and_reports_what_finished(
+    tmp_path: Path, stop: signal.Signals, said: str
+) -> None:
+    """Ctrl-C to the terminal's process group, or SIGTERM to the sweep alone: what finished
+    is written, and no worker, forkserver or tracker is left behind."""
     out = tmp_path / "D"
     process = subprocess.Popen(
         [*POSECTL, "sweep", "--backend", "mujoco", "--engine", "runs", "--grid",
          "k1=0.2:0.9:40", "--suite", "reference", "--jobs", "2", "--chunk-runs", "2",
          "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
     runs = out / "runs.csv"
     streamed = out / f".runs.posectl-tmp-{process.pid}.csv"  # renamed when the sweep ends
@@ -205,13 +226,20 @@ def test_ctrl_c_keeps_and_reports_what_finished(tmp_path: Path) -> None:
         if streamed.exists() and len(streamed.read_text().splitlines()) > 3:
             break
         time.sleep(0.1)
-    process.send_signal(signal.SIGINT)
+    if stop == signal.SIGINT:
+        os.killpg(process.pid, stop)  # as a terminal's Ctrl-C: the whole group
+    else:
+        process.send_signal(stop)  # as `kill PID`: the sweep alone
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
-    assert "Traceback" not in stderr and "posectl: interrupted: " in stderr
+    assert "Traceback" not in stderr and f"posectl: {said}: " in stderr
     rows = _rows(runs)
     assert 3 <= len(rows) < 40 * 14
-    assert f"posectl: interrupted: {len(rows)} of 560 runs finished" in stderr
+    assert f"posectl: {said}: {len(rows)} of 560 runs finished" in stderr
+    deadline = time.monotonic() + 30.0
+    while _group_members(process.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)  # the workers end at once; the forkserver when it sees the end
+    assert _group_members(process.pid) == []
     info = json.loads((out / "sweep.json").read_text())
     assert info["interrupted"] is True and info["runs_done"] == len(rows)
     assert (out / "report.html").exists() and (out / "points.csv").exists()

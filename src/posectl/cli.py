@@ -309,8 +309,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except click.exceptions.UsageError as exc:
         console.err.print(f"posectl: error: {exc.format_message()}", markup=False)
         return EXIT_USAGE
-    except click.exceptions.Abort:
-        console.err.print("posectl: interrupted")
+    except click.exceptions.Abort as abort:  # click's word for KeyboardInterrupt
+        cause = abort.__cause__ or abort.__context__
+        console.err.print(f"posectl: {str(cause or '') or 'interrupted'}", markup=False)
         return EXIT_INTERRUPTED
     except PosectlError as exc:
         console.err.print(f"posectl: error: {exc}", markup=False)

@@ -7,6 +7,12 @@ traceback and exits with ``exit_code``.
 
 from __future__ import annotations
 
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import FrameType
+
 __all__ = [
     "EXIT_INTERRUPTED",
     "EXIT_NOT_REACHED",
@@ -16,6 +22,7 @@ __all__ = [
     "ConfigError",
     "PosectlError",
     "Terminated",
+    "sigterm_as_interrupt",
 ]
 
 EXIT_OK, EXIT_NOT_REACHED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -55,3 +62,22 @@ class Terminated(KeyboardInterrupt):
 
     def __init__(self, message: str = "terminated (SIGTERM)") -> None:
         super().__init__(message)
+
+
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    raise Terminated()
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """While inside, SIGTERM raises :class:`Terminated` where Ctrl-C would raise
+    ``KeyboardInterrupt`` (a job then ends as it does on Ctrl-C: robots stopped, what
+    finished written). In the main thread only; elsewhere nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -17,13 +17,9 @@
 from __future__ import annotations
 
 import math
-import signal
-import threading
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 
 from numpy.typing import ArrayLike
 
@@ -42,7 +38,7 @@ from .errors import (
     EXIT_USAGE,
     BackendError,
     ConfigError,
-    Terminated,
+    sigterm_as_interrupt,
 )
 from .guards import resolution_warnings
 from .loop import BatchResult, RunResult, StepCallback, drive, drive_batch
@@ -297,26 +293,6 @@ class FolderRun:
         return EXIT_OK if self.result.reached else EXIT_NOT_REACHED
 
 
-def _terminate(signum: int, frame: FrameType | None) -> None:
-    """SIGTERM ends a run like Ctrl-C: wheels stopped, results written; its detail says
-    ``terminated (SIGTERM)``."""
-    raise Terminated()
-
-
-@contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """While inside, SIGTERM interrupts like Ctrl-C (in the main thread; elsewhere
-    signals cannot be handled and nothing changes)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def run_to_folder(
     config: Config,
     out: OutputFolder | Path | str | None = None,
@@ -373,7 +349,7 @@ def run_to_folder(
         if before is not None:
             before(backend, warnings)
         folder.prepare()  # an earlier result being replaced goes now
-        with _sigterm_as_interrupt():
+        with sigterm_as_interrupt():
             # the trace streams into the folder as the run goes: flat memory, and only
             # the last chunk is left to write when the run ends (SIGTERM, Ctrl-C)
             result = run(config, backend=backend, on_step=on_step,

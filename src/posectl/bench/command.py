@@ -22,6 +22,7 @@ from rich.text import Text
 from .. import console
 from ..config import load_config
 from ..console import ProgressLine
+from ..errors import sigterm_as_interrupt
 from ..options import CONFIG_OPTIONS, build_config, options_of
 from .settings import named_variants
 
@@ -161,8 +162,8 @@ def _bench(
             from ..distributed import connect
 
             client = connect(scheduler)
-        try:
-            with _Progress(total, quiet) as progress:
+        try:  # SIGTERM ends the bench as Ctrl-C does (its workers ended, exit 130)
+            with sigterm_as_interrupt(), _Progress(total, quiet) as progress:
 
                 def finished(result: CaseResult, done: int, total: int) -> None:
                     # listed as they come: an interrupted bench leaves its traces listed

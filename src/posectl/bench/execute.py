@@ -313,8 +313,8 @@ def run_bench(
         done += 1
         if on_result is not None:
             on_result(result, done, len(tasks))
-        if result.metrics.reason == "interrupted":
-            raise KeyboardInterrupt
+        if result.metrics.reason == "interrupted":  # its detail: interrupted, or SIGTERM's
+            raise KeyboardInterrupt(result.metrics.detail)
 
     if pooled and client is not None:
         from ..distributed import run_on_cluster

@@ -22,7 +22,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemaini
 
 from .. import console
 from ..console import ProgressLine
-from ..errors import ConfigError
+from ..errors import ConfigError, sigterm_as_interrupt
 
 __all__ = ["sweep_command"]
 
@@ -189,7 +189,7 @@ def _sweep(
                           parquet=parquet_available())  # fmt: skip
         began = time.perf_counter()
         try:
-            with _Progress(plan.runs, quiet) as progress:
+            with sigterm_as_interrupt(), _Progress(plan.runs, quiet) as progress:
                 ran = execute_sweep(
                     plan,
                     sink,
@@ -223,7 +223,7 @@ def _sweep(
         folder.check()  # a file that could not be written: one line, exit 2
     if ran.interrupted:
         console.err.print(
-            f"posectl: interrupted: {sink.done} of {plan.runs} runs finished and are written "
+            f"posectl: {ran.stopped_by}: {sink.done} of {plan.runs} runs finished and are written "
             f"to {out}",
             markup=False,
         )

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..bench.execute import capped_jobs
+from ..bench.hygiene import die_with_parent
 from .chunks import ChunkResult, run_chunk
 from .plan import Chunk, SweepPlan
 from .sink import ResultSink
@@ -40,19 +41,25 @@ class SweepRun:
     wall_time_s : float
         Wall-clock time of the runs, s.
     interrupted : bool
-        Ctrl-C ended it before every chunk finished.
+        Ctrl-C or SIGTERM ended it before every chunk finished.
+    stopped_by : str
+        ``interrupted`` (Ctrl-C) or ``terminated (SIGTERM)`` when it was; else empty.
     """
 
     where: str
     workers: int
     wall_time_s: float
     interrupted: bool
+    stopped_by: str = ""
 
 
 def _ignore_interrupt() -> None:
-    """Ctrl-C reaches the whole process group: workers leave it to this process,
-    which ends them."""
+    """Ctrl-C and a SIGTERM to the process group reach the workers too: they leave
+    both to this process, which ends them (SIGKILL); a worker dies with its parent
+    (the forkserver, which dies with the sweep), so a killed sweep leaves none behind."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    die_with_parent()
 
 
 def _pool_context() -> multiprocessing.context.BaseContext:
@@ -101,7 +108,7 @@ def execute_sweep(
         if on_chunk is not None:
             on_chunk(result)
 
-    interrupted = False
+    interrupted, stopped_by = False, ""
     if scheduler is not None:
         from ..distributed import connect, run_on_cluster, workers_of
 
@@ -112,8 +119,8 @@ def execute_sweep(
             run_on_cluster(
                 client, run_chunk, plan.chunks(), lambda _, r: take(r), window=2 * workers
             )
-        except KeyboardInterrupt:
-            interrupted = True
+        except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (errors.Terminated)
+            interrupted, stopped_by = True, str(stop) or "interrupted"
         finally:
             client.close()
     else:
@@ -126,9 +133,9 @@ def execute_sweep(
             else:
                 where = f"{workers} local processes"
                 _run_local(plan, workers, take)
-        except KeyboardInterrupt:
-            interrupted = True
-    return SweepRun(where, workers, time.perf_counter() - began, interrupted)
+        except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (errors.Terminated)
+            interrupted, stopped_by = True, str(stop) or "interrupted"
+    return SweepRun(where, workers, time.perf_counter() - began, interrupted, stopped_by)
 
 
 def _run_local(plan: SweepPlan, workers: int, take: ChunkCallback) -> None:
@@ -153,9 +160,10 @@ def _run_local(plan: SweepPlan, workers: int, take: ChunkCallback) -> None:
                 take(future.result())
                 submit()
     except BaseException:
-        # Ctrl-C (or a failed chunk): end the workers now rather than after their chunks.
+        # Ctrl-C, SIGTERM (or a failed chunk): end the workers now rather than after
+        # their chunks (they ignore SIGTERM).
         for process in list(getattr(executor, "_processes", {}).values()):
-            process.terminate()
+            process.kill()
         executor.shutdown(wait=False, cancel_futures=True)
         raise
     executor.shutdown(wait=True)
