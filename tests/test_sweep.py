@@ -250,3 +250,17 @@ def test_ctrl_c_keeps_and_reports_what_finished(
 def test_the_library_refuses_a_point_outside_the_bounds() -> None:
     with pytest.raises(ConfigError, match="outside phi_norm's bounds"):
         plan_sweep(KINEMATIC, resolve_suite(), grid=["phi_norm=0:5:3"])
+
+
+def test_sweep_json_counts_the_runs_that_went_one_by_one(tmp_path: Path) -> None:
+    """The vector engine takes no run with localization noise: those go one by one, and
+    sweep.json and the summary line say how many."""
+    noisy = tmp_path / "noisy.toml"
+    noisy.write_text("[kinematic]\nnoise_xy = 0.001\n")
+    for name, extra, expected in (("plain", [], 0), ("noisy", ["--config", str(noisy)], 4)):
+        out = tmp_path / name
+        code = main(["sweep", "--backend", "kinematic", "--grid", "k1=0.2:0.8:2", "--suite",
+                     "random:2:0", "--no-plots", "--quiet", "--out", str(out), *extra])  # fmt: skip
+        assert code == 0
+        info = json.loads((out / "sweep.json").read_text())
+        assert info["engine"] == "vector" and info["runs_one_by_one"] == expected

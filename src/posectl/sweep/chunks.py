@@ -23,7 +23,14 @@ from numpy.typing import NDArray
 
 from ..config import Config
 from .axes import point_config
-from .columns import METRIC_COLUMNS, RUN_COLUMNS, add_derived, empty_columns, run_single
+from .columns import (
+    METRIC_COLUMNS,
+    ONE_BY_ONE,
+    RUN_COLUMNS,
+    add_derived,
+    empty_columns,
+    run_single,
+)
 from .plan import Chunk
 
 __all__ = [
@@ -53,6 +60,9 @@ class ChunkResult:
         Control steps summed over the chunk's runs.
     worker : str
         ``host:pid`` of the process that ran it.
+    one_by_one : int
+        Runs that went one by one through ``posectl run``'s path (all of them on the
+        ``runs`` engine; on the others, the runs the engine cannot take).
     """
 
     index: int
@@ -62,6 +72,7 @@ class ChunkResult:
     elapsed_s: float
     robot_steps: int
     worker: str
+    one_by_one: int = 0
 
 
 def _runs_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
@@ -93,8 +104,12 @@ def run_chunk(chunk: Chunk) -> ChunkResult:
     """Run every run of ``chunk`` with its engine and collect the metrics."""
     began = time.perf_counter()
     columns = _engine(chunk.engine)(chunk)
+    single = columns.pop(ONE_BY_ONE, None)
+    one_by_one = int(np.count_nonzero(single)) if single is not None else 0
     add_derived(columns, [chunk.case_of(run) for run in range(chunk.start, chunk.stop)])
     elapsed = time.perf_counter() - began
     steps = int(np.sum(columns["steps"]))
     worker = f"{socket.gethostname()}:{os.getpid()}"
-    return ChunkResult(chunk.index, chunk.start, chunk.stop, columns, elapsed, steps, worker)
+    return ChunkResult(
+        chunk.index, chunk.start, chunk.stop, columns, elapsed, steps, worker, one_by_one
+    )

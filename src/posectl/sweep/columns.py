@@ -22,6 +22,7 @@ from ..config import Config
 __all__ = [
     "DERIVED_COLUMNS",
     "METRIC_COLUMNS",
+    "ONE_BY_ONE",
     "RUN_COLUMNS",
     "add_derived",
     "empty_columns",
@@ -45,9 +46,15 @@ METRIC_COLUMNS: tuple[tuple[str, type], ...] = tuple(
 """(name, dtype) of the columns an engine computes: :data:`RUN_COLUMNS` but the derived."""
 
 
+ONE_BY_ONE = "_one_by_one"
+"""A column beside :data:`RUN_COLUMNS`: True for the runs that went through
+:func:`run_single` (counted per chunk, then dropped: it is not written)."""
+
+
 def empty_columns(runs: int) -> dict[str, NDArray[np.generic]]:
-    """Every column of :data:`RUN_COLUMNS` for ``runs`` runs, to be filled."""
-    out: dict[str, NDArray[np.generic]] = {}
+    """Every column of :data:`RUN_COLUMNS` for ``runs`` runs, to be filled (and
+    :data:`ONE_BY_ONE`, all False)."""
+    out: dict[str, NDArray[np.generic]] = {ONE_BY_ONE: np.zeros(runs, dtype=bool)}
     for name, kind in RUN_COLUMNS:
         out[name] = np.empty(runs, dtype=object) if kind is str else np.zeros(runs, dtype=kind)
     return out
@@ -70,3 +77,4 @@ def run_single(
     metrics = run_case(CaseTask(offset, "sweep", case, case_config(config, case))).metrics
     for name, _ in METRIC_COLUMNS:
         columns[name][offset] = getattr(metrics, name)
+    columns[ONE_BY_ONE][offset] = True

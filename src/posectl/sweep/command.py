@@ -15,7 +15,7 @@ import shlex
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
@@ -23,6 +23,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemaini
 from .. import console
 from ..console import ProgressLine
 from ..errors import ConfigError, sigterm_as_interrupt
+
+if TYPE_CHECKING:
+    from .plan import SweepPlan
+    from .sink import ResultSink
 
 __all__ = ["sweep_command"]
 
@@ -213,7 +217,8 @@ def _sweep(
         if not quiet:
             console.out.print(
                 f"posectl sweep: {sink.done} of {plan.runs} runs ({len(plan.points)} points x "
-                f"{len(chosen.cases)} cases, {plan.engine} engine) in {ran.wall_time_s:.1f} s "
+                f"{len(chosen.cases)} cases, {plan.engine} engine{_one_by_one(plan, sink)}) in "
+                f"{ran.wall_time_s:.1f} s "
                 f"on {ran.where}: {sink.done / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
                 f"{sum(a.reached for a in aggregates)} reached; results in {out} "
                 f"({', '.join(p.relative_to(out).as_posix() for p in written[:12])}"
@@ -229,6 +234,14 @@ def _sweep(
         )
         return 130
     return 0 if all(a.reached == a.runs for a in aggregates) else 1
+
+
+def _one_by_one(plan: SweepPlan, sink: ResultSink) -> str:
+    """ ", N of them one by one" where an engine sent runs it cannot take through
+    ``posectl run``'s path (all of them on the runs engine: nothing to say)."""
+    if plan.engine == "runs" or not sink.one_by_one:
+        return ""
+    return f", {sink.one_by_one} of them one by one"
 
 
 class _Progress(ProgressLine):

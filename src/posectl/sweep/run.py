@@ -345,6 +345,7 @@ def write_outputs(
         "wall_time_s": ran.wall_time_s,
         "runs_per_s": sink.done / ran.wall_time_s if ran.wall_time_s > 0 else None,
         "robot_steps": sink.robot_steps,
+        "runs_one_by_one": sink.one_by_one,
         "chunk_compute_s": sink.compute_s,
         "gain_check": sorted({w for c in checks for w in c}),
         "measured_against_predicted": measured_against_predicted(aggregates, regimes),

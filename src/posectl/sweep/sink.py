@@ -168,6 +168,7 @@ class ResultSink:
         self.aggregates: list[PointAggregate] = []
         self.done = 0
         self.robot_steps = 0
+        self.one_by_one = 0  # runs that went one by one (posectl run's path)
         self.compute_s = 0.0
         self.workers: set[str] = set()
         self._next = 0  # the first run not yet written
@@ -189,6 +190,7 @@ class ResultSink:
         """Take one chunk's result; write it, and any that wait for it, in order."""
         self.done += result.stop - result.start
         self.robot_steps += result.robot_steps
+        self.one_by_one += result.one_by_one
         self.compute_s += result.elapsed_s
         self.workers.add(result.worker)
         self._early[result.start] = result
