@@ -310,7 +310,9 @@ def test_the_user_stopping_the_simulation_ends_the_run_safely() -> None:
         result = run(_config(server))
         assert result.reason == "simulation-stopped"
         assert "stopped in CoppeliaSim" in result.detail
-        assert result.steps == 15
+        # seen within the 15th control step's reads or at the 16th step's request,
+        # depending on the _*wait*_ the queue window repeated (timing)
+        assert result.steps in (14, 15) and server.stepped_steps == 15
         _check_left_as_found(server)  # including the stepping level the stop button kept
 
 

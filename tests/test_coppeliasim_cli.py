@@ -167,7 +167,10 @@ def test_the_user_stopping_the_simulation_ends_with_status_1_and_results(
         assert server.motor_targets() == (0.0, 0.0)
     assert status == 1
     summary = _summary(out)
-    assert summary["reason"] == "simulation-stopped" and summary["steps"] == 25
+    # The stop lands after the 25th simulation step; the client sees it two requests
+    # later, which is within that control step's reads or at the next step, depending
+    # on how many _*wait*_ the 2 ms queue window repeated (timing, as with CoppeliaSim).
+    assert summary["reason"] == "simulation-stopped" and summary["steps"] in (24, 25)
 
 
 def _first_row(out: Path) -> list[float]:
