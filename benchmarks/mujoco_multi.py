@@ -47,7 +47,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
 
@@ -397,25 +397,39 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
 
     class Combined(MujocoBatchBackend):
-        """n robots in one model (``variant``), reset as single runs, the retired ones
-        stopped (their wheels at zero) but still stepped: one mj_step moves them all."""
+        """n robots in one model (``variant``), reset as single runs. An ended robot's
+        wheels are set to zero and its pose kept where its run ended; it is still
+        stepped (one mj_step moves every robot of the model) unless ``compact``: when at
+        most 3/4 of the model's robots still run, they move (positions, velocities, warm
+        start, controls) into a model of just that many robots, compiled for it. The
+        Jacobian is sparse at every size (``auto`` would turn dense below 6 robots and
+        change the last bits)."""
 
-        def __init__(self, n: int, variant: Variant) -> None:
+        def __init__(self, n: int, variant: Variant, compact: bool = False) -> None:
+            if variant.jacobian == "auto":  # auto would turn dense below 6 robots
+                variant = replace(variant, jacobian="sparse")
             self.single = first = from_config(base)
             self.robot, self.dt, self.substeps = first.robot, first.dt, first.substeps
             self.threads = max(1, variant.threads)
             self._count, self._steps, self._ids = n, 0, None
-            self._model = variant.model(n)
-            self._data = variant.data(self._model)
-            self._ctrl = self._data.ctrl.reshape(n, NU)
-            self._chassis = self._data.qpos.reshape(n, NQ)[:, :7]
-            self._batch = self._data  # MujocoBatchBackend.step checks it
+            self._variant, self._compact = variant, compact
+            self._slots = np.arange(n)  # the robot in each slot of the current model
+            self._live = np.ones(n, dtype=bool)  # per slot: its robot still runs
+            self._use(variant.model(n))
             self._poses = np.zeros((n, 3))
+            self.stepped = 0  # robot-steps simulated, ended robots included
+
+        def _use(self, model: mujoco.MjModel) -> None:
+            k = model.nu // NU
+            self._model, self._data = model, self._variant.data(model)
+            self._slot_ctrl = self._data.ctrl.reshape(k, NU)
+            self._chassis = self._data.qpos.reshape(k, NQ)[:, :7]
+            self._batch = self._data  # not None: open
 
         def reset(self, starts: FloatArray | None) -> FloatArray:
             from posectl.geometry import Pose
 
-            assert starts is not None
+            assert starts is not None and len(self._slots) == self.n
             model, data, single = self._model, self._data, self.single
             for k, row in enumerate(starts):
                 single.reset_pose(Pose.from_row(row))
@@ -429,23 +443,42 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
             self._measure()
             return self.localize()
 
+        def _measure(self) -> None:
+            q = self._chassis
+            sine, cosine = yaw_sine_cosine(q[:, 3], q[:, 4], q[:, 5], q[:, 6])
+            yaw = list(map(math.atan2, sine.tolist(), cosine.tolist()))
+            now = np.column_stack([q[:, 0], q[:, 1], yaw])
+            poses = self._poses.copy()
+            poses[self._slots[self._live]] = now[self._live]
+            self._poses = poses
+
+        def command(self, wheels: FloatArray) -> None:
+            self._slot_ctrl[:] = wheels[self._slots]
+
+        def retire(self, ended: NDArray[np.bool_]) -> None:
+            self._live = ~np.asarray(ended, dtype=bool)[self._slots]
+            keep = np.flatnonzero(self._live)
+            if self._compact and 0 < len(keep) <= 0.75 * len(self._slots):
+                old = self._data
+                self._use(self._variant.model(len(keep)))
+                new = self._data
+                for name, width in (("qpos", NQ), ("qvel", NV), ("qacc_warmstart", NV),
+                                    ("ctrl", NU)):  # fmt: skip
+                    getattr(new, name)[:] = getattr(old, name).reshape(-1, width)[keep].ravel()
+                new.time = old.time
+                mujoco.mj_forward(self._model, new)
+                self._slots, self._live = self._slots[keep], self._live[keep]
+
         def step(self) -> None:
-            if self._ids is not None:
-                ended = np.ones(self.n, dtype=bool)
-                ended[self._ids] = False
-                self._ctrl[ended] = 0.0
-            before = self._poses
+            self._slot_ctrl[~self._live] = 0.0
             mujoco.mj_step(self._model, self._data, nstep=self.substeps)
             self._steps += 1
+            self.stepped += len(self._slots)
             self._measure()
-            if self._ids is not None:  # an ended robot's pose stays where its run ended
-                keep = np.ones(self.n, dtype=bool)
-                keep[self._ids] = False
-                self._poses[keep] = before[keep]
 
         def close(self) -> None:
             self._batch = None
-            self._ctrl = np.zeros((self.n, 2))
+            self._slot_ctrl = np.zeros((len(self._slots), 2))
             self.single.close()
 
     def drive(backend: MujocoBatchBackend, configs: list[Config]) -> tuple[int, FloatArray]:
@@ -474,6 +507,7 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
         }
         for variant in (Variant(), Variant(pairs=True), Variant(islands=False, pairs=True)):
             makers[f"one model, {variant}"] = partial(Combined, m, variant)
+            makers[f"one model, {variant}, compacted"] = partial(Combined, m, variant, True)
         finals: dict[str, FloatArray] = {}
         for name, make in makers.items():
             best = simulated = 0.0
@@ -484,7 +518,7 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
                 cpu = time.process_time() - cpu
                 best = max(best, steps / cpu)
                 # robot-steps stepped, the ended robots' included (one model steps all)
-                simulated = max(simulated, m * backend._steps / cpu)
+                simulated = max(simulated, getattr(backend, "stepped", 0) / cpu)
             gap = np.abs(finals[name] - finals["mujoco.batch (today)"])
             same = int(np.all(finals[name] == finals["mujoco.batch (today)"], axis=1).sum())
             ended = "" if name.startswith("mujoco.batch") else (
@@ -499,6 +533,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer steps, sizes and copies")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--sections", default="123", help="which of 1 (cost), 2 (equality), "
+                        "3 (closed loop) to run, e.g. 13")  # fmt: skip
     args = parser.parse_args()
     print(f"MuJoCo {mujoco.__version__}, {len(os.sched_getaffinity(0))} CPUs, "
           f"load average {os.getloadavg()[0]:.1f}")  # fmt: skip
@@ -510,9 +546,14 @@ def main() -> None:
           f"{sum(len(r.wheels) for r in refs)} control steps")  # fmt: skip
     repeats = 1 if args.quick else args.repeats
     sizes = (1, 8, 32) if args.quick else (1, 8, 32, 128)
-    loop = cost(refs, sizes, 100 if args.quick else 400, repeats)
-    closed_loop(loop, 32 if args.quick else 128, repeats)
-    equality(refs, 3 if args.quick else 9)
+    if "1" in args.sections:
+        loop = cost(refs, sizes, 100 if args.quick else 400, repeats)
+    else:
+        loop = posectl_loop(refs, repeats)
+    if "3" in args.sections:
+        closed_loop(loop, 32 if args.quick else 128, repeats)
+    if "2" in args.sections:
+        equality(refs, 3 if args.quick else 9)
 
 
 if __name__ == "__main__":
