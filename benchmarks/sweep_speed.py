@@ -293,7 +293,10 @@ def dask_against_local(base: Config, suite_name: str, grid: list[str]) -> None:
     except ImportError:
         print("dask: not installed (pip install 'posectl[dask]')")
         return
+    from posectl.sweep.chunks import run_chunk
+
     plan = plan_sweep(base, resolve_suite(suite_name), grid=grid)
+    run_chunk(next(plan.chunks()))  # its loop compiled and cached on disk: neither side pays
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
         run_sweep(plan, Path(folder) / "local", jobs=2, plots=False)
