@@ -147,6 +147,7 @@ def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, referenc
             1.0,
             r.wheel_radius,
             r.half_track,
+            config.kinematic.wheel_accel_limit,
         ],
         (n, 1),
     )

@@ -77,8 +77,8 @@ def test_the_final_poses_equal_single_runs(law: str) -> None:
     starts, goals = poses_of(cases)
     r, half = config.robot.wheel_radius, config.robot.half_track
     settings = np.tile([config.kinematic.dt, 20.0, config.run.diverge_factor,
-                        config.run.stall_time, DIVERGE_MARGIN_M, r, half],
-                       (len(cases), 1))  # fmt: skip
+                        config.run.stall_time, DIVERGE_MARGIN_M, r, half,
+                        config.kinematic.wheel_accel_limit], (len(cases), 1))  # fmt: skip
     out = run_robots(law_form.form, starts, goals, params, settings, constants)
     for i, case in enumerate(cases):
         single = run(case_config(config, case))
@@ -106,8 +106,37 @@ def test_a_law_sweep_on_the_command_line_runs_in_the_engine(
     assert len({row["compute_time_us"] for row in rows}) == 1
 
 
-def test_a_plant_with_an_acceleration_limit_goes_one_by_one() -> None:
-    limited = load_config(overrides={"run": {"backend": "kinematic"}, "control": {"law": "rtr"},
-                                     "kinematic": {"wheel_accel_limit": 20.0}})  # fmt: skip
-    assert not vector_ready(limited)
-    assert vector_ready(limited.updated({"kinematic": {"wheel_accel_limit": 0.0}}))
+@pytest.mark.parametrize(
+    ("law", "grid"),
+    [("lecture", ["k1=0.3:0.9:2"]), ("rtr", ["k_heading=2:40:2"]),
+     ("fastest", ["phi_norm=0.2:10:2"])],
+)  # fmt: skip
+def test_a_plant_with_an_acceleration_limit_runs_in_the_engine_as_single_runs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, law: str, grid: list[str]
+) -> None:
+    """The kinematic plant's wheel acceleration limit (robot.wheel_response, the
+    backend's step) is simulated in the loop: no run goes one by one, each equals its
+    single run, and the limit shows (the runs take longer than without it)."""
+    limited = _base(law).updated({"kinematic": {"wheel_accel_limit": 5.0}})
+    assert vector_ready(limited)
+    assert not vector_ready(limited.updated({"kinematic": {"noise_xy": 0.001}}))
+    results = {}
+    for engine in ("runs", "vector"):
+        if engine == "vector":
+
+            def one_by_one(*args: object) -> None:
+                raise AssertionError(f"a {law} run went one by one")
+
+            monkeypatch.setattr("posectl.sweep.columns.run_single", one_by_one)
+        plan = plan_sweep(limited, resolve_suite("random:8:2"), grid=grid, engine=engine,
+                          jobs=1)  # fmt: skip
+        run_sweep(plan, tmp_path / engine, jobs=1, plots=False)
+        results[engine] = rows_of(tmp_path / engine / "runs.csv")
+    single, vector = results["runs"], results["vector"]
+    for a, b in zip(single, vector, strict=True):
+        assert (a["reason"], a["steps"]) == (b["reason"], b["steps"]), (a["case"], a["point"])
+    assert_same_runs(single, vector)
+    free = plan_sweep(_base(law), resolve_suite("random:8:2"), grid=grid, engine="vector", jobs=1)
+    run_sweep(free, tmp_path / "free", jobs=1, plots=False)
+    steps_free = sum(int(row["steps"]) for row in rows_of(tmp_path / "free" / "runs.csv"))
+    assert sum(int(row["steps"]) for row in vector) > steps_free

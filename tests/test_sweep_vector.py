@@ -22,7 +22,7 @@ def _numpy_loop(starts, goals, params, settings):  # type: ignore[no-untyped-def
     n = len(starts)
     x, y, yaw = (starts[:, k].copy() for k in range(3))
     gx, gy, gyaw = goals.T
-    dt, time_limit, factor, stall, margin, radius, half = settings.T
+    dt, time_limit, factor, stall, margin, radius, half, _ = settings.T  # no accel limit
     count = np.zeros(n)
     metrics = metrics_start(np.zeros(n))
     start_distance = np.hypot(gx - x, gy - y)
@@ -73,7 +73,7 @@ def test_the_compiled_loop_runs_the_kernels_as_numpy_does(
     starts[0] = goals[0]  # already there
     params = np.column_stack([rng.uniform(0.2, 2.0, n), np.full(n, 0.02), np.full(n, R),
                               np.full(n, L), rng.uniform(2.0, 10.0, n)])  # fmt: skip
-    settings = np.tile([0.05, 40.0, 3.0, 15.0, 1.0, R, L], (n, 1))
+    settings = np.tile([0.05, 40.0, 3.0, 15.0, 1.0, R, L, 0.0], (n, 1))
     settings[: n // 3, 1] = 2.0  # some time out
     compiled = run_robots(TOY, starts, goals, params, settings)
     expected = _numpy_loop(starts, goals, params, settings)

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .geometry import wrap_angles
-from .kernels import jitable, select
+from .kernels import jitable, maximum, minimum, select
 
 __all__ = ["P3DX", "DiffDriveRobot", "arc_step"]
 
@@ -45,6 +45,13 @@ def arc_step(x: Any, y: Any, yaw: Any, v: Any, omega: Any, dt: Any) -> tuple[Any
         y + chord * np.sin(mid_yaw),
         wrap_angles(yaw + 2.0 * half_turn),
     )
+
+
+@jitable
+def wheel_response(target: Any, previous: Any, max_change: Any) -> Any:
+    """The wheel speed (rad/s) one step after ``previous`` under an acceleration limit:
+    ``target`` approached by at most ``max_change`` (rad/s, the limit times dt; >= 0)."""
+    return previous + minimum(maximum(target - previous, -max_change), max_change)
 
 
 @dataclass(frozen=True, slots=True)

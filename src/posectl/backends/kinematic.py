@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..geometry import Pose, wrap_angles
-from ..robot import DiffDriveRobot, arc_step
+from ..robot import DiffDriveRobot, arc_step, wheel_response
 from .base import Backend, as_poses
 
 if TYPE_CHECKING:
@@ -124,9 +124,7 @@ class KinematicBackend(Backend):
 
     def step(self) -> None:
         if self._accel_limit > 0.0:
-            max_change = self._accel_limit * self.dt
-            change = np.minimum(np.maximum(self._target - self._wheels, -max_change), max_change)
-            self._wheels = self._wheels + change
+            self._wheels = wheel_response(self._target, self._wheels, self._accel_limit * self.dt)
         else:
             self._wheels = self._target
         v, omega = self.robot.forward(self._wheels[:, 0], self._wheels[:, 1])

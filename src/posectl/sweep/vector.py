@@ -49,7 +49,7 @@ REASONS = ("", "reached", "timeout", "diverged")
 """End reasons by the loop's code (0: still running, never returned)."""
 
 SETTINGS = ("dt_s", "time_limit_s", "diverge_factor", "stall_time_s", "diverge_margin_m",
-            "wheel_radius_m", "half_track_m")  # fmt: skip
+            "wheel_radius_m", "half_track_m", "wheel_accel_limit_rad_s2")  # fmt: skip
 """The per-robot settings of the loop itself, in order."""
 
 
@@ -66,7 +66,7 @@ from numba import njit
 from posectl.control.checks import progress_update
 from posectl.geometry import distance_m
 from posectl.kernels import register_with_numba
-from posectl.robot import arc_step
+from posectl.robot import arc_step, wheel_response
 from posectl.sweep.streaming import metrics_result, metrics_row, metrics_start
 from {module} import {name} as KERNEL
 
@@ -89,6 +89,7 @@ _LANE_INIT = """    active_L = False
     x_L = y_L = yaw_L = gx_L = gy_L = gyaw_L = 0.0
     dt_L = limit_time_L = factor_L = stall_L = margin_L = radius_L = half_L = 0.0
     limit_L = best_L = since_L = 0.0
+    accel_L = w_r_L = w_l_L = 0.0
     steps_L = 0
     metrics_L = metrics_start(0.0)
 {params_init}
@@ -106,6 +107,8 @@ _LANE_STEP = """        if not active_L and following < n:
             checking = factor_L > 0.0
             stall_L = stall_L - 1e-9 if checking and stall_L > 0.0 else np.inf
             margin_L, radius_L, half_L = settings[i_L, 4], settings[i_L, 5], settings[i_L, 6]
+            accel_L = settings[i_L, 7]  # the plant's wheels start at rest
+            w_r_L = w_l_L = 0.0
 {params_load}
 {state_load}
             metrics_L = metrics_start(0.0)
@@ -147,10 +150,16 @@ _LANE_STEP = """        if not active_L and following < n:
             else:
                 metrics_L = metrics_row(metrics_L, t, x_L, y_L, yaw_L, phi_r, phi_l,
                                         MODE_CODES[mode], radius_L, half_L)
-                # the kinematic backend's step: the wheels' twist (DiffDriveRobot.forward)
-                # held for dt, the exact arc
-                x_L, y_L, yaw_L = arc_step(x_L, y_L, yaw_L, radius_L * (phi_r + phi_l) / 2.0,
-                                           radius_L * (phi_r - phi_l) / (2.0 * half_L), dt_L)
+                # the kinematic backend's step: the wheels follow the command at once, or
+                # under the acceleration limit (wheel_response); their twist
+                # (DiffDriveRobot.forward) held for dt, the exact arc
+                if accel_L > 0.0:
+                    w_r_L = wheel_response(phi_r, w_r_L, accel_L * dt_L)
+                    w_l_L = wheel_response(phi_l, w_l_L, accel_L * dt_L)
+                else:
+                    w_r_L, w_l_L = phi_r, phi_l
+                x_L, y_L, yaw_L = arc_step(x_L, y_L, yaw_L, radius_L * (w_r_L + w_l_L) / 2.0,
+                                           radius_L * (w_r_L - w_l_L) / (2.0 * half_L), dt_L)
                 steps_L += 1
 """
 
@@ -297,6 +306,7 @@ def columns_of(names: Sequence[str], table: NDArray[np.float64]) -> dict[str, ND
 LOOP_ARRAYS = (
     ("run", "time_limit"), ("run", "diverge_factor"), ("run", "stall_time"),
     ("kinematic", "dt"), ("robot", "wheel_radius"), ("robot", "half_track"),
+    ("kinematic", "wheel_accel_limit"),
 )  # fmt: skip
 """Settings the engine's loop takes per robot (beside the controller's)."""
 
@@ -313,9 +323,9 @@ def lecture_law(config: Config) -> bool:
 def vector_ready(config: Config) -> bool:
     """True when the engine can run ``config``: a law with a form
     (:data:`~posectl.sweep.law_forms.LAW_FORMS`: lecture, polar, graceful, rtr, fastest)
-    on the kinematic backend without noise or wheel acceleration limit (the loop
-    simulates wheels that follow at once; other runs go one by one through ``posectl
-    run``)."""
+    on the kinematic backend without localization noise (the loop simulates the
+    kinematic plant, its wheel acceleration limit included; runs with noise go one by
+    one through ``posectl run``)."""
     from .law_forms import LAW_FORMS, law_name
 
     k = config.kinematic
@@ -324,7 +334,6 @@ def vector_ready(config: Config) -> bool:
         and config.run.backend == "kinematic"
         and k.noise_xy == 0.0
         and k.noise_yaw == 0.0
-        and k.wheel_accel_limit == 0.0
     )
 
 
@@ -388,6 +397,7 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
             batch.values("kinematic", "dt"), batch.values("run", "time_limit"),
             batch.values("run", "diverge_factor"), batch.values("run", "stall_time"),
             np.full(n, DIVERGE_MARGIN_M), radius, half,
+            batch.values("kinematic", "wheel_accel_limit"),
         ])  # fmt: skip
         starts, goals = poses_of(batch.cases)
         began = time.perf_counter()
