@@ -95,7 +95,7 @@ def run_command(
     from .guards import check_step_budget, distance_warnings, unused_option_warnings
     from .jobs import run_to_folder
     from .options import CONFIG_OPTIONS
-    from .record.files import default_run_dir, note_missing
+    from .record.files import note_missing
     from .record.outdir import OutputFolder
 
     watch = Watch(animate, show, quiet)
@@ -129,9 +129,7 @@ def run_command(
             watch.update(step)
 
         # The folder is claimed (checked, locked) before any work: nothing runs for nothing.
-        with OutputFolder.claim(
-            default_run_dir() if out_dir is None else out_dir, kind="run", overwrite=overwrite
-        ) as folder:
+        with OutputFolder.claim(out_dir, kind="run", overwrite=overwrite) as folder:
             job = run_to_folder(
                 config, folder, strict=strict, notes=notes, before=before, on_step=on_step
             )

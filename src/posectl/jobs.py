@@ -42,7 +42,7 @@ from .errors import (
 )
 from .guards import resolution_warnings
 from .loop import BatchResult, RunResult, StepCallback, drive, drive_batch
-from .record.files import PLOT, TRACE, default_run_dir, note_missing, write_run
+from .record.files import PLOT, TRACE, note_missing, write_run
 from .record.outdir import OutputFolder
 from .record.summary import RunSummary, summarize
 from .robot import DiffDriveRobot
@@ -334,9 +334,7 @@ def run_to_folder(
     summary's ``missing_files``; :attr:`FolderRun.exit_status` is then 2.
     """
     if not isinstance(out, OutputFolder):
-        with OutputFolder.claim(
-            default_run_dir() if out is None else out, kind="run", overwrite=overwrite
-        ) as folder:
+        with OutputFolder.claim(out, kind="run", overwrite=overwrite) as folder:
             return run_to_folder(config, folder, strict=strict, notes=notes, before=before,
                                  on_step=on_step, plot=plot)  # fmt: skip
     folder = out

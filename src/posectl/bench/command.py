@@ -125,7 +125,6 @@ def _bench(
     from ..backends import control_period
     from ..guards import check_step_budget
     from ..jobs import config_warnings
-    from ..record.files import default_run_dir
     from ..record.outdir import OutputFolder
     from . import aggregate_bench, parse_settings, resolve_suite, run_bench
     from .execute import capped_jobs
@@ -149,10 +148,7 @@ def _bench(
     if capped and not quiet:
         console.note(capped)
     # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
-    default = default_run_dir(Path("runs") / "bench")
-    with OutputFolder.claim(
-        default if out_dir is None else out_dir, kind="bench", overwrite=overwrite
-    ) as folder:
+    with OutputFolder.claim(out_dir, kind="bench", overwrite=overwrite) as folder:
         out = folder.folder
         total = len(settings) * len(chosen.cases)
         if traces:

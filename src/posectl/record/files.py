@@ -9,11 +9,10 @@ lists in ``missing_files`` what could not be written, and why.
 from __future__ import annotations
 
 import json
-from datetime import datetime
 from pathlib import Path
 
 from ..errors import ConfigError
-from .outdir import ResultFiles, result_files
+from .outdir import ResultFiles, default_run_dir, result_files
 from .readback import check_trace_csv, read_summary
 from .summary import RunSummary
 from .trace import Trace
@@ -32,17 +31,6 @@ __all__ = [
 ]
 
 SUMMARY, TRACE, PLOT = "summary.json", "trace.csv", "plot.png"
-
-
-def default_run_dir(root: Path = Path("runs")) -> Path:
-    """A new timestamped folder name under ``root`` (not created)."""
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    candidate = root / stamp
-    index = 1
-    while candidate.exists():
-        index += 1
-        candidate = root / f"{stamp}-{index}"
-    return candidate
 
 
 def prepare_out_dir(path: Path) -> Path:

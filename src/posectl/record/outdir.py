@@ -232,6 +232,17 @@ def result_files(out: ResultFiles | Path) -> ResultFiles:
     return out if isinstance(out, ResultFiles) else ResultFiles(Path(out))
 
 
+def default_run_dir(root: Path = Path("runs")) -> Path:
+    """A new timestamped folder name under ``root`` (not created)."""
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    candidate = root / stamp
+    index = 1
+    while candidate.exists():
+        index += 1
+        candidate = root / f"{stamp}-{index}"
+    return candidate
+
+
 class OutputFolder(ResultFiles):
     """A results folder this command holds: locked, with a manifest of what it wrote.
 
@@ -257,9 +268,16 @@ class OutputFolder(ResultFiles):
 
     @classmethod
     def claim(
-        cls, path: str | Path, *, kind: str, overwrite: bool = False, flag: str = "--out"
+        cls,
+        path: str | Path | None,
+        *,
+        kind: str,
+        overwrite: bool = False,
+        flag: str = "--out",
     ) -> OutputFolder:
-        """Claim ``path`` for a new result of ``kind`` (``run``, ``bench``, ...).
+        """Claim ``path`` for a new result of ``kind`` (``run``, ``bench``, ...); None
+        claims a new timestamped folder, under ``runs/`` for a run and ``runs/KIND/``
+        for the others.
 
         Raises
         ------
@@ -268,6 +286,8 @@ class OutputFolder(ResultFiles):
             use by another posectl command, holds an earlier result (without
             ``overwrite``), or holds files posectl did not write.
         """
+        if path is None:
+            path = default_run_dir(Path("runs") if kind == "run" else Path("runs") / kind)
         folder, created = _folder_of(path, flag)
         try:
             lock = _lock(folder, flag)

@@ -145,7 +145,6 @@ def _sweep(
     from ..bench.execute import capped_jobs
     from ..bench.suites import resolve_suite
     from ..config import load_config
-    from ..record.files import default_run_dir
     from ..record.outdir import OutputFolder
     from . import plan_sweep, write_outputs
     from .execute import execute_sweep
@@ -179,10 +178,7 @@ def _sweep(
     if capped and not quiet:
         console.note(capped)
     # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
-    default = default_run_dir(Path("runs") / "sweep")
-    with OutputFolder.claim(
-        default if out_dir is None else out_dir, kind="sweep", overwrite=overwrite
-    ) as folder:
+    with OutputFolder.claim(out_dir, kind="sweep", overwrite=overwrite) as folder:
         client = None
         if scheduler is not None:  # a cluster that does not answer is found before any run
             from ..distributed import connect
