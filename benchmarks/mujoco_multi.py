@@ -56,7 +56,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from posectl import load_config
-from posectl.backends.mujoco.backend import MujocoBackend, model_xml, yaw_sine_cosine
+from posectl.backends.mujoco.backend import (
+    MujocoBackend,
+    model_xml,
+    shift_free_joint,
+    yaw_sine_cosine,
+)
 from posectl.bench import resolve_suite
 from posectl.cases import Case
 from posectl.config import Config
@@ -208,13 +213,8 @@ def settle_rows(model: mujoco.MjModel, data: mujoco.MjData, refs: list[Reference
     settled = poses_of(data.qpos, len(refs))
     for k, ref in enumerate(refs):
         x, y, yaw = ref.case.start_pose.as_row()[0]
-        qpos = data.qpos[k * NQ : k * NQ + 7]
-        qpos[0] += x - settled[k, 0]
-        qpos[1] += y - settled[k, 1]
-        turn, turned = np.zeros(4), np.zeros(4)
-        mujoco.mju_axisAngle2Quat(turn, np.array([0.0, 0.0, 1.0]), yaw - settled[k, 2])
-        mujoco.mju_mulQuat(turned, turn, qpos[3:7].copy())
-        qpos[3:7] = turned
+        shift_free_joint(data.qpos[k * NQ : k * NQ + 7], x - settled[k, 0],
+                         y - settled[k, 1], yaw - settled[k, 2])  # fmt: skip
     data.qvel[:] = 0.0
     data.ctrl[:] = 0.0
     data.time = 0.0

@@ -34,6 +34,7 @@ __all__ = [
     "control_substeps",
     "load_model",
     "model_xml",
+    "shift_free_joint",
 ]
 
 MODEL_FILE = "p3dx.xml"
@@ -133,6 +134,19 @@ def yaw_sine_cosine(w: Any, x: Any, y: Any, z: Any) -> tuple[Any, Any]:
     return 2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z)
 
 
+def shift_free_joint(qpos: NDArray[np.float64], dx: float, dy: float, dyaw: float) -> None:
+    """Move a free joint's 7 coordinates (x, y, z, quaternion; a view, changed in place)
+    by (dx, dy) metres and turn it by ``dyaw`` radians about the world's z axis,
+    keeping its height and tilt: how a settled robot is put back at its start."""
+    qpos[0] += dx
+    qpos[1] += dy
+    turn = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(turn, np.array([0.0, 0.0, 1.0]), dyaw)
+    turned = np.zeros(4)
+    mujoco.mju_mulQuat(turned, turn, qpos[3:7].copy())
+    qpos[3:7] = turned
+
+
 def _attitude(quat: Sequence[float]) -> tuple[float, float, float]:
     """Yaw, pitch and roll (rad, Z-Y-X Euler angles) of a unit quaternion (w, x, y, z).
 
@@ -228,14 +242,9 @@ class MujocoBackend(SingleRobotBackend):
         # Settling moves the robot a fraction of a millimetre; put it back so the run
         # starts exactly at ``start``, keeping the height and tilt it settled to.
         settled = self.ground_truth_pose()
-        qpos = data.qpos[self._free_qpos : self._free_qpos + 7]
-        qpos[0] += where.x - settled.x
-        qpos[1] += where.y - settled.y
-        turn = np.zeros(4)
-        mujoco.mju_axisAngle2Quat(turn, np.array([0.0, 0.0, 1.0]), where.yaw - settled.yaw)
-        turned = np.zeros(4)
-        mujoco.mju_mulQuat(turned, turn, qpos[3:7].copy())
-        qpos[3:7] = turned
+        shift_free_joint(data.qpos[self._free_qpos : self._free_qpos + 7],
+                         where.x - settled.x, where.y - settled.y,
+                         where.yaw - settled.yaw)  # fmt: skip
         data.qvel[:] = 0.0
         data.ctrl[:] = 0.0
         data.time = 0.0
