@@ -40,17 +40,20 @@ class SweepRun:
         Processes (or cluster threads) used.
     wall_time_s : float
         Wall-clock time of the runs, s.
-    interrupted : bool
-        Ctrl-C or SIGTERM ended it before every chunk finished.
     stopped_by : str
-        ``interrupted`` (Ctrl-C) or ``terminated (SIGTERM)`` when it was; else empty.
+        ``interrupted`` (Ctrl-C) or ``terminated (SIGTERM)`` when that ended it before
+        every chunk finished; else empty.
     """
 
     where: str
     workers: int
     wall_time_s: float
-    interrupted: bool
     stopped_by: str = ""
+
+    @property
+    def interrupted(self) -> bool:
+        """Ctrl-C or SIGTERM ended it before every chunk finished."""
+        return bool(self.stopped_by)
 
 
 def _ignore_interrupt() -> None:
@@ -108,7 +111,7 @@ def execute_sweep(
         if on_chunk is not None:
             on_chunk(result)
 
-    interrupted, stopped_by = False, ""
+    stopped_by = ""
     if scheduler is not None:
         from ..distributed import connect, run_on_cluster, workers_of
 
@@ -120,7 +123,7 @@ def execute_sweep(
                 client, run_chunk, plan.chunks(), lambda _, r: take(r), window=2 * workers
             )
         except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (errors.Terminated)
-            interrupted, stopped_by = True, str(stop) or "interrupted"
+            stopped_by = str(stop) or "interrupted"
         finally:
             client.close()
     else:
@@ -134,8 +137,8 @@ def execute_sweep(
                 where = f"{workers} local processes"
                 _run_local(plan, workers, take)
         except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (errors.Terminated)
-            interrupted, stopped_by = True, str(stop) or "interrupted"
-    return SweepRun(where, workers, time.perf_counter() - began, interrupted, stopped_by)
+            stopped_by = str(stop) or "interrupted"
+    return SweepRun(where, workers, time.perf_counter() - began, stopped_by)
 
 
 def _run_local(plan: SweepPlan, workers: int, take: ChunkCallback) -> None:
