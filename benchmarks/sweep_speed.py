@@ -129,57 +129,27 @@ def python_reference(config: Config, cases: tuple[Case, ...], repeats: int) -> f
 
 def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, reference: float) -> None:
     """Robot-steps per second of the vectorized engine on this core, both formulations."""
-    from posectl.sweep.groups import poses_of
-    from posectl.sweep.lecture_form import LECTURE_FORM
-    from posectl.sweep.vector import run_robots
+    from posectl.sweep.groups import Batch, poses_of
+    from posectl.sweep.law_forms import LAW_FORMS
+    from posectl.sweep.vector import loop_settings, run_robots
 
-    c, r = config.control, config.robot
-    starts, goals = poses_of(cases)
     copies = max(1, 10_000 // len(cases))
-    starts, goals = np.tile(starts, (copies, 1)), np.tile(goals, (copies, 1))
-    n = len(starts)
-    settings = np.tile(
-        [
-            config.kinematic.dt,
-            config.run.time_limit,
-            config.run.diverge_factor,
-            config.run.stall_time,
-            1.0,
-            r.wheel_radius,
-            r.half_track,
-            config.kinematic.wheel_accel_limit,
-        ],
-        (n, 1),
-    )
+    robots = list(cases) * copies
+    starts, goals = poses_of(robots)
+    n = len(robots)
+    lecture = LAW_FORMS["lecture"]
     for formulation in ("pinv", "ik"):
-        params = np.tile(
-            [
-                c.k1,
-                c.k2,
-                c.k3,
-                c.e_tol,
-                c.hysteresis,
-                math.radians(c.yaw_tol),
-                c.phi_norm,
-                r.wheel_radius,
-                r.half_track,
-                0.0,
-                0.0,
-                0.0,
-            ],
-            (n, 1),
-        )
-        flags = {
-            "pinv": float(formulation == "pinv"),
-            "heading": 0.0,
-            "latched": float(c.tolerance == "latched"),
-        }
-        run_robots(LECTURE_FORM, starts[:4], goals[:4], params[:4], settings[:4], flags)
+        # the engine's own columns for these runs (as posectl sweep builds them)
+        batch = Batch(np.arange(n), [config.updated({"control": {"formulation": formulation}})] * n,
+                      robots)  # fmt: skip
+        params, flags = lecture.columns(batch)
+        settings = loop_settings(batch)
+        run_robots(lecture.form, starts[:4], goals[:4], params[:4], settings[:4], flags)
         best = math.inf
         steps = 0.0
         for _ in range(repeats):
             start = time.process_time()
-            out = run_robots(LECTURE_FORM, starts, goals, params, settings, flags)
+            out = run_robots(lecture.form, starts, goals, params, settings, flags)
             best = min(best, time.process_time() - start)
             steps = float(out[:, 0].sum())
         rate = steps / best

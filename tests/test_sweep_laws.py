@@ -24,7 +24,7 @@ from posectl.jobs import run
 from posectl.sweep import plan_sweep, run_sweep
 from posectl.sweep.groups import Batch, poses_of
 from posectl.sweep.law_forms import LAW_FORMS
-from posectl.sweep.vector import DIVERGE_MARGIN_M, OUTPUTS, REASONS, run_robots, vector_ready
+from posectl.sweep.vector import OUTPUTS, REASONS, loop_settings, run_robots, vector_ready
 
 GRIDS = {  # one value of the last axis fails (runs time out or diverge)
     "polar": ["k_rho=1:3:2", "k_alpha=1:8:2"],
@@ -73,12 +73,10 @@ def test_the_final_poses_equal_single_runs(law: str) -> None:
     configs = [config] * len(cases)
     assert vector_ready(config)
     law_form = LAW_FORMS[law]
-    params, constants = law_form.columns(Batch(np.arange(len(cases)), configs, cases))
+    batch = Batch(np.arange(len(cases)), configs, cases)
+    params, constants = law_form.columns(batch)
     starts, goals = poses_of(cases)
-    r, half = config.robot.wheel_radius, config.robot.half_track
-    settings = np.tile([config.kinematic.dt, 20.0, config.run.diverge_factor,
-                        config.run.stall_time, DIVERGE_MARGIN_M, r, half,
-                        config.kinematic.wheel_accel_limit], (len(cases), 1))  # fmt: skip
+    settings = loop_settings(batch)  # the time limit is _base's 20 s
     out = run_robots(law_form.form, starts, goals, params, settings, constants)
     for i, case in enumerate(cases):
         single = run(case_config(config, case))

@@ -26,7 +26,7 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,7 +36,10 @@ from ..kernels import KERNELS, register_with_numba
 from .form import KernelForm
 from .plan import Chunk
 
-__all__ = ["OUTPUTS", "KernelForm", "compiled_loop", "run_robots"]
+if TYPE_CHECKING:
+    from .groups import Batch
+
+__all__ = ["OUTPUTS", "KernelForm", "compiled_loop", "loop_settings", "run_robots"]
 
 OUTPUTS = (
     "steps", "reason", "end_time_s", "x", "y", "yaw",
@@ -367,6 +370,18 @@ def _ratio(time_s: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArr
     return np.where(fine, time_s / np.where(fine, reference, 1.0), np.nan)
 
 
+def loop_settings(batch: Batch) -> NDArray[np.float64]:
+    """Each run's settings of the loop itself, shape (N, len(:data:`SETTINGS`)), in
+    :data:`SETTINGS` order, from the runs' configurations."""
+    return np.column_stack([
+        batch.values("kinematic", "dt"), batch.values("run", "time_limit"),
+        batch.values("run", "diverge_factor"), batch.values("run", "stall_time"),
+        np.full(len(batch.cases), DIVERGE_MARGIN_M),
+        batch.values("robot", "wheel_radius"), batch.values("robot", "half_track"),
+        batch.values("kinematic", "wheel_accel_limit"),
+    ])  # fmt: skip
+
+
 def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     """Run a chunk's runs in the compiled loop; the metric columns.
 
@@ -391,14 +406,8 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
             continue
         law = LAW_FORMS[law_name(config)]
         params, constants = law.columns(batch)
-        radius, half = batch.values("robot", "wheel_radius"), batch.values("robot", "half_track")
         n = len(batch.cases)
-        settings = np.column_stack([
-            batch.values("kinematic", "dt"), batch.values("run", "time_limit"),
-            batch.values("run", "diverge_factor"), batch.values("run", "stall_time"),
-            np.full(n, DIVERGE_MARGIN_M), radius, half,
-            batch.values("kinematic", "wheel_accel_limit"),
-        ])  # fmt: skip
+        settings = loop_settings(batch)
         starts, goals = poses_of(batch.cases)
         began = time.perf_counter()
         out = columns_of(OUTPUTS, run_robots(law.form, starts, goals, params, settings, constants))
