@@ -46,9 +46,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, replace
-from functools import partial
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -384,102 +382,18 @@ def cost(refs: list[Reference], sizes: tuple[int, ...], steps: int, repeats: int
 
 
 def closed_loop(loop_us: float, n: int, repeats: int) -> None:
-    """The combined model behind posectl's one loop (``drive_batch``) for n robots of
-    ``random:n:1`` (the sweep's suite) and for the reference cases: control steps per CPU
-    second against the single loop and ``MujocoBatchBackend``, final poses against the
-    batch's (which equal ``posectl run``'s bit for bit, tests/test_mujoco_batch.py)."""
+    """posectl's batch backend (``MujocoBatchBackend``, the packed models of
+    ``backends/mujoco/packed.py``) behind the one loop (``drive_batch``) for n robots of
+    ``random:n:1`` (the sweep's suite) and for the reference cases, at several robots to
+    a model (1: one MjData per robot): control steps per CPU second against the single
+    loop, final poses against ``posectl run``'s of the same cases."""
     from posectl.backends.mujoco import from_config
     from posectl.backends.mujoco.batch import MujocoBatchBackend
     from posectl.bench.execute import case_config
-    from posectl.jobs import make_controller, make_progress
+    from posectl.jobs import make_controller, make_progress, run
     from posectl.loop import drive_batch
 
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
-
-    class Combined(MujocoBatchBackend):
-        """n robots in one model (``variant``), reset as single runs. An ended robot's
-        wheels are set to zero and its pose kept where its run ended; it is still
-        stepped (one mj_step moves every robot of the model) unless ``compact``: when at
-        most 3/4 of the model's robots still run, they move (positions, velocities, warm
-        start, controls) into a model of just that many robots, compiled for it. The
-        Jacobian is sparse at every size (``auto`` would turn dense below 6 robots and
-        change the last bits)."""
-
-        def __init__(self, n: int, variant: Variant, compact: bool = False) -> None:
-            if variant.jacobian == "auto":  # auto would turn dense below 6 robots
-                variant = replace(variant, jacobian="sparse")
-            self.single = first = from_config(base)
-            self.robot, self.dt, self.substeps = first.robot, first.dt, first.substeps
-            self.threads = max(1, variant.threads)
-            self._count, self._steps, self._ids = n, 0, None
-            self._variant, self._compact = variant, compact
-            self._slots = np.arange(n)  # the robot in each slot of the current model
-            self._live = np.ones(n, dtype=bool)  # per slot: its robot still runs
-            self._use(variant.model(n))
-            self._poses = np.zeros((n, 3))
-            self.stepped = 0  # robot-steps simulated, ended robots included
-
-        def _use(self, model: mujoco.MjModel) -> None:
-            k = model.nu // NU
-            self._model, self._data = model, self._variant.data(model)
-            self._slot_ctrl = self._data.ctrl.reshape(k, NU)
-            self._chassis = self._data.qpos.reshape(k, NQ)[:, :7]
-            self._batch = self._data  # not None: open
-
-        def reset(self, starts: FloatArray | None) -> FloatArray:
-            from posectl.geometry import Pose
-
-            assert starts is not None and len(self._slots) == self.n
-            model, data, single = self._model, self._data, self.single
-            for k, row in enumerate(starts):
-                single.reset_pose(Pose.from_row(row))
-                data.qpos[k * NQ : (k + 1) * NQ] = single.data.qpos
-                data.qvel[k * NV : (k + 1) * NV] = single.data.qvel
-                data.qacc_warmstart[k * NV : (k + 1) * NV] = single.data.qacc_warmstart
-                data.ctrl[k * NU : (k + 1) * NU] = single.data.ctrl
-            data.time = 0.0
-            mujoco.mj_forward(model, data)
-            self._ids, self._steps = None, 0
-            self._measure()
-            return self.localize()
-
-        def _measure(self) -> None:
-            q = self._chassis
-            sine, cosine = yaw_sine_cosine(q[:, 3], q[:, 4], q[:, 5], q[:, 6])
-            yaw = list(map(math.atan2, sine.tolist(), cosine.tolist()))
-            now = np.column_stack([q[:, 0], q[:, 1], yaw])
-            poses = self._poses.copy()
-            poses[self._slots[self._live]] = now[self._live]
-            self._poses = poses
-
-        def command(self, wheels: FloatArray) -> None:
-            self._slot_ctrl[:] = wheels[self._slots]
-
-        def retire(self, ended: NDArray[np.bool_]) -> None:
-            self._live = ~np.asarray(ended, dtype=bool)[self._slots]
-            keep = np.flatnonzero(self._live)
-            if self._compact and 0 < len(keep) <= 0.75 * len(self._slots):
-                old = self._data
-                self._use(self._variant.model(len(keep)))
-                new = self._data
-                for name, width in (("qpos", NQ), ("qvel", NV), ("qacc_warmstart", NV),
-                                    ("ctrl", NU)):  # fmt: skip
-                    getattr(new, name)[:] = getattr(old, name).reshape(-1, width)[keep].ravel()
-                new.time = old.time
-                mujoco.mj_forward(self._model, new)
-                self._slots, self._live = self._slots[keep], self._live[keep]
-
-        def step(self) -> None:
-            self._slot_ctrl[~self._live] = 0.0
-            mujoco.mj_step(self._model, self._data, nstep=self.substeps)
-            self._steps += 1
-            self.stepped += len(self._slots)
-            self._measure()
-
-        def close(self) -> None:
-            self._batch = None
-            self._slot_ctrl = np.zeros((len(self._slots), 2))
-            self.single.close()
 
     def drive(backend: MujocoBatchBackend, configs: list[Config]) -> tuple[int, FloatArray]:
         starts = np.vstack([c.start.as_row() for c in configs])
@@ -492,41 +406,28 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
             backend.close()
         return int(result.steps.sum()), result.final
 
-    def today(m: int) -> MujocoBatchBackend:
-        return MujocoBatchBackend(m, from_config(base))
-
     print(
-        f"\n3. Closed loop (posectl's drive_batch, lecture law, record on): control steps per "
-        f"CPU second against the single loop's {1e6 / loop_us:,.0f} ({loop_us:.1f} µs a step)"
+        f"\n3. Closed loop (posectl's drive_batch, lecture law, record on, every CPU): control "
+        f"steps per CPU second against the single loop's {1e6 / loop_us:,.0f} ({loop_us:.1f} µs "
+        "a step); final poses against posectl run's"
     )
     for suite in (f"random:{n}:1", "reference"):
         configs = [case_config(base, case) for case in resolve_suite(suite).cases]
-        m = len(configs)
-        makers: dict[str, Callable[[], MujocoBatchBackend]] = {
-            "mujoco.batch (today)": partial(today, m)
-        }
-        for variant in (Variant(), Variant(pairs=True), Variant(islands=False, pairs=True)):
-            makers[f"one model, {variant}"] = partial(Combined, m, variant)
-            makers[f"one model, {variant}, compacted"] = partial(Combined, m, variant, True)
-        finals: dict[str, FloatArray] = {}
-        for name, make in makers.items():
-            best = simulated = 0.0
-            for _ in range(repeats):
-                backend = make()
+        singles = np.vstack([run(config).final.as_row() for config in configs])
+        for group in (1, 4, 8, 16, 32, len(configs)):
+            best, final = 0.0, singles
+            for _ in range(repeats):  # models compiled in the first
+                backend = MujocoBatchBackend(len(configs), from_config(base), group=group)
                 cpu = time.process_time()
-                steps, finals[name] = drive(backend, configs)
-                cpu = time.process_time() - cpu
-                best = max(best, steps / cpu)
-                # robot-steps stepped, the ended robots' included (one model steps all)
-                simulated = max(simulated, getattr(backend, "stepped", 0) / cpu)
-            gap = np.abs(finals[name] - finals["mujoco.batch (today)"])
-            same = int(np.all(finals[name] == finals["mujoco.batch (today)"], axis=1).sum())
-            ended = "" if name.startswith("mujoco.batch") else (
-                f" [{simulated:,.0f} robot-steps stepped /CPU s, ended robots included: "
-                f"{simulated * loop_us / 1e6:.2f}x]")  # fmt: skip
-            print(f"  {suite:11s} {name:50s} {best:7,.0f} /CPU s ({best * loop_us / 1e6:.2f}x); "
-                  f"final poses bit-equal {same}/{m}, largest difference {gap[:, :2].max():.1e} m "
-                  f"{gap[:, 2].max():.1e} rad{ended}")  # fmt: skip
+                steps, final = drive(backend, configs)
+                best = max(best, steps / (time.process_time() - cpu))
+            gap = np.abs(final - singles)
+            gap[:, 2] = np.abs(np.remainder(gap[:, 2] + math.pi, 2 * math.pi) - math.pi)
+            same = int(np.all(final == singles, axis=1).sum())
+            print(f"  {suite:12s} {min(group, len(configs)):3d} robots a model "
+                  f"{best:7,.0f} /CPU s ({best * loop_us / 1e6:.2f}x); final poses bit-equal "
+                  f"{same}/{len(configs)}, largest difference {gap[:, :2].max():.1e} m "
+                  f"{gap[:, 2].max():.1e} rad")  # fmt: skip
 
 
 def main() -> None:

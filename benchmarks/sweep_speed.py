@@ -7,8 +7,9 @@
    second on one core, in both formulations, and the ratio to (1);
 3. MuJoCo in batches (``--engine mujoco-batch``) against the single-robot loop
    (``posectl run``): control steps per CPU second and per wall second, and the ratios,
-   for batches of 16 to 256 robots (the sweep's size marked), with the physics alone
-   (what a batch cannot go below);
+   for batches of 16 to 256 robots packed 16 to a MuJoCo model (the sweep's size
+   marked), the sweep's size with one robot to a model, and the single model's physics
+   alone (what one model per robot cannot go below);
 4. what one chunk costs on each engine: time, peak memory, bytes sent and returned;
 5. a sweep through a 2-worker ``dask.distributed.LocalCluster`` against the same sweep
    on 2 local processes: wall time of each (the local one includes starting its two
@@ -162,13 +163,16 @@ def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, referenc
 def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repeats: int) -> None:
     """Control steps per second, per CPU second (this process, all its threads) and on
     the wall clock: ``posectl run`` on MuJoCo one case after the other (the reference),
-    the physics alone (the ten ``mj_step`` of a control step: the most a batch can reach
-    per core), and batches of each size (``mujoco.batch`` on every core) through the same
-    loop, the sweep's batch size among them. Best of ``repeats``, taken in turn."""
+    the physics alone (the ten ``mj_step`` of a control step of the single model: the
+    most a batch of one model per robot can reach per core), and batches of each size
+    through the same loop on every core, the sweep's batch size among them: robots
+    packed 16 to a MuJoCo model (``MujocoBatchBackend``'s default), and, for the sweep's
+    size, one robot to a model. Best of ``repeats``, taken in turn; MuJoCo's models are
+    compiled in the first."""
     import mujoco
 
     from posectl.backends.mujoco import from_config
-    from posectl.backends.mujoco.batch import MujocoBatchBackend
+    from posectl.backends.mujoco.batch import GROUP_ROBOTS, MujocoBatchBackend
     from posectl.bench.execute import case_config
     from posectl.geometry import Pose
     from posectl.jobs import make_controller, make_progress, run
@@ -190,13 +194,14 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
             mujoco.mj_step(plant.model, plant.data, nstep=plant.substeps)
         return 2000
 
-    def batch(n: int) -> Callable[[], int]:
+    def batch(n: int, group: int = GROUP_ROBOTS) -> Callable[[], int]:
         configs = [case_config(base, case) for case in resolve_suite(f"random:{n}:1").cases]
         starts = np.vstack([config.start.as_row() for config in configs])
         goals = np.vstack([config.goal.as_row() for config in configs])
 
         def job() -> int:
-            backend = MujocoBatchBackend(n, from_config(base))
+            backend = MujocoBatchBackend(n, from_config(base), group=group)
+            threads[n, group] = backend.threads
             try:
                 result = drive_batch(backend, make_controller(base, backend.robot), goals,
                                      starts=starts, time_limit=base.run.time_limit,
@@ -207,8 +212,10 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
 
         return job
 
+    threads: dict[tuple[int, int], int] = {}
     jobs: dict[str, Callable[[], int]] = {"single": single, "physics": physics}
     jobs.update({f"batch {n}": batch(n) for n in sizes})
+    jobs[f"batch {BATCH_ROBOTS} alone"] = batch(BATCH_ROBOTS, group=1)
     best = {name: (0.0, 0.0) for name in jobs}  # (per CPU second, per wall second)
     for _ in range(repeats):
         for name, job in jobs.items():
@@ -217,17 +224,16 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
             rates = steps / (time.process_time() - cpu), steps / (time.perf_counter() - wall)
             best[name] = (max(best[name][0], rates[0]), max(best[name][1], rates[1]))
     cpu_1, wall_1 = best["single"]
-    threads = len(os.sched_getaffinity(0))  # the batch's threads: one per CPU
     print(f"MuJoCo single-robot loop (posectl run)    {cpu_1:9,.0f} control steps per CPU second, "
           f"{wall_1:,.0f} per wall second ({single_suite}, one after the other)")  # fmt: skip
     cpu, _ = best["physics"]
     print(f"MuJoCo physics alone (10 mj_step a step)  {cpu:9,.0f} per CPU second "
-          f"({cpu / cpu_1:.2f}x the loop: the most a batch can reach per core)")  # fmt: skip
-    for n in sizes:
-        cpu, wall = best[f"batch {n}"]
-        label = f"MuJoCo batch of {n:<3d} ({threads} threads)"
-        used = "  <- the sweep's batch" if n == BATCH_ROBOTS else ""
-        print(f"{label:41s} {cpu:9,.0f} per CPU second ({cpu / cpu_1:.2f}x per core), "
+          f"({cpu / cpu_1:.2f}x the loop: one model a robot's most per core)")  # fmt: skip
+    for n, group in [(n, GROUP_ROBOTS) for n in sizes] + [(BATCH_ROBOTS, 1)]:
+        cpu, wall = best[f"batch {n}" + (" alone" if group == 1 else "")]
+        label = f"MuJoCo batch of {n:<3d}, {min(group, n):2d} a model ({threads[n, group]} threads)"
+        used = "  <- the sweep's batch" if (n, group) == (BATCH_ROBOTS, GROUP_ROBOTS) else ""
+        print(f"{label:47s} {cpu:9,.0f} per CPU second ({cpu / cpu_1:.2f}x per core), "
               f"{wall:,.0f} per wall second ({wall / wall_1:.2f}x){used}")  # fmt: skip
 
 

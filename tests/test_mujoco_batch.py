@@ -1,6 +1,6 @@
-"""MuJoCo in batches: robots stepped together by mujoco.batch, closed by the one loop,
-end as they end alone: on the reference cases the same reasons and steps, the same
-final poses (1e-6 m asked; equal bit for bit), the same traces."""
+"""MuJoCo in batches: robots packed into MuJoCo models and stepped together, closed by
+the one loop, end as they end alone: on the reference cases the same reasons and steps,
+the same final poses (1e-6 m asked; about 1e-14 m measured), the same traces."""
 
 from __future__ import annotations
 
@@ -16,16 +16,18 @@ from posectl.errors import BackendError
 from posectl.jobs import make_controller, make_progress, run
 from posectl.loop import drive_batch
 
+ANGLES = ("yaw", "e_yaw", "theta")  # trace columns that are angles, rad
 
-@pytest.mark.parametrize("threads", [1, 2])
-def test_a_batch_ends_every_reference_case_as_a_single_run_does(threads: int) -> None:
+
+@pytest.mark.parametrize(("threads", "group"), [(1, 16), (2, 4)])
+def test_a_batch_ends_every_reference_case_as_a_single_run_does(threads: int, group: int) -> None:
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 40.0}})
     configs = [case_config(base, case) for case in resolve_suite("reference").cases]
     singles = [run(config) for config in configs]
     # The poses a single run drives between (the configuration's, headings wrapped).
     starts = np.vstack([config.start.as_row() for config in configs])
     goals = np.vstack([config.goal.as_row() for config in configs])
-    backend = MujocoBatchBackend(len(configs), from_config(base), threads=threads)
+    backend = MujocoBatchBackend(len(configs), from_config(base), threads=threads, group=group)
     try:
         batch = drive_batch(backend, make_controller(base, backend.robot), goals, starts=starts,
                             time_limit=base.run.time_limit, progress=make_progress(base),
@@ -39,17 +41,22 @@ def test_a_batch_ends_every_reference_case_as_a_single_run_does(threads: int) ->
         final = single.final.as_row().reshape(3)
         assert np.hypot(*(batch.final[i, :2] - final[:2])) < 1e-6, name
         assert abs(batch.final[i, 2] - final[2]) < 1e-6, name
-        assert np.array_equal(batch.final[i], final), name  # and in fact bit for bit
+        # A group's robots share the solver's iterations: the last bits differ, no more.
+        assert np.abs(batch.final[i] - final).max() < 1e-11, name
         trace = batch.run(i).trace
         assert len(trace) == len(single.trace) == single.steps + 1, name
         for column in trace.columns:  # the single run's own columns; it has more extras
-            assert np.array_equal(trace[column], single.trace[column]), (name, column)
+            gap = np.asarray(trace[column], dtype=float) - single.trace[column]
+            if column in ANGLES:  # -pi and pi are one bearing (a goal straight behind)
+                gap = np.remainder(gap + np.pi, 2 * np.pi) - np.pi
+            assert np.abs(gap).max() < 1e-9, (name, column)
     assert batch.reached.sum() >= len(configs) - 2
 
 
-def test_retired_robots_stand_still_while_the_others_go_on() -> None:
+@pytest.mark.parametrize("group", [16, 2, 1])
+def test_retired_robots_stand_still_while_the_others_go_on(group: int) -> None:
     base = load_config(overrides={"run": {"backend": "mujoco"}})
-    backend = MujocoBatchBackend(3, from_config(base), threads=2)
+    backend = MujocoBatchBackend(3, from_config(base), threads=2, group=group)
     try:
         backend.reset(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]))
         backend.command(np.full((3, 2), 5.0))
@@ -86,5 +93,59 @@ def test_the_sweeps_batches_give_every_run_a_single_runs_metrics() -> None:
     single, batch = columns["runs"], columns["mujoco-batch"]
     for name in single:
         if name not in MACHINE_DEPENDENT and name != "wall_time_s":
-            floats = single[name].dtype.kind == "f"
-            assert np.array_equal(single[name], batch[name], equal_nan=floats), name
+            if single[name].dtype.kind == "f":
+                assert np.allclose(single[name], batch[name], rtol=1e-9, atol=1e-9,
+                                   equal_nan=True), name  # fmt: skip
+            else:
+                assert np.array_equal(single[name], batch[name]), name
+
+
+def test_the_threads_do_not_change_a_batchs_results() -> None:
+    base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 15.0}})
+    configs = [case_config(base, case) for case in resolve_suite("random:24:3").cases]
+    starts = np.vstack([config.start.as_row() for config in configs])
+    goals = np.vstack([config.goal.as_row() for config in configs])
+    results = []
+    for threads in (1, 2):
+        backend = MujocoBatchBackend(len(configs), from_config(base), threads=threads, group=5)
+        assert backend.threads == threads
+        try:
+            results.append(drive_batch(backend, make_controller(base, backend.robot), goals,
+                                       starts=starts, time_limit=base.run.time_limit,
+                                       progress=make_progress(base)))  # fmt: skip
+        finally:
+            backend.close()
+    one, two = results
+    assert np.array_equal(one.steps, two.steps)
+    assert np.array_equal(one.final, two.final)  # the same groups: bit for bit
+
+
+def test_a_packed_model_has_the_single_models_contacts_and_refuses_a_world_that_moves() -> None:
+    from posectl.backends.mujoco.packed import contact_parameters, packed_model
+
+    single = from_config(load_config(overrides={"run": {"backend": "mujoco"}}))
+    model = packed_model(single.model, single.xml, 3)
+    assert model.nq == 3 * single.model.nq and model.nu == 3 * single.model.nu
+    assert model.opt.timestep == single.model.opt.timestep
+    ranges = np.tile(single.model.actuator_ctrlrange, (3, 1))
+    assert np.array_equal(model.actuator_ctrlrange, ranges)
+    assert not np.any(model.geom_contype) and not np.any(model.geom_conaffinity)
+    floor = single.model.geom("floor").id
+    tyres = ("right_tyre", "left_tyre", "caster_tyre")  # the P3DX's colliding geoms
+    assert model.npair == 3 * len(tyres)
+    for p in range(model.npair):  # each robot's tyres touch the floor as in the single model
+        assert model.pair_geom1[p] == model.geom("floor").id
+        name = model.geom(model.pair_geom2[p]).name
+        assert name == f"r{p // 3}/{tyres[p % 3]}"
+        wanted = contact_parameters(single.model, floor, single.model.geom(tyres[p % 3]).id)
+        assert model.pair_dim[p] == wanted["condim"]
+        for field in ("friction", "solref", "solimp", "margin", "gap"):
+            assert np.array_equal(getattr(model, f"pair_{field}")[p], wanted[field]), field
+    moving = single.xml.replace(
+        "<worldbody>",
+        '<worldbody><body name="crate" pos="3 0 0.2">'
+        '<freejoint/><geom type="box" size="0.1 0.1 0.1"/></body>',
+        1,
+    )
+    with pytest.raises(BackendError, match="does not pack"):
+        packed_model(single.model, moving, 2)

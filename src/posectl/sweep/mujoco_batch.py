@@ -10,13 +10,15 @@ from its trace as the bench takes them (:func:`posectl.bench.metrics.measure`).
 from __future__ import annotations
 
 import math
+import multiprocessing
+import threading
 import time
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..backends.mujoco import from_config
-from ..backends.mujoco.batch import AVAILABLE, MujocoBatchBackend
+from ..backends.mujoco.batch import MujocoBatchBackend
 from ..bench.metrics import measure
 from ..control.lecture import LectureController
 from ..geometry import Pose
@@ -51,12 +53,20 @@ def batch_controller(batch: Batch, robot: object) -> LectureController:
     )
 
 
+def _threads() -> int | None:
+    """Threads for a batch: one in a sweep's worker (a local process or a Dask worker's
+    thread: the workers already use every core, and a thread more per batch only
+    costs), every core in the sweep's own process."""
+    worker = multiprocessing.parent_process() is not None
+    return 1 if worker or threading.current_thread() is not threading.main_thread() else None
+
+
 def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     """Run a chunk's runs in MuJoCo batches; the metric columns."""
     columns = empty_columns(chunk.runs)
     for batch in batches(chunk, CONTROLLER_ARRAYS, BATCH_ROBOTS):
         config = batch.config
-        if not (AVAILABLE and lecture_law(config) and config.mujoco.localization == "truth"):
+        if not (lecture_law(config) and config.mujoco.localization == "truth"):
             for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
                 run_single(columns, int(offset), batch.cases[i], batch.configs[i])
             continue
@@ -65,7 +75,7 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
         starts = np.vstack([Pose.from_deg(*case.start).as_row() for case in batch.cases])
         goals = np.vstack([Pose.from_deg(*case.goal).as_row() for case in batch.cases])
         began = time.perf_counter()
-        backend = MujocoBatchBackend(len(batch.cases), from_config(config))
+        backend = MujocoBatchBackend(len(batch.cases), from_config(config), threads=_threads())
         try:
             result = drive_batch(
                 backend, batch_controller(batch, backend.robot), goals, starts=starts,

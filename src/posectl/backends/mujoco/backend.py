@@ -185,6 +185,8 @@ class MujocoBackend(SingleRobotBackend):
     ----------
     facts : ModelFacts
         The model's mass, R, L and motor limits, measured from it.
+    xml : str
+        The MJCF text of the model simulated.
     """
 
     name = "mujoco"
@@ -203,7 +205,8 @@ class MujocoBackend(SingleRobotBackend):
         self.physics_dt = physics_dt
         self.substeps = control_substeps(dt, physics_dt)
         self.localization = localization
-        self.model = load_model(physics_dt, xml)
+        self.xml = model_xml() if xml is None else xml
+        self.model = load_model(physics_dt, self.xml)
         self._shipped = xml is None
         if max_wheel_speed is not None:
             self.model.actuator_ctrlrange[:] = (-max_wheel_speed, max_wheel_speed)

@@ -1,34 +1,37 @@
-"""Many P3DX simulations stepped together: MuJoCo's batch (``mujoco.batch``) on its threads.
+"""Many P3DX simulations stepped together: robots packed into MuJoCo models, on threads.
 
 :class:`MujocoBatchBackend` is the MuJoCo backend for N robots (the one backend
 contract, :class:`~posectl.backends.base.Backend`), so the one loop
 (:func:`posectl.loop.drive_batch`) closes it with any controller for all robots at
-once. Each robot is reset exactly as a single run's, by one single-robot backend in turn
-(:meth:`~posectl.backends.mujoco.backend.MujocoBackend.reset_pose`: placed, settled,
-put back at its start), its whole integration state (``mjSTATE_INTEGRATION``: time,
-positions, velocities, the solver's warm start, the controls) copied from that MjData
-into its row of a :class:`mujoco.batch.Batch` of the same model. A control step writes
-the running robots' wheel targets into their rows and advances them by the control
-decimation (``dt / physics_dt`` calls of ``mj_step``) on MuJoCo's thread pool (C++, the
-caller's thread among them, no GIL); the poses are read from the rows, no copies in or
-out. Robots whose runs ended (``retire``) are no longer simulated.
+once.
 
-The result is the single run's bit for bit: the batch runs ``mj_step`` on each row as
-a single run's MjData would (MuJoCo guarantees it at any thread count), and the row
-holds everything a step reads, the warm start included (tests/test_mujoco_batch.py
-compares the reference cases exactly). The speed is the physics': a batch of 128
-costs about 64 µs of CPU per robot and control step, of which the ten ``mj_step`` take
-59 (docs/mujoco.md).
+- **Reset**: each robot is reset exactly as a single run's, by one single-robot backend
+  in turn (:meth:`~posectl.backends.mujoco.backend.MujocoBackend.reset_pose`: placed,
+  settled, put back at its start), and its integration state (positions, velocities,
+  activations, the solver's warm start, the controls) copied into its slot.
+- **Groups**: the robots are stepped in groups of up to :data:`GROUP_ROBOTS`, each
+  group one MjData of a model holding that many copies of the robot
+  (:func:`~posectl.backends.mujoco.packed.packed_model`): one ``mj_step`` advances the
+  whole group, and MuJoCo's fixed cost per call is shared (about 40 µs of CPU per
+  robot and control step against 59 for the single model, docs/mujoco.md).
+- **Step**: a control step writes the wheel targets into the slots and advances every
+  group by the control decimation (``dt / physics_dt`` calls of ``mj_step``), the
+  groups shared out among ``threads`` threads (MuJoCo releases the GIL).
+- **Retire**: when robots' runs end, the robots still running are packed afresh into
+  as few groups as they fill (their states moved with them; models and MjData of each
+  size are made once), so ended robots are not simulated.
 
-``mujoco.batch`` came with MuJoCo 4.0 (:data:`AVAILABLE`); the sweep runs its MuJoCo
-runs one by one without it. Localization is the ground truth (``[mujoco]
-localization = "truth"``); odometry needs the single-run backend.
+The robots of a group share the solver's iterations, so each agrees with its single
+run to about 1e-14 m, not bit for bit (the issue asks 1e-6 m; the reasons and step
+counts are the single runs', tests/test_mujoco_batch.py). Localization is the ground
+truth (``[mujoco] localization = "truth"``); odometry needs the single-run backend.
 """
 
 from __future__ import annotations
 
 import math
 import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import mujoco
@@ -39,19 +42,38 @@ from ...errors import BackendError
 from ...geometry import Pose
 from ..base import Backend, as_poses
 from .backend import MujocoBackend, yaw_sine_cosine
+from .packed import RobotBlock, packed_model
 
-try:  # MuJoCo 4.0 and later
-    from mujoco.batch import Batch
-except ImportError:  # pragma: no cover - older MuJoCo: the sweep runs one by one
-    Batch = None
+__all__ = ["GROUP_ROBOTS", "MujocoBatchBackend"]
 
-__all__ = ["AVAILABLE", "MujocoBatchBackend"]
+GROUP_ROBOTS = 16
+"""Robots in one MuJoCo model at most (above 16 a robot costs no less; docs/mujoco.md)."""
 
-AVAILABLE = Batch is not None
-"""True when this MuJoCo has ``mujoco.batch`` (4.0 and later)."""
-
-_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # what a Batch row holds
 FloatArray = NDArray[np.float64]
+_FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "ctrl")  # a robot's integration state
+
+
+class _Group:
+    """Robots stepped as one: an MjData of the packed model of ``size`` robots, views
+    of each robot's block of its state, and which robot is in each slot."""
+
+    __slots__ = ("blocks", "data", "model", "robots")
+
+    def __init__(self, model: mujoco.MjModel, block: RobotBlock) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        size = model.nu // block.nu
+        widths = (block.nq, block.nv, block.na, block.nv, block.nu)
+        # (size, width) views, in _FIELDS order
+        self.blocks = tuple(
+            getattr(self.data, f).reshape(size, w) for f, w in zip(_FIELDS, widths, strict=True)
+        )
+        self.robots: NDArray[np.intp] = np.empty(0, dtype=np.intp)
+
+
+def _step_groups(groups: list[_Group], nstep: int) -> None:
+    for group in groups:
+        mujoco.mj_step(group.model, group.data, nstep=nstep)
 
 
 class MujocoBatchBackend(Backend):
@@ -62,91 +84,143 @@ class MujocoBatchBackend(Backend):
     n : int
         Robots.
     single : MujocoBackend
-        The single-robot backend whose model every robot shares and which resets each
+        The single-robot backend whose model every robot copies and which resets each
         robot as a single run (localization ``truth``); closed with the batch.
     threads : int or None
-        MuJoCo threads, the caller's included; None for one per CPU this process may
-        use.
+        Threads that step the groups, the caller's included; None for one per CPU this
+        process may use.
+    group : int
+        Robots in one MuJoCo model at most.
     """
 
     name = "mujoco"
     in_process = True
     max_robots = None
 
-    def __init__(self, n: int, single: MujocoBackend, threads: int | None = None) -> None:
+    def __init__(
+        self, n: int, single: MujocoBackend, threads: int | None = None, group: int = GROUP_ROBOTS
+    ) -> None:
         if n < 1:
             raise ValueError("a batch needs at least one robot")
-        if Batch is None:
-            raise BackendError(
-                f"MuJoCo {mujoco.__version__} has no mujoco.batch; MuJoCo in batches needs "
-                "mujoco >= 4.0"
-            )
-        self.single = first = single
-        if first.localization != "truth":
+        if group < 1:
+            raise ValueError(f"group = {group}: a group holds at least one robot")
+        self.single = single
+        if single.localization != "truth":
             raise ValueError("a batch localizes by the ground truth; odometry runs singly")
-        self.robot = first.robot
-        self.dt = first.dt
-        self.substeps = first.substeps
-        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
-        self.threads = max(1, min(threads or cpus, n))
+        self.robot = single.robot
+        self.dt = single.dt
+        self.substeps = single.substeps
         self._count = n
-        self._batch: Any = Batch(first.model, n, nthread=self.threads)
-        self._rows = self._batch.state  # (N, nstate): each robot's state, live
-        self._ctrl = self._batch.bind("ctrl")  # (N, 2) views of the rows
-        free = first._free_qpos
-        self._chassis = self._batch.bind("qpos")[:, free : free + 7]
-        self._ids: NDArray[np.int32] | None = None  # the running robots; None: all
+        self._block = RobotBlock.of(single.model)
+        self._group = min(group, n)
+        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+        self.threads = max(1, min(threads or cpus, math.ceil(n / self._group)))
+        self._pool = ThreadPoolExecutor(self.threads - 1) if self.threads > 1 else None
+        self._spare: dict[int, list[_Group]] = {}  # MjData of each size, not in use
+        self._groups: list[_Group] = []
+        self._shares: list[list[_Group]] = []  # the groups of each thread
+        self._order: NDArray[np.intp] = np.empty(0, dtype=np.intp)  # robot of each slot
         self._poses = np.zeros((n, 3))
         self._steps = 0
+        self._closed = False
+        packed_model(single.model, single.xml, self._group)  # refuse a model that does not pack
 
     @property
     def n(self) -> int:
         return self._count
 
     def reset(self, starts: FloatArray | None) -> FloatArray:
+        if self._closed:
+            raise BackendError("the MuJoCo batch is closed")
         poses = None if starts is None else as_poses(starts)
         if poses is not None and len(poses) != self.n:
             raise ValueError(f"{len(poses)} starts for a batch of {self.n} robots")
-        single = self.single
+        single, block = self.single, self._block
+        states = [np.empty((self.n, w)) for w in (block.nq, block.nv, block.na, block.nv, block.nu)]
         for i in range(self.n):
             single.reset_pose(None if poses is None else Pose.from_row(poses[i]))
-            mujoco.mj_getState(single.model, single.data, self._rows[i], _STATE)
-        self._ids = None
+            for state, field in zip(states, _FIELDS, strict=True):
+                state[i] = getattr(single.data, field)
         self._steps = 0
+        self._pack(np.arange(self.n), states, 0.0)
         self._measure()
         return self.localize()
 
+    def _pack(self, robots: NDArray[np.intp], states: list[FloatArray], time: float) -> None:
+        """Lay ``robots`` (their ``states``, one array per field of _FIELDS, a row each)
+        out in as few groups as they fill, of sizes that differ by at most one (the
+        threads do not change the layout, so neither the results); the simulation's
+        ``time``, s."""
+        for group in self._groups:
+            self._spare.setdefault(len(group.blocks[0]), []).append(group)
+        k = len(robots)
+        count = math.ceil(k / self._group)
+        sizes = [k // count + (j < k % count) for j in range(count)] if count else []
+        groups, start = [], 0
+        for size in sizes:
+            group = self._take(size)
+            rows = slice(start, start + size)
+            for view, state in zip(group.blocks, states, strict=True):
+                view[:] = state[rows]
+            group.data.time = time
+            group.robots = robots[rows]
+            groups.append(group)
+            start += size
+        self._groups = groups
+        self._order = robots
+        self._shares = [groups[t :: self.threads] for t in range(self.threads)]
+
+    def _take(self, size: int) -> _Group:
+        spare = self._spare.get(size)
+        if spare:
+            return spare.pop()
+        return _Group(packed_model(self.single.model, self.single.xml, size), self._block)
+
     def _measure(self) -> None:
-        """The poses after a reset or a step, from the chassis' free joint as
+        """The poses after a reset or a step, from each chassis' free joint as
         :meth:`MujocoBackend.ground_truth_pose` reads it: a new array each time (the
-        loop and the trace keep the arrays they are given)."""
-        qpos = self._chassis
-        sine, cosine = yaw_sine_cosine(qpos[:, 3], qpos[:, 4], qpos[:, 5], qpos[:, 6])
-        poses = np.empty((self.n, 3))
-        poses[:, :2] = qpos[:, :2]
-        # math.atan2, as the single run takes it: NumPy's vectorized arctan2 may differ
-        # in the last bit (0.15 µs a robot).
-        poses[:, 2] = list(map(math.atan2, sine.tolist(), cosine.tolist()))
+        loop and the trace keep the arrays they are given); an ended robot's pose stays
+        where its run ended."""
+        poses = self._poses.copy()
+        if self._groups:
+            free = self._block.free_qpos
+            q = np.concatenate([group.blocks[0][:, free : free + 7] for group in self._groups])
+            sine, cosine = yaw_sine_cosine(q[:, 3], q[:, 4], q[:, 5], q[:, 6])
+            poses[self._order, :2] = q[:, :2]
+            # math.atan2, as the single run takes it: NumPy's vectorized arctan2 may
+            # differ in the last bit (0.15 µs a robot).
+            poses[self._order, 2] = list(map(math.atan2, sine.tolist(), cosine.tolist()))
         self._poses = poses
 
     def localize(self) -> FloatArray:
-        """Each robot's pose (N, 3): x m, y m, yaw rad (an ended robot's stays where its
-        run ended)."""
+        """Each robot's pose (N, 3): x m, y m, yaw rad."""
         return self._poses
 
     def command(self, wheels: FloatArray) -> None:
         # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
-        self._ctrl[:] = wheels
+        for group in self._groups:
+            group.blocks[4][:] = wheels[group.robots]
 
     def retire(self, ended: NDArray[np.bool_]) -> None:
-        self._ids = np.flatnonzero(~np.asarray(ended, dtype=bool)).astype(np.int32)
+        ended = np.asarray(ended, dtype=bool)
+        keep = ~ended[self._order]
+        if keep.all():
+            return
+        states = [np.concatenate([group.blocks[f] for group in self._groups])[keep]
+                  for f in range(len(_FIELDS))]  # fmt: skip
+        self._pack(self._order[keep], states, self._groups[0].data.time)
 
     def step(self) -> None:
-        if self._batch is None:
+        if self._closed:
             raise BackendError("the MuJoCo batch is closed")
-        ids = self._ids
-        if ids is None or len(ids):
-            self._batch.step(ids, nstep=self.substeps)
+        shares, nstep = self._shares, self.substeps
+        if self._pool is not None and len(self._groups) > 1:
+            pending = [self._pool.submit(_step_groups, share, nstep) for share in shares[1:]]
+            _step_groups(shares[0], nstep)
+            for future in pending:
+                future.result()
+        else:
+            _step_groups(self._groups, nstep)
         self._steps += 1
         self._measure()
 
@@ -155,11 +229,14 @@ class MujocoBatchBackend(Backend):
         return self._steps * self.dt
 
     def info(self) -> dict[str, Any]:
-        return {**self.single.info(), "batch": self.n, "threads": self.threads}
+        return {**self.single.info(), "batch": self.n, "group": self._group,
+                "threads": self.threads}  # fmt: skip
 
     def close(self) -> None:
-        # The rows' views keep MuJoCo's batch alive: let go of them too (a command
-        # after the close goes to an array of its own, as the single backend ignores it).
-        self._batch = self._rows = self._chassis = None
-        self._ctrl = np.zeros((self.n, 2))
+        # A command after the close goes nowhere, as the single backend ignores it.
+        self._closed = True
+        self._groups, self._shares, self._spare = [], [], {}
+        self._order = np.empty(0, dtype=np.intp)
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
         self.single.close()

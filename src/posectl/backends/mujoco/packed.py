@@ -1,0 +1,181 @@
+"""Several P3DX robots in one MuJoCo model: the physics a batch steps its robots in.
+
+MuJoCo's cost of one ``mj_step`` of the single P3DX model (about 6 µs) is half fixed
+cost per call; a model holding G copies of the robot shares it, so that one step of G
+robots costs about 4 µs each (docs/mujoco.md). :func:`packed_model` builds that model
+from the single model's MJCF (``mujoco.MjSpec``): the world of the single model (its
+floor, light, options and defaults) and G copies of its robot, the ``chassis`` body's
+subtree with its joints, geoms and motors, attached under the prefixes ``r0/`` … so
+that robot k's coordinates are the k-th block of each MjData array, in the single
+model's order (:class:`RobotBlock`).
+
+The robots never touch one another; each touches the world as in the single model:
+no geom collides by its contype/conaffinity bits, and each pair of a robot's geom and a
+world geom whose bits let them touch in the single model is an explicit ``<pair>``
+with the contact parameters MuJoCo mixes for that contact (:func:`contact_parameters`),
+which also skips the broad phase. Constraint islands are off (one solve for the whole
+model is cheaper than finding the islands at each step). A robot's own geoms are not
+paired: in the P3DX only the three tyres collide, and they never meet.
+
+The robots of a model share its solver's iterations, so a robot's motion agrees with
+its single run to about 1e-14 m rather than bit for bit (tests/test_mujoco_batch.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+
+from ...errors import BackendError
+
+__all__ = ["ROBOT_BODY", "RobotBlock", "contact_parameters", "packed_model"]
+
+ROBOT_BODY = "chassis"
+"""The body whose subtree is the robot (the rest of the MJCF is its world)."""
+
+_MINVAL = 1e-15  # MuJoCo's mjMINVAL: a solmix below it counts as zero
+
+
+@dataclass(frozen=True, slots=True)
+class RobotBlock:
+    """The sizes of one robot's block of each MjData array, and where its chassis'
+    free joint starts in its qpos block.
+
+    Attributes
+    ----------
+    nq, nv, na, nu : int
+        Positions, velocities (and warm start), actuator activations, controls.
+    free_qpos : int
+        Offset of the chassis' free joint (x, y, z, quaternion) in the qpos block.
+    """
+
+    nq: int
+    nv: int
+    na: int
+    nu: int
+    free_qpos: int
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> RobotBlock:
+        """The block of the single model's robot (the whole single model's state)."""
+        return cls(model.nq, model.nv, model.na, model.nu,
+                   int(model.joint(ROBOT_BODY).qposadr[0]))  # fmt: skip
+
+
+def contact_parameters(model: mujoco.MjModel, g1: int, g2: int) -> dict[str, object]:
+    """The parameters of the contact between geoms ``g1`` and ``g2`` of a compiled
+    model as MuJoCo's collision detection mixes them for a contact found by the geoms'
+    bits (``mj_contactParam``): the higher priority geom's condim, friction, solref and
+    solimp, or at equal priority the larger condim and frictions and solref and solimp
+    mixed by the geoms' solmix; the larger margin and gap. As keyword values of an
+    ``MjsPair``."""
+    p1, p2 = int(model.geom_priority[g1]), int(model.geom_priority[g2])
+    margin = max(float(model.geom_margin[g1]), float(model.geom_margin[g2]))
+    gap = max(float(model.geom_gap[g1]), float(model.geom_gap[g2]))
+    if p1 != p2:
+        g = g1 if p1 > p2 else g2
+        condim = int(model.geom_condim[g])
+        friction = model.geom_friction[g].copy()
+        solref, solimp = model.geom_solref[g].copy(), model.geom_solimp[g].copy()
+    else:
+        condim = max(int(model.geom_condim[g1]), int(model.geom_condim[g2]))
+        friction = np.maximum(model.geom_friction[g1], model.geom_friction[g2])
+        s1, s2 = float(model.geom_solmix[g1]), float(model.geom_solmix[g2])
+        if s1 < _MINVAL and s2 < _MINVAL:
+            mix = 0.5
+        elif s1 < _MINVAL:
+            mix = 0.0
+        elif s2 < _MINVAL:
+            mix = 1.0
+        else:
+            mix = s1 / (s1 + s2)
+        r1, r2 = model.geom_solref[g1], model.geom_solref[g2]
+        # standard (time constant, damping ratio): mixed; direct (stiffness, damping): min
+        standard = r1[0] > 0 and r2[0] > 0
+        solref = mix * r1 + (1.0 - mix) * r2 if standard else np.minimum(r1, r2)
+        solimp = mix * model.geom_solimp[g1] + (1.0 - mix) * model.geom_solimp[g2]
+    slide, spin, roll = (float(f) for f in friction)
+    return {"condim": condim, "friction": [slide, slide, spin, roll, roll],
+            "solref": list(solref), "solimp": list(solimp), "margin": margin,
+            "gap": gap}  # fmt: skip
+
+
+def _collides(model: mujoco.MjModel, g1: int, g2: int) -> bool:
+    """Whether the bits of geoms ``g1`` and ``g2`` let them touch."""
+    return bool(model.geom_contype[g1] & model.geom_conaffinity[g2]) or bool(
+        model.geom_contype[g2] & model.geom_conaffinity[g1]
+    )
+
+
+def packed_model(single: mujoco.MjModel, xml: str, robots: int) -> mujoco.MjModel:
+    """A model of ``robots`` copies of ``single``'s robot on its world (module doc).
+
+    ``single`` is the compiled single model of the MJCF text ``xml``; its physics step
+    and its motors' control ranges (which the backend may set after compiling) are
+    carried over. Models are compiled once per process and shared: do not change them.
+
+    Raises
+    ------
+    BackendError
+        When the single model's world has state of its own (anything but static geoms:
+        it would be shared by all robots) or a colliding geom has no name.
+    """
+    ranges = tuple(map(float, single.actuator_ctrlrange.ravel()))
+    return _compiled(xml, robots, float(single.opt.timestep), ranges)
+
+
+@lru_cache(maxsize=32)
+def _compiled(xml: str, robots: int, timestep: float, ranges: tuple[float, ...]) -> mujoco.MjModel:
+    single = mujoco.MjModel.from_xml_string(xml)
+    block = RobotBlock.of(single)
+    robot = single.body(ROBOT_BODY).id
+    in_robot = [_in_subtree(single, int(single.geom_bodyid[g]), robot) for g in range(single.ngeom)]
+    joints_outside = any(
+        not _in_subtree(single, int(single.jnt_bodyid[j]), robot) for j in range(single.njnt)
+    )
+    if joints_outside or (single.nmocap or single.neq or single.ntendon or single.nsensor
+                          or single.npair or single.nexclude or single.nplugin):  # fmt: skip
+        raise BackendError("this MJCF does not pack: its world must hold only static geoms")
+    pairs: list[tuple[str, str, dict[str, object]]] = []
+    for w in range(single.ngeom):
+        for g in range(single.ngeom):
+            if in_robot[g] and not in_robot[w] and _collides(single, w, g):
+                names = single.geom(w).name, single.geom(g).name
+                if not all(names):
+                    raise BackendError("this MJCF does not pack: its colliding geoms need names")
+                pairs.append((*names, contact_parameters(single, w, g)))
+    parent = mujoco.MjSpec.from_string(xml)
+    parent.delete(parent.body(ROBOT_BODY))
+    for actuator in list(parent.actuators):
+        parent.delete(actuator)
+    for geom in parent.worldbody.geoms:
+        geom.contype = geom.conaffinity = 0
+    for k in range(robots):
+        child = mujoco.MjSpec.from_string(xml)
+        for geom in child.geoms:
+            geom.contype = geom.conaffinity = 0
+        parent.worldbody.add_frame().attach_body(child.body(ROBOT_BODY), f"r{k}/", "")
+        for world, geom, parameters in pairs:
+            parent.add_pair(geomname1=world, geomname2=f"r{k}/{geom}", **parameters)
+    model = parent.compile()
+    model.opt.timestep = timestep
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+    model.actuator_ctrlrange[:] = np.tile(np.reshape(ranges, (-1, 2)), (robots, 1))
+    for k in range(robots):  # robot k's coordinates: the k-th block of each array
+        if (model.joint(f"r{k}/{ROBOT_BODY}").qposadr[0] != k * block.nq + block.free_qpos
+                or model.nq != robots * block.nq or model.nv != robots * block.nv
+                or model.nu != robots * block.nu or model.na != robots * block.na):  # fmt: skip
+            raise BackendError("this MJCF does not pack: its robot's coordinates are not one block")
+    return model
+
+
+def _in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
+    """Whether ``body`` is ``root`` or one of its descendants."""
+    while body > 0:
+        if body == root:
+            return True
+        body = int(model.body_parentid[body])
+    return False
