@@ -148,14 +148,13 @@ class MujocoBatchBackend(Backend):
 
     def _pack(self, robots: NDArray[np.intp], states: list[FloatArray], time: float) -> None:
         """Lay ``robots`` (their ``states``, one array per field of _FIELDS, a row each)
-        out in as few groups as they fill, of sizes that differ by at most one (the
-        threads do not change the layout, so neither the results); the simulation's
-        ``time``, s."""
+        out in groups, in order: full ones and the rest in one (the threads do not
+        change the layout, so neither the results; each size's models and MjData are
+        made once); the simulation's ``time``, s."""
         for group in self._groups:
             self._spare.setdefault(len(group.blocks[0]), []).append(group)
-        k = len(robots)
-        count = math.ceil(k / self._group)
-        sizes = [k // count + (j < k % count) for j in range(count)] if count else []
+        k, full = len(robots), self._group
+        sizes = [full] * (k // full) + ([k % full] if k % full else [])
         groups, start = [], 0
         for size in sizes:
             group = self._take(size)
