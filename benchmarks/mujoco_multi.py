@@ -1,12 +1,15 @@
 """N P3DX robots in ONE MuJoCo model: what it costs and whether it gives the single runs' results.
 
-The idea measured (issue 11, item 4): instead of one ``MjData`` per robot (``mujoco.batch``,
-``backends/mujoco/batch.py``), build one ``MjModel`` with N copies of the robot's bodies
-(``mujoco.MjSpec``: each copy of the shipped P3DX's ``chassis`` subtree, its free joint and
-its two motors attached under the prefix ``rK/``) on the one floor, robot-robot contacts off
-(the robots' collision geoms get ``contype = 2``, ``conaffinity = 1``: each touches the
-floor, ``contype = conaffinity = 1``, never another robot), so that one ``mj_step``
-advances all N and MuJoCo's fixed cost per call is shared.
+The research behind ``MujocoBatchBackend`` (``backends/mujoco/batch.py``), which packs
+its robots 16 to a model (``backends/mujoco/packed.py``): instead of one ``MjData`` per
+robot, one ``MjModel`` with N copies of the robot's bodies (``mujoco.MjSpec``: each copy
+of the shipped P3DX's ``chassis`` subtree, its free joint and its two motors attached
+under the prefix ``rK/``) on the one floor, robot-robot contacts off, so that one
+``mj_step`` advances all N and MuJoCo's fixed cost per call is shared. :func:`multi_model`
+builds the variants measured here (the backend's is islands off, floor pairs):
+robot-robot contacts off either by contype bits (the robots' collision geoms get
+``contype = 2``, ``conaffinity = 1``: each touches the floor, ``contype = conaffinity =
+1``, never another robot) or by explicit floor ``<pair>``s.
 
 It prints, in one run:
 
@@ -29,6 +32,10 @@ It prints, in one run:
    settled in the combined model itself. For each variant: how many robots end bit for
    bit on the trace's final pose, the largest final-pose and all-run pose differences
    (x, y metres; yaw radians).
+3. **Closed loop**: ``MujocoBatchBackend`` at 1, 4, 8, 16, 32 and all robots to a model
+   behind posectl's loop (``drive_batch``), ``random:128:1`` and the reference cases:
+   control steps per CPU second against the single loop, final poses against
+   ``posectl run``'s.
 
     .venv/bin/python benchmarks/mujoco_multi.py [--quick] [--repeats 3]
 

@@ -78,26 +78,39 @@ def test_retired_robots_stand_still_while_the_others_go_on(group: int) -> None:
         backend.step()
 
 
-def test_the_sweeps_batches_give_every_run_a_single_runs_metrics() -> None:
+@pytest.mark.parametrize(
+    ("law", "grid", "close"),
+    [("lecture", ["k1=0.3:1.2:2", "k3=1:3:2"], 1e-9), ("polar", ["k_rho=1:3:2"], 1e-9),
+     # fastest plans at the plant's wheel limits at every step, which carries the last
+     # bits' differences further: 5e-11 m, 2e-7 degrees, 2e-6 degrees of total rotation
+     ("fastest", ["e_tol=0.005:0.02:2"], 1e-5)],
+)  # fmt: skip
+def test_the_sweeps_batches_give_every_run_a_single_runs_metrics(
+    law: str, grid: list[str], close: float
+) -> None:
     from posectl.bench.metrics import MACHINE_DEPENDENT
     from posectl.sweep import plan_sweep
     from posectl.sweep.chunks import run_chunk
 
-    base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 20.0}})
-    columns = {}
+    base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 20.0},
+                                  "control": {"law": law}})  # fmt: skip
+    columns, one_by_one = {}, {}
     for engine in ("runs", "mujoco-batch"):
-        plan = plan_sweep(base, resolve_suite("random:4:5"), grid=["k1=0.3:1.2:2", "k3=1:3:2"],
-                          engine=engine, chunk_runs=16)  # fmt: skip
+        plan = plan_sweep(base, resolve_suite("random:4:5"), grid=grid, engine=engine,
+                          chunk_runs=16)  # fmt: skip
         (chunk,) = plan.chunks()
-        columns[engine] = run_chunk(chunk).columns
+        result = run_chunk(chunk)
+        columns[engine], one_by_one[engine] = result.columns, result.one_by_one
     single, batch = columns["runs"], columns["mujoco-batch"]
     for name in single:
         if name not in MACHINE_DEPENDENT and name != "wall_time_s":
             if single[name].dtype.kind == "f":
-                assert np.allclose(single[name], batch[name], rtol=1e-9, atol=1e-9,
+                assert np.allclose(single[name], batch[name], rtol=close, atol=close,
                                    equal_nan=True), name  # fmt: skip
             else:
                 assert np.array_equal(single[name], batch[name]), name
+    assert np.abs(single["position_error_m"] - batch["position_error_m"]).max() < 1e-9
+    assert one_by_one == {"runs": len(single["steps"]), "mujoco-batch": 0}  # all in batches
 
 
 def test_the_threads_do_not_change_a_batchs_results() -> None:

@@ -22,7 +22,7 @@ from ..backends.mujoco.batch import MujocoBatchBackend
 from ..bench.metrics import measure
 from ..control.lecture import LectureController
 from ..geometry import Pose
-from ..jobs import make_progress
+from ..jobs import make_controller, make_progress
 from ..loop import drive_batch
 from .columns import METRIC_COLUMNS, empty_columns, run_single
 from .groups import CONTROLLER_ARRAYS, Batch, batches
@@ -62,24 +62,35 @@ def _threads() -> int | None:
 
 
 def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
-    """Run a chunk's runs in MuJoCo batches; the metric columns."""
+    """Run a chunk's runs in MuJoCo batches; the metric columns.
+
+    The lecture law's runs that differ only in its per-robot settings
+    (:data:`~posectl.sweep.groups.CONTROLLER_ARRAYS`) share a batch, with one controller
+    whose gains are arrays; another law's runs share a batch when all their settings
+    agree (one controller of that law for all). Runs localized by odometry go one by one.
+    """
     columns = empty_columns(chunk.runs)
-    for batch in batches(chunk, CONTROLLER_ARRAYS, BATCH_ROBOTS):
+    lecture = lecture_law(chunk.base)
+    for batch in batches(chunk, CONTROLLER_ARRAYS if lecture else (), BATCH_ROBOTS):
         config = batch.config
-        if not (lecture_law(config) and config.mujoco.localization == "truth"):
+        if config.mujoco.localization != "truth":
             for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
                 run_single(columns, int(offset), batch.cases[i], batch.configs[i])
             continue
         # The poses as a single run's configuration makes them (Config.start: headings
-        # wrapped), so that every run is that run's bit for bit.
+        # wrapped), so that every run is that run's.
         starts = np.vstack([Pose.from_deg(*case.start).as_row() for case in batch.cases])
         goals = np.vstack([Pose.from_deg(*case.goal).as_row() for case in batch.cases])
         began = time.perf_counter()
         backend = MujocoBatchBackend(len(batch.cases), from_config(config), threads=_threads())
         try:
+            controller = (
+                batch_controller(batch, backend.robot) if lecture
+                else make_controller(config, backend.robot, backend)
+            )  # fmt: skip
             result = drive_batch(
-                backend, batch_controller(batch, backend.robot), goals, starts=starts,
-                time_limit=config.run.time_limit, progress=make_progress(config), record=True,
+                backend, controller, goals, starts=starts, time_limit=config.run.time_limit,
+                progress=make_progress(config, controller), record=True,
             )  # fmt: skip
         finally:
             backend.close()

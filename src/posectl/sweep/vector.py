@@ -318,8 +318,8 @@ DIVERGE_MARGIN_M = 1.0
 
 
 def lecture_law(config: Config) -> bool:
-    """True when ``config`` drives the lecture controller (the MuJoCo batch engine's
-    own form; runs of other laws go one by one through ``posectl run`` there)."""
+    """True when ``config`` drives the lecture controller (whose gains the MuJoCo batch
+    engine gives per robot)."""
     return str(getattr(config.control, "law", "lecture")) == "lecture"
 
 

@@ -17,9 +17,10 @@ once.
 - **Step**: a control step writes the wheel targets into the slots and advances every
   group by the control decimation (``dt / physics_dt`` calls of ``mj_step``), the
   groups shared out among ``threads`` threads (MuJoCo releases the GIL).
-- **Retire**: when robots' runs end, the robots still running are packed afresh into
-  as few groups as they fill (their states moved with them; models and MjData of each
-  size are made once), so ended robots are not simulated.
+- **Retire**: when robots' runs end, the robots still running are packed afresh (their
+  states moved with them): full groups, then the rest in groups of 8, 4, 2 and 1, so
+  that ended robots are not simulated and only five models are compiled (each once
+  per process; each size's MjData made once per batch).
 
 The robots of a group share the solver's iterations, so each agrees with its single
 run to about 1e-14 m, not bit for bit (the issue asks 1e-6 m; the reasons and step
@@ -110,6 +111,8 @@ class MujocoBatchBackend(Backend):
         self.robot = single.robot
         self.dt = single.dt
         self.substeps = single.substeps
+        self.wheel_accel_limit_rad_s2 = single.wheel_accel_limit_rad_s2  # the plant's limits
+        self.response_lag_s = single.response_lag_s
         self._count = n
         self._block = RobotBlock.of(single.model)
         self._group = min(group, n)
@@ -148,13 +151,16 @@ class MujocoBatchBackend(Backend):
 
     def _pack(self, robots: NDArray[np.intp], states: list[FloatArray], time: float) -> None:
         """Lay ``robots`` (their ``states``, one array per field of _FIELDS, a row each)
-        out in groups, in order: full ones and the rest in one (the threads do not
-        change the layout, so neither the results; each size's models and MjData are
-        made once); the simulation's ``time``, s."""
+        out in groups, in order: full ones, then the rest in groups of powers of two
+        (few sizes of model to compile: 16, 8, 4, 2, 1; each size's MjData are made
+        once). The threads do not change the layout, so neither the results. The
+        simulation's ``time``, s."""
         for group in self._groups:
             self._spare.setdefault(len(group.blocks[0]), []).append(group)
         k, full = len(robots), self._group
-        sizes = [full] * (k // full) + ([k % full] if k % full else [])
+        rest = k % full  # in groups of the powers of two it is made of: 13 = 8 + 4 + 1
+        sizes = [full] * (k // full) + [1 << b for b in reversed(range(rest.bit_length()))
+                                         if rest >> b & 1]  # fmt: skip
         groups, start = [], 0
         for size in sizes:
             group = self._take(size)
