@@ -83,9 +83,28 @@ def test_bad_batches_are_refused_in_one_line() -> None:
         run_batch(config, np.full((1, 3), np.nan), np.zeros((1, 3)))
 
 
-def test_the_mujoco_backend_refuses_more_than_one_robot() -> None:
-    config = load_config(overrides={"run": {"backend": "mujoco"}})
+def test_a_mujoco_batch_runs_its_robots_together_as_single_runs_go() -> None:
+    from posectl import run
+    from posectl.backends.mujoco import from_config
+
+    config = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 15.0}})
+    pairs = [((0.0, 0.0, 0.0), (1.0, 0.5, 30.0)), ((0.5, -0.5, 60.0), (-0.5, 0.5, -120.0))]
+    starts = np.vstack([Pose.from_deg(*start).as_row() for start, _ in pairs])
+    goals = np.vstack([Pose.from_deg(*goal).as_row() for _, goal in pairs])
+    batch = run_batch(config, starts, goals)
+    assert batch.reached.all()
+    for i, (start, goal) in enumerate(pairs):
+        alone = config.updated({"run": {"start": list(start), "goal": list(goal)}})
+        single = run(alone)
+        assert batch.reason[i] == single.reason and batch.steps[i] == single.steps
+        assert np.abs(batch.final[i] - single.final.as_row()[0]).max() < 1e-9
+    odometry = load_config(overrides={"run": {"backend": "mujoco"},
+                                      "mujoco": {"localization": "odometry"}})  # fmt: skip
+    with pytest.raises(ConfigError, match="localization = 'odometry'") as refused:
+        run_batch(odometry, starts, goals)
+    assert "\n" not in str(refused.value)
+    single_plant = from_config(config)  # a single-run backend given for a batch
     with pytest.raises(ConfigError) as refused:
-        run_batch(config, np.zeros((2, 3)), np.ones((2, 3)))
+        run_batch(config, starts, goals, backend=single_plant)
     message = str(refused.value)
     assert "mujoco backend simulates 1 robot" in message and "\n" not in message

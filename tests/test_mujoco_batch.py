@@ -45,7 +45,8 @@ def test_a_batch_ends_every_reference_case_as_a_single_run_does(threads: int, gr
         assert np.abs(batch.final[i] - final).max() < 1e-11, name
         trace = batch.run(i).trace
         assert len(trace) == len(single.trace) == single.steps + 1, name
-        for column in trace.columns:  # the single run's own columns; it has more extras
+        assert trace.columns == single.trace.columns, name  # the MuJoCo extras too
+        for column in trace.columns:
             gap = np.asarray(trace[column], dtype=float) - single.trace[column]
             if column in ANGLES:  # -pi and pi are one bearing (a goal straight behind)
                 gap = np.remainder(gap + np.pi, 2 * np.pi) - np.pi

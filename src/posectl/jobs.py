@@ -207,8 +207,9 @@ def run_batch(
     Returns per-robot arrays: ``reason``, ``reached``, ``time_s``, ``steps``,
     ``final`` (N, 3), ``position_error_m``, ``heading_error_rad``; with ``traces``
     each robot's trace (``BatchResult.run(i).trace``). Robot i's run is the run
-    :func:`run` makes from ``starts[i]`` to ``goals[i]`` (the same code, N = 1).
-    Only the kinematic backend simulates more than one robot.
+    :func:`run` makes from ``starts[i]`` to ``goals[i]`` (the same code, N = 1; on
+    MuJoCo the robots are stepped together, :mod:`posectl.backends.mujoco.batch`, and
+    agree with single runs to about 1e-14 m). CoppeliaSim drives one robot.
     """
     start_poses, goal_poses = as_poses(starts, "starts"), as_poses(goals, "goals")
     if len(start_poses) != len(goal_poses):
@@ -216,12 +217,12 @@ def run_batch(
             f"starts and goals: {len(start_poses)} starts but {len(goal_poses)} goals"
         )
     owned = backend is None
-    plant = make_backend(config) if backend is None else backend
+    plant = make_backend(config, len(start_poses)) if backend is None else backend
     try:
         if plant.max_robots is not None and len(start_poses) > plant.max_robots:
             raise ConfigError(
                 f"the {plant.name} backend simulates {plant.max_robots} robot(s): got "
-                f"{len(start_poses)} starts; use the kinematic backend for batches"
+                f"{len(start_poses)} starts; use the kinematic or mujoco backend for batches"
             )
         controller = make_controller(config, plant.robot, plant)
         return drive_batch(

@@ -17,8 +17,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from ..backends.mujoco import from_config
-from ..backends.mujoco.batch import MujocoBatchBackend
+from ..backends.mujoco import batch_from_config
 from ..bench.metrics import measure
 from ..control.lecture import LectureController
 from ..geometry import Pose
@@ -82,7 +81,7 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
         starts = np.vstack([Pose.from_deg(*case.start).as_row() for case in batch.cases])
         goals = np.vstack([Pose.from_deg(*case.goal).as_row() for case in batch.cases])
         began = time.perf_counter()
-        backend = MujocoBatchBackend(len(batch.cases), from_config(config), threads=_threads())
+        backend = batch_from_config(config, len(batch.cases), threads=_threads())
         try:
             controller = (
                 batch_controller(batch, backend.robot) if lecture

@@ -23,12 +23,14 @@ from .backend import (
 
 if TYPE_CHECKING:
     from ...config import Config
+    from .batch import MujocoBatchBackend
 
 __all__ = [
     "LOCALIZATIONS",
     "MODEL_FILE",
     "ModelFacts",
     "MujocoBackend",
+    "batch_from_config",
     "control_period",
     "from_config",
     "load_model",
@@ -52,6 +54,21 @@ def from_config(config: Config) -> MujocoBackend:
     )
     check_robot(backend, config.robot.wheel_radius, config.robot.half_track)
     return backend
+
+
+def batch_from_config(
+    config: Config, robots: int, threads: int | None = None
+) -> MujocoBatchBackend:
+    """``robots`` P3DX robots of ``config`` stepped together (:mod:`.batch`), on
+    ``threads`` threads (None: every CPU)."""
+    from .batch import MujocoBatchBackend
+
+    if config.mujoco.localization != "truth":
+        raise ConfigError(
+            f"[mujoco] localization = {config.mujoco.localization!r}: robots stepped together "
+            'localize by the ground truth ("truth"); run odometry robots one by one'
+        )
+    return MujocoBatchBackend(robots, from_config(config), threads=threads)
 
 
 def control_period(config: Config) -> float | None:

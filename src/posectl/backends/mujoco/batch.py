@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -45,20 +46,22 @@ from ..base import Backend, as_poses
 from .backend import MujocoBackend, yaw_sine_cosine
 from .packed import RobotBlock, packed_model
 
-__all__ = ["GROUP_ROBOTS", "MujocoBatchBackend"]
+__all__ = ["EXTRAS", "GROUP_ROBOTS", "MujocoBatchBackend"]
 
 GROUP_ROBOTS = 16
 """Robots in one MuJoCo model at most (above 16 a robot costs no less; docs/mujoco.md)."""
 
 FloatArray = NDArray[np.float64]
 _FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "ctrl")  # a robot's integration state
+EXTRAS = ("phi_r_meas", "phi_l_meas", "tau_r", "tau_l", "z", "roll", "pitch")
+"""The trace columns a batch measures, as the single backend's (ground truth)."""
 
 
 class _Group:
     """Robots stepped as one: an MjData of the packed model of ``size`` robots, views
     of each robot's block of its state, and which robot is in each slot."""
 
-    __slots__ = ("blocks", "data", "model", "robots")
+    __slots__ = ("blocks", "data", "force", "model", "robots")
 
     def __init__(self, model: mujoco.MjModel, block: RobotBlock) -> None:
         self.model = model
@@ -69,6 +72,7 @@ class _Group:
         self.blocks = tuple(
             getattr(self.data, f).reshape(size, w) for f, w in zip(_FIELDS, widths, strict=True)
         )
+        self.force = self.data.actuator_force.reshape(size, block.nu)  # N m, after a step
         self.robots: NDArray[np.intp] = np.empty(0, dtype=np.intp)
 
 
@@ -123,7 +127,11 @@ class MujocoBatchBackend(Backend):
         self._groups: list[_Group] = []
         self._shares: list[list[_Group]] = []  # the groups of each thread
         self._order: NDArray[np.intp] = np.empty(0, dtype=np.intp)  # robot of each slot
-        self._poses = np.zeros((n, 3))
+        self._measured = np.zeros((n, 3 + len(EXTRAS)))  # x, y, yaw, then EXTRAS
+        self._poses = self._measured[:, :3]
+        self._extras: dict[str, FloatArray] = {}
+        self._wheel_dof = single._wheel_dof
+        self._views: tuple[list[FloatArray], list[FloatArray], list[FloatArray]] = ([], [], [])
         self._steps = 0
         self._closed = False
         packed_model(single.model, single.xml, self._group)  # refuse a model that does not pack
@@ -146,6 +154,8 @@ class MujocoBatchBackend(Backend):
                 state[i] = getattr(single.data, field)
         self._steps = 0
         self._pack(np.arange(self.n), states, 0.0)
+        for group in self._groups:  # the torques at rest, as the single reset leaves them
+            mujoco.mj_forward(group.model, group.data)
         self._measure()
         return self.localize()
 
@@ -173,6 +183,14 @@ class MujocoBatchBackend(Backend):
             start += size
         self._groups = groups
         self._order = robots
+        # what _measure reads of each group: chassis free joints, wheel speeds, torques
+        free, (right, left) = self._block.free_qpos, self._wheel_dof
+        wheels = slice(right, right + 2) if left == right + 1 else [right, left]
+        self._views = (
+            [group.blocks[0][:, free : free + 7] for group in groups],
+            [group.blocks[1][:, wheels] for group in groups],
+            [group.force[:, :2] for group in groups],
+        )
         self._shares = [groups[t :: self.threads] for t in range(self.threads)]
 
     def _take(self, size: int) -> _Group:
@@ -182,24 +200,39 @@ class MujocoBatchBackend(Backend):
         return _Group(packed_model(self.single.model, self.single.xml, size), self._block)
 
     def _measure(self) -> None:
-        """The poses after a reset or a step, from each chassis' free joint as
-        :meth:`MujocoBackend.ground_truth_pose` reads it: a new array each time (the
-        loop and the trace keep the arrays they are given); an ended robot's pose stays
-        where its run ended."""
-        poses = self._poses.copy()
+        """The poses and extras after a reset or a step, as the single backend measures
+        them (:meth:`MujocoBackend._measure`: the chassis' free joint, the wheels' joint
+        speeds, the motors' torques): a new array each time (the loop and the trace
+        keep the arrays they are given); an ended robot's stay where its run ended."""
+        measured = self._measured.copy()
         if self._groups:
-            free = self._block.free_qpos
-            q = np.concatenate([group.blocks[0][:, free : free + 7] for group in self._groups])
-            sine, cosine = yaw_sine_cosine(q[:, 3], q[:, 4], q[:, 5], q[:, 6])
-            poses[self._order, :2] = q[:, :2]
+            chassis, wheels, torques = self._views
+            q = np.concatenate(chassis) if len(chassis) > 1 else chassis[0]
+            v = np.concatenate(wheels) if len(wheels) > 1 else wheels[0]
+            tau = np.concatenate(torques) if len(torques) > 1 else torques[0]
+            w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+            sine, cosine = yaw_sine_cosine(w, x, y, z)
+            rows = measured[self._order]
+            rows[:, :2] = q[:, :2]
             # math.atan2, as the single run takes it: NumPy's vectorized arctan2 may
             # differ in the last bit (0.15 µs a robot).
-            poses[self._order, 2] = list(map(math.atan2, sine.tolist(), cosine.tolist()))
-        self._poses = poses
+            rows[:, 2] = list(map(math.atan2, sine.tolist(), cosine.tolist()))
+            rows[:, 3:5], rows[:, 5:7], rows[:, 7] = v, tau, q[:, 2]
+            rows[:, 8] = np.arctan2(2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
+            rows[:, 9] = np.arcsin(np.clip(2.0 * (w * y - x * z), -1.0, 1.0))
+            measured[self._order] = rows
+        self._measured = measured
+        self._poses = measured[:, :3]
+        self._extras = {name: measured[:, 3 + i] for i, name in enumerate(EXTRAS)}
 
     def localize(self) -> FloatArray:
         """Each robot's pose (N, 3): x m, y m, yaw rad."""
         return self._poses
+
+    def extras(self) -> Mapping[str, FloatArray]:
+        """Per robot, as a single run's trace has them: the wheels' measured speeds
+        (rad/s), the motors' torques (N m), the chassis' height (m), roll and pitch (rad)."""
+        return self._extras
 
     def command(self, wheels: FloatArray) -> None:
         # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
