@@ -212,7 +212,7 @@ class MujocoBatchBackend(Backend):
             tau = np.concatenate(torques) if len(torques) > 1 else torques[0]
             w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
             sine, cosine = yaw_sine_cosine(w, x, y, z)
-            rows = measured[self._order]
+            rows = np.empty((len(q), measured.shape[1]))
             rows[:, :2] = q[:, :2]
             # math.atan2, as the single run takes it: NumPy's vectorized arctan2 may
             # differ in the last bit (0.15 µs a robot).
@@ -252,7 +252,9 @@ class MujocoBatchBackend(Backend):
         if self._closed:
             raise BackendError("the MuJoCo batch is closed")
         shares, nstep = self._shares, self.substeps
-        if self._pool is not None and len(self._groups) > 1:
+        # Threads for two full groups and more (below, the hand-over costs more CPU
+        # than the second core saves).
+        if self._pool is not None and len(self._order) >= 2 * self._group > 1:
             pending = [self._pool.submit(_step_groups, share, nstep) for share in shares[1:]]
             _step_groups(shares[0], nstep)
             for future in pending:
