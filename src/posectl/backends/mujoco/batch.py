@@ -18,8 +18,8 @@ once.
   group by the control decimation (``dt / physics_dt`` calls of ``mj_step``), the
   groups shared out among ``threads`` threads (MuJoCo releases the GIL).
 - **Retire**: when robots' runs end, the robots still running are packed afresh (their
-  states moved with them): full groups, then the rest in groups of 8, 4, 2 and 1, so
-  that ended robots are not simulated and only five models are compiled (each once
+  states moved with them): full groups, then the rest in groups of 16, 8, 4, 2 and 1,
+  so that ended robots are not simulated and only six models are compiled (each once
   per process; each size's MjData made once per batch).
 
 The robots of a group share the solver's iterations, so each agrees with its single
@@ -48,8 +48,9 @@ from .packed import RobotBlock, packed_model
 
 __all__ = ["EXTRAS", "GROUP_ROBOTS", "MujocoBatchBackend"]
 
-GROUP_ROBOTS = 16
-"""Robots in one MuJoCo model at most (above 16 a robot costs no less; docs/mujoco.md)."""
+GROUP_ROBOTS = 32
+"""Robots in one MuJoCo model at most (above 16 a robot's physics costs no less, but
+fewer groups cost less Python; docs/mujoco.md)."""
 
 FloatArray = NDArray[np.float64]
 _FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "ctrl")  # a robot's integration state
@@ -162,8 +163,8 @@ class MujocoBatchBackend(Backend):
     def _pack(self, robots: NDArray[np.intp], states: list[FloatArray], time: float) -> None:
         """Lay ``robots`` (their ``states``, one array per field of _FIELDS, a row each)
         out in groups, in order: full ones, then the rest in groups of powers of two
-        (few sizes of model to compile: 16, 8, 4, 2, 1; each size's MjData are made
-        once). The threads do not change the layout, so neither the results. The
+        (few sizes of model to compile: 32, 16, 8, 4, 2, 1; each size's MjData are
+        made once). The threads do not change the layout, so neither the results. The
         simulation's ``time``, s."""
         for group in self._groups:
             self._spare.setdefault(len(group.blocks[0]), []).append(group)

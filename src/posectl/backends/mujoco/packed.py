@@ -1,6 +1,6 @@
 """Several P3DX robots in one MuJoCo model: the physics a batch steps its robots in.
 
-MuJoCo's cost of one ``mj_step`` of the single P3DX model (about 6 µs) is half fixed
+MuJoCo's cost of one ``mj_step`` of the single P3DX model (about 6 µs) is a third fixed
 cost per call; a model holding G copies of the robot shares it, so that one step of G
 robots costs about 4 µs each (docs/mujoco.md). :func:`packed_model` builds that model
 from the single model's MJCF (``mujoco.MjSpec``): the world of the single model (its
