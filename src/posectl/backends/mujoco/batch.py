@@ -5,10 +5,11 @@ contract, :class:`~posectl.backends.base.Backend`), so the one loop
 (:func:`posectl.loop.drive_batch`) closes it with any controller for all robots at
 once.
 
-- **Reset**: each robot is reset exactly as a single run's, by one single-robot backend
-  in turn (:meth:`~posectl.backends.mujoco.backend.MujocoBackend.reset_pose`: placed,
-  settled, put back at its start), and its integration state (positions, velocities,
-  activations, the solver's warm start, the controls) copied into its slot.
+- **Reset**: one robot is reset as a single run's
+  (:meth:`~posectl.backends.mujoco.backend.MujocoBackend.reset_pose`: placed, settled,
+  put back at its start) at the origin, and its integration state (positions,
+  velocities, activations, the solver's warm start, the controls) is copied into every
+  slot, turned and moved to that robot's start (:meth:`MujocoBatchBackend.reset`).
 - **Groups**: the robots are stepped in groups of up to :data:`GROUP_ROBOTS`, each
   group one MjData of a model holding that many copies of the robot
   (:func:`~posectl.backends.mujoco.packed.packed_model`): one ``mj_step`` advances the
@@ -142,17 +143,34 @@ class MujocoBatchBackend(Backend):
         return self._count
 
     def reset(self, starts: FloatArray | None) -> FloatArray:
+        """Put the robots at rest at ``starts`` (None: where they stand).
+
+        One robot is reset as a single run is (:meth:`MujocoBackend.reset_pose`: placed
+        level, settled, put back exactly at its start), at the origin heading 0, and
+        every robot gets that settled state turned and moved to its own start: the
+        floor is the same everywhere and in every direction, so this is each single
+        run's reset but for rounding (about 1e-16 m), at 1/128 of the cost.
+        """
         if self._closed:
             raise BackendError("the MuJoCo batch is closed")
-        poses = None if starts is None else as_poses(starts)
-        if poses is not None and len(poses) != self.n:
+        poses = self._poses.copy() if starts is None else as_poses(starts)
+        if len(poses) != self.n:
             raise ValueError(f"{len(poses)} starts for a batch of {self.n} robots")
         single, block = self.single, self._block
-        states = [np.empty((self.n, w)) for w in (block.nq, block.nv, block.na, block.nv, block.nu)]
-        for i in range(self.n):
-            single.reset_pose(None if poses is None else Pose.from_row(poses[i]))
-            for state, field in zip(states, _FIELDS, strict=True):
-                state[i] = getattr(single.data, field)
+        single.reset_pose(Pose(0.0, 0.0, 0.0))
+        states = [np.tile(getattr(single.data, field), (self.n, 1)) for field in _FIELDS]
+        qpos, warm = states[0], states[3]
+        free, dof = block.free_qpos, block.free_dof
+        half = 0.5 * poses[:, 2]
+        c, s = np.cos(half), np.sin(half)  # the turn about z by the start's heading
+        w, x, y, z = (qpos[:, free + 3 + k].copy() for k in range(4))
+        qpos[:, free], qpos[:, free + 1] = poses[:, 0], poses[:, 1]
+        qpos[:, free + 3], qpos[:, free + 4] = c * w - s * z, c * x - s * y
+        qpos[:, free + 5], qpos[:, free + 6] = c * y + s * x, c * z + s * w
+        # The warm start's linear accelerations are in the world frame: turned too.
+        cos, sin = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        ax, ay = warm[:, dof].copy(), warm[:, dof + 1].copy()
+        warm[:, dof], warm[:, dof + 1] = cos * ax - sin * ay, sin * ax + cos * ay
         self._steps = 0
         self._pack(np.arange(self.n), states, 0.0)
         for group in self._groups:  # the torques at rest, as the single reset leaves them

@@ -50,6 +50,9 @@ class RobotBlock:
         Positions, velocities (and warm start), actuator activations, controls.
     free_qpos : int
         Offset of the chassis' free joint (x, y, z, quaternion) in the qpos block.
+    free_dof : int
+        Offset of its six dofs (linear in the world frame, angular in the body's) in the
+        qvel block.
     """
 
     nq: int
@@ -57,12 +60,14 @@ class RobotBlock:
     na: int
     nu: int
     free_qpos: int
+    free_dof: int
 
     @classmethod
     def of(cls, model: mujoco.MjModel) -> RobotBlock:
         """The block of the single model's robot (the whole single model's state)."""
-        return cls(model.nq, model.nv, model.na, model.nu,
-                   int(model.joint(ROBOT_BODY).qposadr[0]))  # fmt: skip
+        free = model.joint(ROBOT_BODY)
+        return cls(model.nq, model.nv, model.na, model.nu, int(free.qposadr[0]),
+                   int(free.dofadr[0]))  # fmt: skip
 
 
 def contact_parameters(model: mujoco.MjModel, g1: int, g2: int) -> dict[str, object]:
