@@ -7,9 +7,10 @@
    second on one core, in both formulations, and the ratio to (1);
 3. MuJoCo in batches (``--engine mujoco-batch``) against the single-robot loop
    (``posectl run``): control steps per CPU second and per wall second, and the ratios,
-   for batches of 16 to 256 robots packed 16 to a MuJoCo model (the sweep's size
-   marked), the sweep's size with one robot to a model, and the single model's physics
-   alone (what one model per robot cannot go below);
+   for batches of 16 to 256 robots packed 32 to a MuJoCo model on every core (the
+   sweep's size marked, and on one thread as a sweep's worker runs it), the sweep's
+   size with one robot to a model, and the single model's physics alone (what one
+   model per robot cannot go below);
 4. what one chunk costs on each engine: time, peak memory, bytes sent and returned;
 5. a sweep through a 2-worker ``dask.distributed.LocalCluster`` against the same sweep
    on 2 local processes: wall time of each (the local one includes starting its two
@@ -166,8 +167,9 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
     the physics alone (the ten ``mj_step`` of a control step of the single model: the
     most a batch of one model per robot can reach per core), and batches of each size
     through the same loop on every core, the sweep's batch size among them: robots
-    packed 16 to a MuJoCo model (``MujocoBatchBackend``'s default), and, for the sweep's
-    size, one robot to a model. Best of ``repeats``, taken in turn; MuJoCo's models are
+    packed 32 to a MuJoCo model (``MujocoBatchBackend``'s default); for the sweep's size
+    also on one thread (as each of a sweep's worker processes runs its batches) and
+    with one robot to a model. Best of ``repeats``, taken in turn; MuJoCo's models are
     compiled in the first."""
     import mujoco
 
@@ -194,14 +196,14 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
             mujoco.mj_step(plant.model, plant.data, nstep=plant.substeps)
         return 2000
 
-    def batch(n: int, group: int = GROUP_ROBOTS) -> Callable[[], int]:
+    def batch(n: int, group: int = GROUP_ROBOTS, cores: int | None = None) -> Callable[[], int]:
         configs = [case_config(base, case) for case in resolve_suite(f"random:{n}:1").cases]
         starts = np.vstack([config.start.as_row() for config in configs])
         goals = np.vstack([config.goal.as_row() for config in configs])
 
         def job() -> int:
-            backend = MujocoBatchBackend(n, from_config(base), group=group)
-            threads[n, group] = backend.threads
+            backend = MujocoBatchBackend(n, from_config(base), threads=cores, group=group)
+            threads[n, group, cores] = backend.threads
             try:
                 result = drive_batch(backend, make_controller(base, backend.robot), goals,
                                      starts=starts, time_limit=base.run.time_limit,
@@ -212,10 +214,14 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
 
         return job
 
-    threads: dict[tuple[int, int], int] = {}
+    # (robots, robots to a model, threads: None for every core); the sweep's workers run
+    # their batches on one thread each
+    rows = [(n, GROUP_ROBOTS, None) for n in sizes]
+    rows[sizes.index(BATCH_ROBOTS) + 1 : 0] = [(BATCH_ROBOTS, GROUP_ROBOTS, 1)]
+    rows.append((BATCH_ROBOTS, 1, None))
+    threads: dict[tuple[int, int, int | None], int] = {}
     jobs: dict[str, Callable[[], int]] = {"single": single, "physics": physics}
-    jobs.update({f"batch {n}": batch(n) for n in sizes})
-    jobs[f"batch {BATCH_ROBOTS} alone"] = batch(BATCH_ROBOTS, group=1)
+    jobs.update({str(row): batch(*row) for row in rows})
     best = {name: (0.0, 0.0) for name in jobs}  # (per CPU second, per wall second)
     for _ in range(repeats):
         for name, job in jobs.items():
@@ -229,10 +235,15 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
     cpu, _ = best["physics"]
     print(f"MuJoCo physics alone (10 mj_step a step)  {cpu:9,.0f} per CPU second "
           f"({cpu / cpu_1:.2f}x the loop: one model a robot's most per core)")  # fmt: skip
-    for n, group in [(n, GROUP_ROBOTS) for n in sizes] + [(BATCH_ROBOTS, 1)]:
-        cpu, wall = best[f"batch {n}" + (" alone" if group == 1 else "")]
-        label = f"MuJoCo batch of {n:<3d}, {min(group, n):2d} a model ({threads[n, group]} threads)"
-        used = "  <- the sweep's batch" if (n, group) == (BATCH_ROBOTS, GROUP_ROBOTS) else ""
+    for row in rows:
+        n, group, cores = row
+        cpu, wall = best[str(row)]
+        count = threads[row]
+        plural = "s" if count > 1 else ""
+        label = f"MuJoCo batch of {n:<3d}, {min(group, n):2d} a model ({count} thread{plural})"
+        used = ""
+        if (n, group) == (BATCH_ROBOTS, GROUP_ROBOTS):
+            used = "  <- the sweep's batch" + (", as each worker runs it" if cores == 1 else "")
         print(f"{label:47s} {cpu:9,.0f} per CPU second ({cpu / cpu_1:.2f}x per core), "
               f"{wall:,.0f} per wall second ({wall / wall_1:.2f}x){used}")  # fmt: skip
 
@@ -308,7 +319,7 @@ def main() -> None:
     mujoco_batch_against_single(
         "random:16:1" if args.quick else "random:64:1",
         tuple(sorted({16, BATCH_ROBOTS} if args.quick else {16, 64, BATCH_ROBOTS, 256})),
-        1 if args.quick else 2,
+        1 if args.quick else 5,
     )
     chunk_cost()
     dask_against_local(
