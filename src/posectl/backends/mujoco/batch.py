@@ -91,8 +91,9 @@ class MujocoBatchBackend(Backend):
     n : int
         Robots.
     single : MujocoBackend
-        The single-robot backend whose model every robot copies and which resets each
-        robot as a single run (localization ``truth``); closed with the batch.
+        The single-robot backend whose model every robot copies and whose reset gives
+        the settled state every robot starts from (localization ``truth``); closed with
+        the batch.
     threads : int or None
         Threads that step the groups, the caller's included; None for one per CPU this
         process may use.
