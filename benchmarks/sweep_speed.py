@@ -216,7 +216,7 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
 
     # (robots, robots to a model, threads: None for every core); the sweep's workers run
     # their batches on one thread each
-    rows = [(n, GROUP_ROBOTS, None) for n in sizes]
+    rows: list[tuple[int, int, int | None]] = [(n, GROUP_ROBOTS, None) for n in sizes]
     rows[sizes.index(BATCH_ROBOTS) + 1 : 0] = [(BATCH_ROBOTS, GROUP_ROBOTS, 1)]
     rows.append((BATCH_ROBOTS, 1, None))
     threads: dict[tuple[int, int, int | None], int] = {}

@@ -98,11 +98,6 @@ def test_a_mujoco_batch_runs_its_robots_together_as_single_runs_go() -> None:
         single = run(alone)
         assert batch.reason[i] == single.reason and batch.steps[i] == single.steps
         assert np.abs(batch.final[i] - single.final.as_row()[0]).max() < 1e-9
-    odometry = load_config(overrides={"run": {"backend": "mujoco"},
-                                      "mujoco": {"localization": "odometry"}})  # fmt: skip
-    with pytest.raises(ConfigError, match="localization = 'odometry'") as refused:
-        run_batch(odometry, starts, goals)
-    assert "\n" not in str(refused.value)
     single_plant = from_config(config)  # a single-run backend given for a batch
     with pytest.raises(ConfigError) as refused:
         run_batch(config, starts, goals, backend=single_plant)

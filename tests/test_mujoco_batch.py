@@ -16,13 +16,27 @@ from posectl.errors import BackendError
 from posectl.jobs import make_controller, make_progress, run
 from posectl.loop import drive_batch
 
-ANGLES = ("yaw", "e_yaw", "theta")  # trace columns that are angles, rad
+ANGLES = ("yaw", "e_yaw", "theta", "yaw_true")  # trace columns that are angles, rad
 
 
-@pytest.mark.parametrize(("threads", "group"), [(1, 16), (2, 4)])
-def test_a_batch_ends_every_reference_case_as_a_single_run_does(threads: int, group: int) -> None:
-    base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 40.0}})
-    configs = [case_config(base, case) for case in resolve_suite("reference").cases]
+# The reference cases for the ground truth; random ones for odometry, because the
+# reference's (0, 0, 0) -> (2, 0, 180) ends with a dead-reckoned heading error of pi
+# within the last bits, where a batch may turn the other way than the single run (the
+# mirror image: the same reason, steps and errors). Dead reckoning feeds the last bits'
+# differences back through the controller, and random:20:6 drives up to 900 m from the
+# origin, where rounding is 1e-13 m: final poses differ by up to 2e-8 m there (the
+# issue asks 1e-6 m), a measured wheel speed by 1.5e-6 rad/s.
+@pytest.mark.parametrize(
+    ("threads", "group", "localization", "suite", "close"),
+    [(1, 16, "truth", "reference", 1e-11), (2, 4, "truth", "reference", 1e-11),
+     (2, 8, "odometry", "random:20:6", 1e-6)],
+)  # fmt: skip
+def test_a_batch_ends_every_case_as_a_single_run_does(
+    threads: int, group: int, localization: str, suite: str, close: float
+) -> None:
+    base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 40.0},
+                                  "mujoco": {"localization": localization}})  # fmt: skip
+    configs = [case_config(base, case) for case in resolve_suite(suite).cases]
     singles = [run(config) for config in configs]
     # The poses a single run drives between (the configuration's, headings wrapped).
     starts = np.vstack([config.start.as_row() for config in configs])
@@ -34,6 +48,7 @@ def test_a_batch_ends_every_reference_case_as_a_single_run_does(threads: int, gr
                             record=True)  # fmt: skip
     finally:
         backend.close()
+    trace_bound = 10 * close if close > 1e-9 else 1e-9  # rad/s, N m, m, rad
     for i, single in enumerate(singles):
         name = configs[i].run.start, configs[i].run.goal
         assert batch.reason[i] == single.reason, name
@@ -42,7 +57,7 @@ def test_a_batch_ends_every_reference_case_as_a_single_run_does(threads: int, gr
         assert np.hypot(*(batch.final[i, :2] - final[:2])) < 1e-6, name
         assert abs(batch.final[i, 2] - final[2]) < 1e-6, name
         # A group's robots share the solver's iterations: the last bits differ, no more.
-        assert np.abs(batch.final[i] - final).max() < 1e-11, name
+        assert np.abs(batch.final[i] - final).max() < close, name
         trace = batch.run(i).trace
         assert len(trace) == len(single.trace) == single.steps + 1, name
         assert trace.columns == single.trace.columns, name  # the MuJoCo extras too
@@ -50,7 +65,7 @@ def test_a_batch_ends_every_reference_case_as_a_single_run_does(threads: int, gr
             gap = np.asarray(trace[column], dtype=float) - single.trace[column]
             if column in ANGLES:  # -pi and pi are one bearing (a goal straight behind)
                 gap = np.remainder(gap + np.pi, 2 * np.pi) - np.pi
-            assert np.abs(gap).max() < 1e-9, (name, column)
+            assert np.abs(gap).max() < trace_bound, (name, column)
     assert batch.reached.sum() >= len(configs) - 2
 
 

@@ -23,7 +23,7 @@ from ..control.lecture import LectureController
 from ..geometry import Pose
 from ..jobs import make_controller, make_progress
 from ..loop import drive_batch
-from .columns import METRIC_COLUMNS, empty_columns, run_single
+from .columns import METRIC_COLUMNS, empty_columns
 from .groups import CONTROLLER_ARRAYS, Batch, batches
 from .plan import Chunk
 from .vector import lecture_law
@@ -66,16 +66,12 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     The lecture law's runs that differ only in its per-robot settings
     (:data:`~posectl.sweep.groups.CONTROLLER_ARRAYS`) share a batch, with one controller
     whose gains are arrays; another law's runs share a batch when all their settings
-    agree (one controller of that law for all). Runs localized by odometry go one by one.
+    agree (one controller of that law for all).
     """
     columns = empty_columns(chunk.runs)
     lecture = lecture_law(chunk.base)
     for batch in batches(chunk, CONTROLLER_ARRAYS if lecture else (), BATCH_ROBOTS):
         config = batch.config
-        if config.mujoco.localization != "truth":
-            for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
-                run_single(columns, int(offset), batch.cases[i], batch.configs[i])
-            continue
         # The poses as a single run's configuration makes them (Config.start: headings
         # wrapped), so that every run is that run's.
         starts = np.vstack([Pose.from_deg(*case.start).as_row() for case in batch.cases])

@@ -63,11 +63,6 @@ def batch_from_config(
     ``threads`` threads (None: every CPU)."""
     from .batch import MujocoBatchBackend
 
-    if config.mujoco.localization != "truth":
-        raise ConfigError(
-            f"[mujoco] localization = {config.mujoco.localization!r}: robots stepped together "
-            'localize by the ground truth ("truth"); run odometry robots one by one'
-        )
     return MujocoBatchBackend(robots, from_config(config), threads=threads)
 
 

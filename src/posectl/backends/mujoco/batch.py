@@ -25,8 +25,9 @@ once.
 
 The robots of a group share the solver's iterations, so each agrees with its single
 run to about 1e-14 m, not bit for bit (the issue asks 1e-6 m; the reasons and step
-counts are the single runs', tests/test_mujoco_batch.py). Localization is the ground
-truth (``[mujoco] localization = "truth"``); odometry needs the single-run backend.
+counts are the single runs', tests/test_mujoco_batch.py). Localization is the single
+backend's: the ground truth, or odometry (dead reckoning from the wheel joint angles,
+as :meth:`MujocoBackend._dead_reckon` does it, for all robots at once).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from numpy.typing import NDArray
 
 from ...errors import BackendError
 from ...geometry import Pose
+from ...robot import arc_step
 from ..base import Backend, as_poses
 from .backend import MujocoBackend, yaw_sine_cosine
 from .packed import RobotBlock, packed_model
@@ -56,7 +58,8 @@ fewer groups cost less Python; docs/mujoco.md)."""
 FloatArray = NDArray[np.float64]
 _FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "ctrl")  # a robot's integration state
 EXTRAS = ("phi_r_meas", "phi_l_meas", "tau_r", "tau_l", "z", "roll", "pitch")
-"""The trace columns a batch measures, as the single backend's (ground truth)."""
+"""The trace columns a batch measures, as the single backend's; with odometry the true
+pose follows (``x_true``, ``y_true``, ``yaw_true``)."""
 
 
 class _Group:
@@ -92,8 +95,8 @@ class MujocoBatchBackend(Backend):
         Robots.
     single : MujocoBackend
         The single-robot backend whose model every robot copies and whose reset gives
-        the settled state every robot starts from (localization ``truth``); closed with
-        the batch.
+        the settled state every robot starts from, and whose localization the robots
+        use; closed with the batch.
     threads : int or None
         Threads that step the groups, the caller's included; None for one per CPU this
         process may use.
@@ -113,8 +116,7 @@ class MujocoBatchBackend(Backend):
         if group < 1:
             raise ValueError(f"group = {group}: a group holds at least one robot")
         self.single = single
-        if single.localization != "truth":
-            raise ValueError("a batch localizes by the ground truth; odometry runs singly")
+        self.localization = single.localization
         self.robot = single.robot
         self.dt = single.dt
         self.substeps = single.substeps
@@ -131,9 +133,11 @@ class MujocoBatchBackend(Backend):
         self._shares: list[list[_Group]] = []  # the groups of each thread
         self._order: NDArray[np.intp] = np.empty(0, dtype=np.intp)  # robot of each slot
         self._measured = np.zeros((n, 3 + len(EXTRAS)))  # x, y, yaw, then EXTRAS
-        self._poses = self._measured[:, :3]
+        self._poses = self._measured[:, :3]  # the true poses
         self._extras: dict[str, FloatArray] = {}
-        self._wheel_dof = single._wheel_dof
+        self._wheel_dof, self._wheel_qpos = single._wheel_dof, single._wheel_qpos
+        self._odometry = np.zeros((n, 3))  # dead-reckoned poses (odometry)
+        self._angles = np.zeros((n, 2))  # wheel angles at the last step, rad
         self._views: tuple[list[FloatArray], list[FloatArray], list[FloatArray]] = ([], [], [])
         self._steps = 0
         self._closed = False
@@ -154,7 +158,7 @@ class MujocoBatchBackend(Backend):
         """
         if self._closed:
             raise BackendError("the MuJoCo batch is closed")
-        poses = self._poses.copy() if starts is None else as_poses(starts)
+        poses = self.localize().copy() if starts is None else as_poses(starts)
         if len(poses) != self.n:
             raise ValueError(f"{len(poses)} starts for a batch of {self.n} robots")
         single, block = self.single, self._block
@@ -177,6 +181,10 @@ class MujocoBatchBackend(Backend):
         for group in self._groups:  # the torques at rest, as the single reset leaves them
             mujoco.mj_forward(group.model, group.data)
         self._measure()
+        if self.localization == "odometry":  # from the true start, as the single run
+            self._odometry = self._poses.copy()
+            self._angles = self._wheel_angles()
+            self._extras = self._with_truth(self._extras)
         return self.localize()
 
     def _pack(self, robots: NDArray[np.intp], states: list[FloatArray], time: float) -> None:
@@ -245,8 +253,34 @@ class MujocoBatchBackend(Backend):
         self._poses = measured[:, :3]
         self._extras = {name: measured[:, 3 + i] for i, name in enumerate(EXTRAS)}
 
+    def _wheel_angles(self) -> FloatArray:
+        """The running robots' wheel joint angles (k, 2): right, left, rad."""
+        right, left = self._wheel_qpos
+        return np.concatenate([group.blocks[0][:, [right, left]] for group in self._groups])
+
+    def _dead_reckon(self) -> None:
+        """Advance the running robots' odometry by the wheel rotations of the last
+        control period, an exact arc (:meth:`MujocoBackend._dead_reckon`)."""
+        order = self._order
+        angles = self._wheel_angles()
+        turned = angles - self._angles[order]
+        v, omega = self.robot.forward(turned[:, 0] / self.dt, turned[:, 1] / self.dt)
+        odometry = self._odometry.copy()
+        x, y, yaw = odometry[order].T
+        odometry[order] = np.column_stack(arc_step(x, y, yaw, v, omega, self.dt))
+        self._odometry = odometry
+        self._angles[order] = angles
+
+    def _with_truth(self, extras: dict[str, FloatArray]) -> dict[str, FloatArray]:
+        truth = self._poses
+        return {**extras, "x_true": truth[:, 0], "y_true": truth[:, 1], "yaw_true": truth[:, 2]}
+
     def localize(self) -> FloatArray:
-        """Each robot's pose (N, 3): x m, y m, yaw rad."""
+        """Each robot's pose (N, 3) as it localizes: x m, y m, yaw rad."""
+        return self._odometry if self.localization == "odometry" else self._poses
+
+    def ground_truth(self) -> FloatArray:
+        """Each robot's true pose (N, 3), from its chassis' free joint."""
         return self._poses
 
     def extras(self) -> Mapping[str, FloatArray]:
@@ -283,6 +317,9 @@ class MujocoBatchBackend(Backend):
             _step_groups(self._groups, nstep)
         self._steps += 1
         self._measure()
+        if self.localization == "odometry":
+            self._dead_reckon()
+            self._extras = self._with_truth(self._extras)
 
     @property
     def time(self) -> float:
