@@ -395,7 +395,7 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
     a model (1: one MjData per robot): control steps per CPU second against the single
     loop, final poses against ``posectl run``'s of the same cases."""
     from posectl.backends.mujoco import from_config
-    from posectl.backends.mujoco.batch import MujocoBatchBackend
+    from posectl.backends.mujoco.batch import MujocoBatchBackend, clear_settled
     from posectl.bench.execute import case_config
     from posectl.jobs import make_controller, make_progress, run
     from posectl.loop import drive_batch
@@ -424,6 +424,7 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
         for group in (1, 4, 8, 16, 32, len(configs)):
             best, final = 0.0, singles
             for _ in range(repeats):  # models compiled in the first
+                clear_settled()  # every start settled anew, as a single run settles it
                 backend = MujocoBatchBackend(len(configs), from_config(base), group=group)
                 cpu = time.process_time()
                 steps, final = drive(backend, configs)

@@ -174,7 +174,7 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
     import mujoco
 
     from posectl.backends.mujoco import from_config
-    from posectl.backends.mujoco.batch import GROUP_ROBOTS, MujocoBatchBackend
+    from posectl.backends.mujoco.batch import GROUP_ROBOTS, MujocoBatchBackend, clear_settled
     from posectl.bench.execute import case_config
     from posectl.geometry import Pose
     from posectl.jobs import make_controller, make_progress, run
@@ -202,6 +202,7 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
         goals = np.vstack([config.goal.as_row() for config in configs])
 
         def job() -> int:
+            clear_settled()  # every start settled anew, as a single run settles it
             backend = MujocoBatchBackend(n, from_config(base), threads=cores, group=group)
             threads[n, group, cores] = backend.threads
             try:

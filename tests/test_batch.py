@@ -101,5 +101,6 @@ def test_a_mujoco_batch_runs_its_robots_together_as_single_runs_go() -> None:
     single_plant = from_config(config)  # a single-run backend given for a batch
     with pytest.raises(ConfigError) as refused:
         run_batch(config, starts, goals, backend=single_plant)
+    single_plant.close()
     message = str(refused.value)
     assert "mujoco backend simulates 1 robot" in message and "\n" not in message

@@ -13,6 +13,7 @@ from posectl.backends.mujoco.batch import MujocoBatchBackend
 from posectl.bench import resolve_suite
 from posectl.bench.execute import case_config
 from posectl.errors import BackendError
+from posectl.geometry import Pose
 from posectl.jobs import make_controller, make_progress, run
 from posectl.loop import drive_batch
 
@@ -168,8 +169,30 @@ def test_a_packed_model_has_the_single_models_contacts_and_refuses_a_world_that_
         assert name == f"r{p // 3}/{tyres[p % 3]}"
         wanted = contact_parameters(single.model, floor, single.model.geom(tyres[p % 3]).id)
         assert model.pair_dim[p] == wanted["condim"]
-        for field in ("friction", "solref", "solimp", "margin", "gap"):
+        for field in ("friction", "solref", "solimp", "margin", "gap", "adhesion"):
             assert np.array_equal(getattr(model, f"pair_{field}")[p], wanted[field]), field
+    # The contacts themselves, found by the single model's bits and by the pairs: a robot
+    # at rest on the floor in each, the same parameters on every contact.
+    import mujoco
+
+    single.reset_pose(None)
+    data = mujoco.MjData(model)
+    for k in range(3):
+        data.qpos[k * single.model.nq : (k + 1) * single.model.nq] = single.data.qpos
+    mujoco.mj_forward(model, data)
+    alone = sorted(single.data.contact.geom2.tolist())  # the floor is geom 0 in both
+    assert single.data.ncon == 3 and data.ncon == 9
+    for k in range(3):
+        for i, geom in enumerate(alone):
+            name = f"r{k}/{single.model.geom(geom).name}"
+            mine = [c for c in range(data.ncon) if model.geom(data.contact.geom2[c]).name == name]
+            (c,) = mine
+            j = single.data.contact.geom2.tolist().index(geom)
+            for field in ("dim", "friction", "solref", "solreffriction", "solimp", "mu",
+                          "includemargin"):  # fmt: skip
+                want = getattr(single.data.contact, field)[j]
+                got = getattr(data.contact, field)[c]
+                assert np.array_equal(got, want), (name, field, i)
     moving = single.xml.replace(
         "<worldbody>",
         '<worldbody><body name="crate" pos="3 0 0.2">'
@@ -178,3 +201,83 @@ def test_a_packed_model_has_the_single_models_contacts_and_refuses_a_world_that_
     )
     with pytest.raises(BackendError, match="does not pack"):
         packed_model(single.model, moving, 2)
+
+
+def test_a_batch_stops_stepping_in_every_thread_before_an_interrupt_leaves_step(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import threading
+
+    from posectl.backends.mujoco import batch as batch_module
+
+    real, started, finished = batch_module._step_groups, threading.Event(), []
+
+    def step_groups(groups: list[object], nstep: int) -> None:
+        if threading.current_thread() is threading.main_thread():
+            assert started.wait(timeout=60)  # the other thread is stepping its groups
+            raise KeyboardInterrupt
+        started.set()
+        real(groups, nstep)  # type: ignore[arg-type]
+        finished.append(True)
+
+    base = load_config(overrides={"run": {"backend": "mujoco"}})
+    backend = MujocoBatchBackend(64, from_config(base), threads=2, group=16)
+    try:
+        backend.reset(np.column_stack([np.arange(64.0), np.zeros(64), np.zeros(64)]))
+        monkeypatch.setattr(batch_module, "_step_groups", step_groups)
+        with pytest.raises(KeyboardInterrupt):
+            backend.step()
+        assert finished == [True]  # the pool's thread was done when step() raised
+    finally:
+        backend.close()
+
+
+def test_a_group_gone_unstable_ends_the_batch_in_one_line_and_resets_where_robots_stand() -> None:
+    base = load_config(overrides={"run": {"backend": "mujoco"},
+                                  "mujoco": {"localization": "odometry"}})  # fmt: skip
+    backend = MujocoBatchBackend(3, from_config(base), threads=1)
+    try:
+        backend.reset(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [2.0, 0.0, -1.0]]))
+        backend.command(np.array([[6.0, 5.0], [5.0, 6.0], [4.0, 4.0]]))
+        for _ in range(20):
+            backend.step()
+        truth = backend.ground_truth().copy()
+        assert np.abs(backend.localize() - truth).max() > 1e-6  # dead reckoning drifted
+        backend.reset(None)  # where they truly stand, as the single backend resets
+        assert np.allclose(backend.ground_truth(), truth, rtol=0, atol=1e-12)
+        assert np.array_equal(backend.localize(), backend.ground_truth())
+        with pytest.raises(ValueError, match=r"shape \(2, 2\): expected \(3, 2\)"):
+            backend.command(np.zeros((2, 2)))
+        backend._groups[0].data.qvel[10 + 6] = 1e30  # robot 1's right wheel: not finite soon
+        with pytest.raises(BackendError, match="unstable") as failed:
+            for _ in range(5):
+                backend.step()
+        assert "\n" not in str(failed.value)
+    finally:
+        backend.close()
+
+
+def test_a_reset_is_the_single_runs_whether_its_start_was_settled_before_or_not() -> None:
+    from posectl.backends.mujoco.batch import clear_settled
+
+    base = load_config(overrides={"run": {"backend": "mujoco"}})
+    starts = np.array([[0.3, -0.2, 2.1], [5.0, 4.0, -0.7], [0.3, -0.2, 2.1]])
+    single = from_config(base)
+    wanted = []
+    for row in starts:  # as posectl run resets
+        single.reset_pose(Pose.from_row(row))
+        wanted.append(np.concatenate([single.data.qpos, single.data.qvel,
+                                      single.data.qacc_warmstart]))  # fmt: skip
+    single.close()
+    clear_settled()
+    for _ in range(2):  # settled anew, then kept
+        backend = MujocoBatchBackend(3, from_config(base), threads=1)
+        try:
+            backend.reset(starts)
+            (group,) = backend._groups
+            qpos, qvel, _, warm, _ = group.blocks
+            for k in range(3):
+                got = np.concatenate([qpos[k], qvel[k], warm[k]])
+                assert np.array_equal(got, wanted[k]), k
+        finally:
+            backend.close()

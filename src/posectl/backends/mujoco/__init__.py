@@ -63,7 +63,12 @@ def batch_from_config(
     ``threads`` threads (None: every CPU)."""
     from .batch import MujocoBatchBackend
 
-    return MujocoBatchBackend(robots, from_config(config), threads=threads)
+    single = from_config(config)
+    try:
+        return MujocoBatchBackend(robots, single, threads=threads)
+    except BaseException:
+        single.close()
+        raise
 
 
 def control_period(config: Config) -> float | None:

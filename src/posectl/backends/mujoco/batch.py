@@ -5,11 +5,12 @@ contract, :class:`~posectl.backends.base.Backend`), so the one loop
 (:func:`posectl.loop.drive_batch`) closes it with any controller for all robots at
 once.
 
-- **Reset**: one robot is reset as a single run's
-  (:meth:`~posectl.backends.mujoco.backend.MujocoBackend.reset_pose`: placed, settled,
-  put back at its start) at the origin, and its integration state (positions,
-  velocities, activations, the solver's warm start, the controls) is copied into every
-  slot, turned and moved to that robot's start (:meth:`MujocoBatchBackend.reset`).
+- **Reset**: each robot is reset exactly as a single run's, by the single-robot
+  backend (:meth:`~posectl.backends.mujoco.backend.MujocoBackend.reset_pose`: placed,
+  settled, put back at its start), and its integration state (positions, velocities,
+  activations, the solver's warm start, the controls) copied into its slot; the settled
+  states are kept per start pose, so that a sweep's grid points, which share their
+  cases, settle each start once.
 - **Groups**: the robots are stepped in groups of up to :data:`GROUP_ROBOTS`, each
   group one MjData of a model holding that many copies of the robot
   (:func:`~posectl.backends.mujoco.packed.packed_model`): one ``mj_step`` advances the
@@ -34,8 +35,10 @@ from __future__ import annotations
 
 import math
 import os
+import threading
+from collections import OrderedDict
 from collections.abc import Mapping
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from typing import Any
 
 import mujoco
@@ -49,7 +52,7 @@ from ..base import Backend, as_poses
 from .backend import MujocoBackend, yaw_sine_cosine
 from .packed import RobotBlock, packed_model
 
-__all__ = ["EXTRAS", "GROUP_ROBOTS", "MujocoBatchBackend"]
+__all__ = ["EXTRAS", "GROUP_ROBOTS", "MujocoBatchBackend", "clear_settled"]
 
 GROUP_ROBOTS = 32
 """Robots in one MuJoCo model at most (above 16 a robot's physics costs no less, but
@@ -81,9 +84,54 @@ class _Group:
         self.robots: NDArray[np.intp] = np.empty(0, dtype=np.intp)
 
 
+_SETTLED: OrderedDict[tuple[object, ...], tuple[FloatArray, ...]] = OrderedDict()
+_SETTLED_MOST = 8192  # settled states kept (about 350 bytes each)
+_SETTLED_LOCK = threading.Lock()
+
+
+def _settled(
+    single: MujocoBackend, model: tuple[object, ...], start: tuple[float, ...]
+) -> tuple[FloatArray, ...]:
+    """The integration state (_FIELDS) ``single.reset_pose`` leaves at ``start`` (x m,
+    y m, yaw rad) for the model ``model`` (its MJCF, physics step and control ranges),
+    kept for later batches of this process."""
+    key = (*model, *start)
+    with _SETTLED_LOCK:
+        state = _SETTLED.get(key)
+        if state is not None:
+            _SETTLED.move_to_end(key)
+            return state
+    single.reset_pose(Pose.from_row(np.array(start)))
+    state = tuple(getattr(single.data, field).copy() for field in _FIELDS)
+    with _SETTLED_LOCK:
+        _SETTLED[key] = state
+        while len(_SETTLED) > _SETTLED_MOST:
+            _SETTLED.popitem(last=False)
+    return state
+
+
+_UNSTABLE = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS,
+                                    mujoco.mjtWarning.mjWARN_BADQVEL,
+                                    mujoco.mjtWarning.mjWARN_BADQACC))  # fmt: skip
+"""MuJoCo's warnings of a simulation gone unstable, after which ``mj_step`` resets the
+whole MjData: every robot of the group."""
+
+
+def clear_settled() -> None:
+    """Forget the settled states kept for later batches (benchmarks: every start new)."""
+    with _SETTLED_LOCK:
+        _SETTLED.clear()
+
+
 def _step_groups(groups: list[_Group], nstep: int) -> None:
     for group in groups:
         mujoco.mj_step(group.model, group.data, nstep=nstep)
+        warnings = group.data.warning
+        if any(warnings[w].number for w in _UNSTABLE):
+            raise BackendError(
+                "MuJoCo's physics went unstable in a batch (a robot's state not finite or "
+                "too large) and reset its group; run these runs one by one"
+            )
 
 
 class MujocoBatchBackend(Backend):
@@ -127,6 +175,7 @@ class MujocoBatchBackend(Backend):
         self._group = min(group, n)
         cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
         self.threads = max(1, min(threads or cpus, math.ceil(n / self._group)))
+        packed_model(single.model, single.xml, self._group)  # refuse a model that does not pack
         self._pool = ThreadPoolExecutor(self.threads - 1) if self.threads > 1 else None
         self._spare: dict[int, list[_Group]] = {}  # MjData of each size, not in use
         self._groups: list[_Group] = []
@@ -141,41 +190,28 @@ class MujocoBatchBackend(Backend):
         self._views: tuple[list[FloatArray], list[FloatArray], list[FloatArray]] = ([], [], [])
         self._steps = 0
         self._closed = False
-        packed_model(single.model, single.xml, self._group)  # refuse a model that does not pack
 
     @property
     def n(self) -> int:
         return self._count
 
     def reset(self, starts: FloatArray | None) -> FloatArray:
-        """Put the robots at rest at ``starts`` (None: where they stand).
-
-        One robot is reset as a single run is (:meth:`MujocoBackend.reset_pose`: placed
-        level, settled, put back exactly at its start), at the origin heading 0, and
-        every robot gets that settled state turned and moved to its own start: the
-        floor is the same everywhere and in every direction, so this is each single
-        run's reset but for rounding (about 1e-16 m), at 1/128 of the cost.
-        """
+        """Put the robots at rest at ``starts`` (None: where they truly stand), each
+        reset exactly as a single run is (:meth:`MujocoBackend.reset_pose`: placed level,
+        settled, put back at its start; its settled state is kept per start, so that a
+        sweep's grid points reuse their cases' resets)."""
         if self._closed:
             raise BackendError("the MuJoCo batch is closed")
-        poses = self.localize().copy() if starts is None else as_poses(starts)
+        poses = self._poses.copy() if starts is None else as_poses(starts)
         if len(poses) != self.n:
             raise ValueError(f"{len(poses)} starts for a batch of {self.n} robots")
         single, block = self.single, self._block
-        single.reset_pose(Pose(0.0, 0.0, 0.0))
-        states = [np.tile(getattr(single.data, field), (self.n, 1)) for field in _FIELDS]
-        qpos, warm = states[0], states[3]
-        free, dof = block.free_qpos, block.free_dof
-        half = 0.5 * poses[:, 2]
-        c, s = np.cos(half), np.sin(half)  # the turn about z by the start's heading
-        w, x, y, z = (qpos[:, free + 3 + k].copy() for k in range(4))
-        qpos[:, free], qpos[:, free + 1] = poses[:, 0], poses[:, 1]
-        qpos[:, free + 3], qpos[:, free + 4] = c * w - s * z, c * x - s * y
-        qpos[:, free + 5], qpos[:, free + 6] = c * y + s * x, c * z + s * w
-        # The warm start's linear accelerations are in the world frame: turned too.
-        cos, sin = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-        ax, ay = warm[:, dof].copy(), warm[:, dof + 1].copy()
-        warm[:, dof], warm[:, dof + 1] = cos * ax - sin * ay, sin * ax + cos * ay
+        states = [np.empty((self.n, w)) for w in (block.nq, block.nv, block.na, block.nv, block.nu)]
+        model = (single.xml, single.physics_dt, tuple(single.model.actuator_ctrlrange.ravel()))
+        for i, row in enumerate(poses.tolist()):
+            settled = _settled(single, model, tuple(row))
+            for state, values in zip(states, settled, strict=True):
+                state[i] = values
         self._steps = 0
         self._pack(np.arange(self.n), states, 0.0)
         for group in self._groups:  # the torques at rest, as the single reset leaves them
@@ -183,7 +219,7 @@ class MujocoBatchBackend(Backend):
         self._measure()
         if self.localization == "odometry":  # from the true start, as the single run
             self._odometry = self._poses.copy()
-            self._angles = self._wheel_angles()
+            self._angles[:] = self._wheel_angles()
             self._extras = self._with_truth(self._extras)
         return self.localize()
 
@@ -289,6 +325,8 @@ class MujocoBatchBackend(Backend):
         return self._extras
 
     def command(self, wheels: FloatArray) -> None:
+        if np.shape(wheels) != (self.n, 2):
+            raise ValueError(f"wheels of shape {np.shape(wheels)}: expected ({self.n}, 2)")
         # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
         for group in self._groups:
             group.blocks[4][:] = wheels[group.robots]
@@ -310,7 +348,10 @@ class MujocoBatchBackend(Backend):
         # than the second core saves).
         if self._pool is not None and len(self._order) >= 2 * self._group > 1:
             pending = [self._pool.submit(_step_groups, share, nstep) for share in shares[1:]]
-            _step_groups(shares[0], nstep)
+            try:
+                _step_groups(shares[0], nstep)
+            finally:  # Ctrl-C or an error here: no thread may still be stepping after
+                wait(pending)
             for future in pending:
                 future.result()
         else:
@@ -318,7 +359,8 @@ class MujocoBatchBackend(Backend):
         self._steps += 1
         self._measure()
         if self.localization == "odometry":
-            self._dead_reckon()
+            if self._groups:
+                self._dead_reckon()
             self._extras = self._with_truth(self._extras)
 
     @property

@@ -50,9 +50,6 @@ class RobotBlock:
         Positions, velocities (and warm start), actuator activations, controls.
     free_qpos : int
         Offset of the chassis' free joint (x, y, z, quaternion) in the qpos block.
-    free_dof : int
-        Offset of its six dofs (linear in the world frame, angular in the body's) in the
-        qvel block.
     """
 
     nq: int
@@ -60,14 +57,12 @@ class RobotBlock:
     na: int
     nu: int
     free_qpos: int
-    free_dof: int
 
     @classmethod
     def of(cls, model: mujoco.MjModel) -> RobotBlock:
         """The block of the single model's robot (the whole single model's state)."""
-        free = model.joint(ROBOT_BODY)
-        return cls(model.nq, model.nv, model.na, model.nu, int(free.qposadr[0]),
-                   int(free.dofadr[0]))  # fmt: skip
+        return cls(model.nq, model.nv, model.na, model.nu,
+                   int(model.joint(ROBOT_BODY).qposadr[0]))  # fmt: skip
 
 
 def contact_parameters(model: mujoco.MjModel, g1: int, g2: int) -> dict[str, object]:
@@ -75,13 +70,15 @@ def contact_parameters(model: mujoco.MjModel, g1: int, g2: int) -> dict[str, obj
     model as MuJoCo's collision detection mixes them for a contact found by the geoms'
     bits (``mj_contactParam``): the higher priority geom's condim, friction, solref and
     solimp, or at equal priority the larger condim and frictions and solref and solimp
-    mixed by the geoms' solmix; the larger margin and gap. As keyword values of an
-    ``MjsPair``."""
+    mixed by the geoms' solmix; the larger margin and gap; the sum of their adhesions
+    (the higher priority geom's). As keyword values of an ``MjsPair``."""
     p1, p2 = int(model.geom_priority[g1]), int(model.geom_priority[g2])
     margin = max(float(model.geom_margin[g1]), float(model.geom_margin[g2]))
     gap = max(float(model.geom_gap[g1]), float(model.geom_gap[g2]))
+    adhesion = model.geom_adhesion[[g1, g2]].astype(float)  # MuJoCo 4: summed
     if p1 != p2:
         g = g1 if p1 > p2 else g2
+        adhesion = model.geom_adhesion[[g]].astype(float)
         condim = int(model.geom_condim[g])
         friction = model.geom_friction[g].copy()
         solref, solimp = model.geom_solref[g].copy(), model.geom_solimp[g].copy()
@@ -105,7 +102,7 @@ def contact_parameters(model: mujoco.MjModel, g1: int, g2: int) -> dict[str, obj
     slide, spin, roll = (float(f) for f in friction)
     return {"condim": condim, "friction": [slide, slide, spin, roll, roll],
             "solref": list(solref), "solimp": list(solimp), "margin": margin,
-            "gap": gap}  # fmt: skip
+            "gap": gap, "adhesion": float(adhesion.sum())}  # fmt: skip
 
 
 def _collides(model: mujoco.MjModel, g1: int, g2: int) -> bool:
