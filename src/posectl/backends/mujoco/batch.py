@@ -59,6 +59,9 @@ GROUP_ROBOTS = 32
 fewer groups cost less Python; docs/mujoco.md)."""
 
 FloatArray = NDArray[np.float64]
+_UNSTABLE = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
+"""MuJoCo's warnings of a simulation gone unstable (bad qpos, qvel, qacc: consecutive),
+after which ``mj_step`` resets the whole MjData: every robot of the group."""
 _FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "ctrl")  # a robot's integration state
 EXTRAS = ("phi_r_meas", "phi_l_meas", "tau_r", "tau_l", "z", "roll", "pitch")
 """The trace columns a batch measures, as the single backend's; with odometry the true
@@ -69,7 +72,7 @@ class _Group:
     """Robots stepped as one: an MjData of the packed model of ``size`` robots, views
     of each robot's block of its state, and which robot is in each slot."""
 
-    __slots__ = ("blocks", "data", "force", "model", "robots")
+    __slots__ = ("blocks", "data", "force", "model", "robots", "unstable")
 
     def __init__(self, model: mujoco.MjModel, block: RobotBlock) -> None:
         self.model = model
@@ -81,6 +84,7 @@ class _Group:
             getattr(self.data, f).reshape(size, w) for f, w in zip(_FIELDS, widths, strict=True)
         )
         self.force = self.data.actuator_force.reshape(size, block.nu)  # N m, after a step
+        self.unstable = self.data.warning.number[_UNSTABLE]  # counts, live
         self.robots: NDArray[np.intp] = np.empty(0, dtype=np.intp)
 
 
@@ -110,13 +114,6 @@ def _settled(
     return state
 
 
-_UNSTABLE = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS,
-                                    mujoco.mjtWarning.mjWARN_BADQVEL,
-                                    mujoco.mjtWarning.mjWARN_BADQACC))  # fmt: skip
-"""MuJoCo's warnings of a simulation gone unstable, after which ``mj_step`` resets the
-whole MjData: every robot of the group."""
-
-
 def clear_settled() -> None:
     """Forget the settled states kept for later batches (benchmarks: every start new)."""
     with _SETTLED_LOCK:
@@ -126,8 +123,7 @@ def clear_settled() -> None:
 def _step_groups(groups: list[_Group], nstep: int) -> None:
     for group in groups:
         mujoco.mj_step(group.model, group.data, nstep=nstep)
-        warnings = group.data.warning
-        if any(warnings[w].number for w in _UNSTABLE):
+        if np.count_nonzero(group.unstable):
             raise BackendError(
                 "MuJoCo's physics went unstable in a batch (a robot's state not finite or "
                 "too large) and reset its group; run these runs one by one"
@@ -242,6 +238,7 @@ class MujocoBatchBackend(Backend):
             for view, state in zip(group.blocks, states, strict=True):
                 view[:] = state[rows]
             group.data.time = time
+            group.unstable[:] = 0  # a group taken again starts without a warning
             group.robots = robots[rows]
             groups.append(group)
             start += size
