@@ -8,9 +8,10 @@
 3. MuJoCo in batches (``--engine mujoco-batch``) against the single-robot loop
    (``posectl run``): control steps per CPU second and per wall second, and the ratios,
    for batches of 16 to 256 robots packed 32 to a MuJoCo model on every core (the
-   sweep's size marked, and on one thread as a sweep's worker runs it), the sweep's
-   size with one robot to a model, and the single model's physics alone (what one
-   model per robot cannot go below);
+   sweep's size marked, and on one thread as a sweep's worker runs it), two such
+   batches at once in two processes (a sweep's two workers), the sweep's size with one
+   robot to a model, and the single model's physics alone (what one model per robot
+   cannot go below);
 4. what one chunk costs on each engine: time, peak memory, bytes sent and returned;
 5. a sweep through a 2-worker ``dask.distributed.LocalCluster`` against the same sweep
    on 2 local processes: wall time of each (the local one includes starting its two
@@ -26,11 +27,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
 import os
 import platform
 import tempfile
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -161,6 +164,32 @@ def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, referenc
         )
 
 
+def _worker_batch(robots: int, seed: int) -> tuple[int, float]:
+    """What one of a sweep's worker processes does with a MuJoCo chunk: a batch of
+    ``robots`` (``random:ROBOTS:SEED``) on one thread, every start settled anew; its
+    control steps and the CPU seconds it took."""
+    from posectl.backends.mujoco import batch_from_config
+    from posectl.backends.mujoco.batch import clear_settled
+    from posectl.bench.execute import case_config
+    from posectl.jobs import make_controller, make_progress
+    from posectl.loop import drive_batch
+
+    base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
+    configs = [case_config(base, case) for case in resolve_suite(f"random:{robots}:{seed}").cases]
+    starts = np.vstack([config.start.as_row() for config in configs])
+    goals = np.vstack([config.goal.as_row() for config in configs])
+    clear_settled()
+    cpu = time.process_time()
+    backend = batch_from_config(base, robots, threads=1)
+    try:
+        result = drive_batch(backend, make_controller(base, backend.robot), goals, starts=starts,
+                             time_limit=base.run.time_limit, progress=make_progress(base),
+                             record=True)  # fmt: skip
+    finally:
+        backend.close()
+    return int(result.steps.sum()), time.process_time() - cpu
+
+
 def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repeats: int) -> None:
     """Control steps per second, per CPU second (this process, all its threads) and on
     the wall clock: ``posectl run`` on MuJoCo one case after the other (the reference),
@@ -224,12 +253,24 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
     jobs: dict[str, Callable[[], int]] = {"single": single, "physics": physics}
     jobs.update({str(row): batch(*row) for row in rows})
     best = {name: (0.0, 0.0) for name in jobs}  # (per CPU second, per wall second)
-    for _ in range(repeats):
-        for name, job in jobs.items():
-            cpu, wall = time.process_time(), time.perf_counter()
-            steps = job()
-            rates = steps / (time.process_time() - cpu), steps / (time.perf_counter() - wall)
-            best[name] = (max(best[name][0], rates[0]), max(best[name][1], rates[1]))
+    # A sweep's two workers at once: two processes, each a batch of BATCH_ROBOTS on one
+    # thread (their own CPU seconds; the processes are started before the rounds).
+    workers = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("forkserver"))
+    best["workers"] = (0.0, 0.0)
+    with workers:
+        list(workers.map(_worker_batch, [4, 4], [1, 2]))  # started, models compiled
+        for _ in range(repeats):
+            for name, job in jobs.items():
+                cpu, wall = time.process_time(), time.perf_counter()
+                steps = job()
+                rates = steps / (time.process_time() - cpu), steps / (time.perf_counter() - wall)
+                best[name] = (max(best[name][0], rates[0]), max(best[name][1], rates[1]))
+            wall = time.perf_counter()
+            done = list(workers.map(_worker_batch, [BATCH_ROBOTS] * 2, [1, 2]))
+            wall = time.perf_counter() - wall
+            steps, cpu = sum(d[0] for d in done), sum(d[1] for d in done)
+            best["workers"] = (max(best["workers"][0], steps / cpu),
+                               max(best["workers"][1], steps / wall))  # fmt: skip
     cpu_1, wall_1 = best["single"]
     print(f"MuJoCo single-robot loop (posectl run)    {cpu_1:9,.0f} control steps per CPU second, "
           f"{wall_1:,.0f} per wall second ({single_suite}, one after the other)")  # fmt: skip
@@ -247,6 +288,10 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
             used = "  <- the sweep's batch" + (", as each worker runs it" if cores == 1 else "")
         print(f"{label:47s} {cpu:9,.0f} per CPU second ({cpu / cpu_1:.2f}x per core), "
               f"{wall:,.0f} per wall second ({wall / wall_1:.2f}x){used}")  # fmt: skip
+    cpu, wall = best["workers"]
+    label = f"2 batches of {BATCH_ROBOTS} at once, 2 processes"
+    print(f"{label:47s} {cpu:9,.0f} per CPU second ({cpu / cpu_1:.2f}x per core), "
+          f"{wall:,.0f} per wall second ({wall / wall_1:.2f}x)  <- two sweep workers")  # fmt: skip
 
 
 def chunk_cost() -> None:
