@@ -397,8 +397,7 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
     from posectl.backends.mujoco import from_config
     from posectl.backends.mujoco.batch import MujocoBatchBackend, clear_settled
     from posectl.bench.execute import case_config
-    from posectl.jobs import make_controller, make_progress, run
-    from posectl.loop import drive_batch
+    from posectl.jobs import run, run_batch
 
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
 
@@ -406,9 +405,7 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
         starts = np.vstack([c.start.as_row() for c in configs])
         goals = np.vstack([c.goal.as_row() for c in configs])
         try:
-            result = drive_batch(backend, make_controller(base, backend.robot), goals,
-                                 starts=starts, time_limit=base.run.time_limit,
-                                 progress=make_progress(base), record=True)  # fmt: skip
+            result = run_batch(base, starts, goals, traces=True, backend=backend)
         finally:
             backend.close()
         return int(result.steps.sum()), result.final
@@ -421,7 +418,7 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
     for suite in (f"random:{n}:1", "reference"):
         configs = [case_config(base, case) for case in resolve_suite(suite).cases]
         singles = np.vstack([run(config).final.as_row() for config in configs])
-        for group in (1, 4, 8, 16, 32, len(configs)):
+        for group in sorted({min(g, len(configs)) for g in (1, 4, 8, 16, 32, len(configs))}):
             best, final = 0.0, singles
             for _ in range(repeats):  # models compiled in the first
                 clear_settled()  # every start settled anew, as a single run settles it

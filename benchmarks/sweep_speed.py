@@ -171,8 +171,7 @@ def _worker_batch(robots: int, seed: int) -> tuple[int, float]:
     from posectl.backends.mujoco import batch_from_config
     from posectl.backends.mujoco.batch import clear_settled
     from posectl.bench.execute import case_config
-    from posectl.jobs import make_controller, make_progress
-    from posectl.loop import drive_batch
+    from posectl.jobs import run_batch
 
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
     configs = [case_config(base, case) for case in resolve_suite(f"random:{robots}:{seed}").cases]
@@ -182,9 +181,7 @@ def _worker_batch(robots: int, seed: int) -> tuple[int, float]:
     cpu = time.process_time()
     backend = batch_from_config(base, robots, threads=1)
     try:
-        result = drive_batch(backend, make_controller(base, backend.robot), goals, starts=starts,
-                             time_limit=base.run.time_limit, progress=make_progress(base),
-                             record=True)  # fmt: skip
+        result = run_batch(base, starts, goals, traces=True, backend=backend)
     finally:
         backend.close()
     return int(result.steps.sum()), time.process_time() - cpu
@@ -206,8 +203,7 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
     from posectl.backends.mujoco.batch import GROUP_ROBOTS, MujocoBatchBackend, clear_settled
     from posectl.bench.execute import case_config
     from posectl.geometry import Pose
-    from posectl.jobs import make_controller, make_progress, run
-    from posectl.loop import drive_batch
+    from posectl.jobs import run, run_batch
     from posectl.sweep.mujoco_batch import BATCH_ROBOTS
 
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
@@ -235,9 +231,7 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
             backend = MujocoBatchBackend(n, from_config(base), threads=cores, group=group)
             threads[n, group, cores] = backend.threads
             try:
-                result = drive_batch(backend, make_controller(base, backend.robot), goals,
-                                     starts=starts, time_limit=base.run.time_limit,
-                                     progress=make_progress(base), record=True)  # fmt: skip
+                result = run_batch(base, starts, goals, traces=True, backend=backend)
             finally:
                 backend.close()
             return int(result.steps.sum())
