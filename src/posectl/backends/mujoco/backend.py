@@ -134,6 +134,18 @@ def yaw_sine_cosine(w: Any, x: Any, y: Any, z: Any) -> tuple[Any, Any]:
     return 2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z)
 
 
+def roll_sine_cosine(w: Any, x: Any, y: Any, z: Any) -> tuple[Any, Any]:
+    """The two arguments of ``atan2`` whose angle is the roll of the unit quaternion
+    (w, x, y, z): floats or arrays, as :func:`yaw_sine_cosine`."""
+    return 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+
+
+def pitch_sine(w: Any, x: Any, y: Any, z: Any) -> Any:
+    """The sine of the pitch of the unit quaternion (w, x, y, z), before clipping to
+    [-1, 1]: floats or arrays, as :func:`yaw_sine_cosine`."""
+    return 2.0 * (w * y - x * z)
+
+
 def shift_free_joint(qpos: NDArray[np.float64], dx: float, dy: float, dyaw: float) -> None:
     """Move a free joint's 7 coordinates (x, y, z, quaternion; a view, changed in place)
     by (dx, dy) metres and turn it by ``dyaw`` radians about the world's z axis,
@@ -155,8 +167,8 @@ def _attitude(quat: Sequence[float]) -> tuple[float, float, float]:
     """
     w, x, y, z = (float(q) for q in quat)
     yaw = math.atan2(*yaw_sine_cosine(w, x, y, z))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - x * z))))
-    roll = math.atan2(2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, pitch_sine(w, x, y, z))))
+    roll = math.atan2(*roll_sine_cosine(w, x, y, z))
     return yaw, pitch, roll
 
 

@@ -49,7 +49,7 @@ from ...errors import BackendError
 from ...geometry import Pose
 from ...robot import arc_step
 from ..base import Backend, as_poses
-from .backend import MujocoBackend, yaw_sine_cosine
+from .backend import MujocoBackend, pitch_sine, roll_sine_cosine, yaw_sine_cosine
 from .packed import RobotBlock, packed_model
 
 __all__ = ["EXTRAS", "GROUP_ROBOTS", "MujocoBatchBackend", "clear_settled"]
@@ -216,7 +216,6 @@ class MujocoBatchBackend(Backend):
         if self.localization == "odometry":  # from the true start, as the single run
             self._odometry = self._poses.copy()
             self._angles[:] = self._wheel_angles()
-            self._extras = self._with_truth(self._extras)
         return self.localize()
 
     def _pack(self, robots: NDArray[np.intp], states: list[FloatArray], time: float) -> None:
@@ -279,12 +278,14 @@ class MujocoBatchBackend(Backend):
             # differ in the last bit (0.15 µs a robot).
             rows[:, 2] = list(map(math.atan2, sine.tolist(), cosine.tolist()))
             rows[:, 3:5], rows[:, 5:7], rows[:, 7] = v, tau, q[:, 2]
-            rows[:, 8] = np.arctan2(2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
-            rows[:, 9] = np.arcsin(np.clip(2.0 * (w * y - x * z), -1.0, 1.0))
+            rows[:, 8] = np.arctan2(*roll_sine_cosine(w, x, y, z))
+            rows[:, 9] = np.arcsin(np.clip(pitch_sine(w, x, y, z), -1.0, 1.0))
             measured[self._order] = rows
         self._measured = measured
-        self._poses = measured[:, :3]
+        self._poses = truth = measured[:, :3]
         self._extras = {name: measured[:, 3 + i] for i, name in enumerate(EXTRAS)}
+        if self.localization == "odometry":  # the true pose follows, as in a single run's
+            self._extras.update(x_true=truth[:, 0], y_true=truth[:, 1], yaw_true=truth[:, 2])
 
     def _wheel_angles(self) -> FloatArray:
         """The running robots' wheel joint angles (k, 2): right, left, rad."""
@@ -303,10 +304,6 @@ class MujocoBatchBackend(Backend):
         odometry[order] = np.column_stack(arc_step(x, y, yaw, v, omega, self.dt))
         self._odometry = odometry
         self._angles[order] = angles
-
-    def _with_truth(self, extras: dict[str, FloatArray]) -> dict[str, FloatArray]:
-        truth = self._poses
-        return {**extras, "x_true": truth[:, 0], "y_true": truth[:, 1], "yaw_true": truth[:, 2]}
 
     def localize(self) -> FloatArray:
         """Each robot's pose (N, 3) as it localizes: x m, y m, yaw rad."""
@@ -355,10 +352,8 @@ class MujocoBatchBackend(Backend):
             _step_groups(self._groups, nstep)
         self._steps += 1
         self._measure()
-        if self.localization == "odometry":
-            if self._groups:
-                self._dead_reckon()
-            self._extras = self._with_truth(self._extras)
+        if self.localization == "odometry" and self._groups:
+            self._dead_reckon()
 
     @property
     def time(self) -> float:
