@@ -129,10 +129,11 @@ def packed_model(single: mujoco.MjModel, xml: str, robots: int) -> mujoco.MjMode
     return _compiled(xml, robots, float(single.opt.timestep), ranges)
 
 
-@lru_cache(maxsize=32)
-def _compiled(xml: str, robots: int, timestep: float, ranges: tuple[float, ...]) -> mujoco.MjModel:
+@lru_cache(maxsize=8)
+def _robot(xml: str) -> tuple[RobotBlock, tuple[tuple[str, str, dict[str, object]], ...]]:
+    """The robot of the MJCF ``xml``: its block, and its (world geom, robot geom, contact
+    parameters) pairs; checked once per MJCF, whatever the number of robots."""
     single = mujoco.MjModel.from_xml_string(xml)
-    block = RobotBlock.of(single)
     robot = single.body(ROBOT_BODY).id
     in_robot = [_in_subtree(single, int(single.geom_bodyid[g]), robot) for g in range(single.ngeom)]
     joints_outside = any(
@@ -149,6 +150,12 @@ def _compiled(xml: str, robots: int, timestep: float, ranges: tuple[float, ...])
                 if not all(names):
                     raise BackendError("this MJCF does not pack: its colliding geoms need names")
                 pairs.append((*names, contact_parameters(single, w, g)))
+    return RobotBlock.of(single), tuple(pairs)
+
+
+@lru_cache(maxsize=32)
+def _compiled(xml: str, robots: int, timestep: float, ranges: tuple[float, ...]) -> mujoco.MjModel:
+    block, pairs = _robot(xml)
     parent = mujoco.MjSpec.from_string(xml)
     parent.delete(parent.body(ROBOT_BODY))
     for actuator in list(parent.actuators):
@@ -166,11 +173,13 @@ def _compiled(xml: str, robots: int, timestep: float, ranges: tuple[float, ...])
     model.opt.timestep = timestep
     model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
     model.actuator_ctrlrange[:] = np.tile(np.reshape(ranges, (-1, 2)), (robots, 1))
-    for k in range(robots):  # robot k's coordinates: the k-th block of each array
-        if (model.joint(f"r{k}/{ROBOT_BODY}").qposadr[0] != k * block.nq + block.free_qpos
-                or model.nq != robots * block.nq or model.nv != robots * block.nv
-                or model.nu != robots * block.nu or model.na != robots * block.na):  # fmt: skip
-            raise BackendError("this MJCF does not pack: its robot's coordinates are not one block")
+    # robot k's coordinates: the k-th block of each array
+    sizes = (model.nq, model.nv, model.nu, model.na)
+    starts = [model.joint(f"r{k}/{ROBOT_BODY}").qposadr[0] for k in range(robots)]
+    if sizes != (robots * block.nq, robots * block.nv, robots * block.nu, robots * block.na) or (
+        starts != [k * block.nq + block.free_qpos for k in range(robots)]
+    ):
+        raise BackendError("this MJCF does not pack: its robot's coordinates are not one block")
     return model
 
 
