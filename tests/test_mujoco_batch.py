@@ -4,6 +4,8 @@ the same final poses (1e-6 m asked; about 1e-14 m measured), the same traces."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -232,7 +234,10 @@ def test_a_batch_stops_stepping_in_every_thread_before_an_interrupt_leaves_step(
         backend.close()
 
 
-def test_a_group_gone_unstable_ends_the_batch_in_one_line_and_resets_where_robots_stand() -> None:
+def test_a_group_gone_unstable_ends_the_batch_in_one_line_and_resets_where_robots_stand(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to ./MUJOCO_LOG.TXT
     base = load_config(overrides={"run": {"backend": "mujoco"},
                                   "mujoco": {"localization": "odometry"}})  # fmt: skip
     backend = MujocoBatchBackend(3, from_config(base), threads=1)
