@@ -76,7 +76,7 @@ class Trace:
         )
         self.mode_names = tuple(modes)
         self.csv_layout = tuple(csv_layout) if csv_layout is not None else None
-        self._data: dict[str, NDArray[np.float64] | NDArray[np.int8]] = {
+        self._data: dict[str, NDArray[np.float64 | np.int8]] = {
             name: np.zeros(16, dtype=np.int8 if name == "mode" else float) for name in self.columns
         }
         self._length = 0
@@ -115,9 +115,8 @@ class Trace:
         """Append one row (every column by name; ``mode`` an index into the modes)."""
         if self._length == len(self._data["t"]):
             for name, column in self._data.items():
-                grown = np.zeros(2 * len(column), dtype=column.dtype)
-                grown[: self._length] = column
-                self._data[name] = grown
+                # full: the column, then as many zeros again (its dtype kept)
+                self._data[name] = np.concatenate((column, np.zeros_like(column)))
         for name in self.columns:
             self._data[name][self._length] = values[name]
         self._length += 1

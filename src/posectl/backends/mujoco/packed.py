@@ -12,8 +12,9 @@ model's order (:class:`RobotBlock`).
 The robots never touch one another; each touches the world as in the single model:
 no geom collides by its contype/conaffinity bits, and each pair of a robot's geom and a
 world geom whose bits let them touch in the single model is an explicit ``<pair>``
-with the contact parameters MuJoCo mixes for that contact (:func:`contact_parameters`),
-which also skips the broad phase. Constraint islands are off (one solve for the whole
+with the contact parameters MuJoCo itself mixes for that contact
+(:func:`contact_parameters` reads them off MuJoCo's collision detection in the single
+model), which also skips the broad phase. Constraint islands are off (one solve for the whole
 model is cheaper than finding the islands at each step). A robot's own geoms are not
 paired: in the P3DX only the three tyres collide, and they never meet.
 
@@ -23,6 +24,8 @@ its single run to about 1e-14 m rather than bit for bit (tests/test_mujoco_batch
 
 from __future__ import annotations
 
+import copy
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -36,7 +39,8 @@ __all__ = ["ROBOT_BODY", "RobotBlock", "contact_parameters", "packed_model"]
 ROBOT_BODY = "chassis"
 """The body whose subtree is the robot (the rest of the MJCF is its world)."""
 
-_MINVAL = 1e-15  # MuJoCo's mjMINVAL: a solmix below it counts as zero
+_PROBE_MARGIN_M = 1e6
+"""The margin that makes every pair of geoms that may touch report a contact."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,42 +71,45 @@ class RobotBlock:
 
 def contact_parameters(model: mujoco.MjModel, g1: int, g2: int) -> dict[str, object]:
     """The parameters of the contact between geoms ``g1`` and ``g2`` of a compiled
-    model as MuJoCo's collision detection mixes them for a contact found by the geoms'
-    bits (``mj_contactParam``): the higher priority geom's condim, friction, solref and
-    solimp, or at equal priority the larger condim and frictions and solref and solimp
-    mixed by the geoms' solmix; the larger margin and gap; the sum of their adhesions
-    (the higher priority geom's). As keyword values of an ``MjsPair``."""
-    p1, p2 = int(model.geom_priority[g1]), int(model.geom_priority[g2])
-    margin = max(float(model.geom_margin[g1]), float(model.geom_margin[g2]))
-    gap = max(float(model.geom_gap[g1]), float(model.geom_gap[g2]))
-    adhesion = model.geom_adhesion[[g1, g2]].astype(float)  # MuJoCo 4: summed
-    if p1 != p2:
-        g = g1 if p1 > p2 else g2
-        adhesion = model.geom_adhesion[[g]].astype(float)
-        condim = int(model.geom_condim[g])
-        friction = model.geom_friction[g].copy()
-        solref, solimp = model.geom_solref[g].copy(), model.geom_solimp[g].copy()
-    else:
-        condim = max(int(model.geom_condim[g1]), int(model.geom_condim[g2]))
-        friction = np.maximum(model.geom_friction[g1], model.geom_friction[g2])
-        s1, s2 = float(model.geom_solmix[g1]), float(model.geom_solmix[g2])
-        if s1 < _MINVAL and s2 < _MINVAL:
-            mix = 0.5
-        elif s1 < _MINVAL:
-            mix = 0.0
-        elif s2 < _MINVAL:
-            mix = 1.0
-        else:
-            mix = s1 / (s1 + s2)
-        r1, r2 = model.geom_solref[g1], model.geom_solref[g2]
-        # standard (time constant, damping ratio): mixed; direct (stiffness, damping): min
-        standard = r1[0] > 0 and r2[0] > 0
-        solref = mix * r1 + (1.0 - mix) * r2 if standard else np.minimum(r1, r2)
-        solimp = mix * model.geom_solimp[g1] + (1.0 - mix) * model.geom_solimp[g2]
-    slide, spin, roll = (float(f) for f in friction)
-    return {"condim": condim, "friction": [slide, slide, spin, roll, roll],
-            "solref": list(solref), "solimp": list(solimp), "margin": margin,
-            "gap": gap, "adhesion": float(adhesion.sum())}  # fmt: skip
+    model as MuJoCo's own collision detection mixes them for a contact found by the
+    geoms' bits, as keyword values of an ``MjsPair``.
+
+    Nothing of MuJoCo's mixing rules is restated here (they change between releases:
+    4.2 dropped ``geom_solmix`` from ``MjModel``). MuJoCo computes them: the two geoms
+    are made to touch in a copy of the model (``g1``'s margin widened so that its
+    collision function reports a contact at any distance), and the contact's condim,
+    friction, solref, solreffriction, solimp and adhesion are read off ``mj_forward``'s
+    contact list; the margin and the gap are left undefined (NaN), which MuJoCo's
+    compiler fills from the geoms as its collision detection does.
+
+    Raises
+    ------
+    BackendError
+        When MuJoCo reports no contact between the two geoms (a pair it cannot collide).
+    """
+    probe = copy.copy(model)
+    probe.geom_margin[g1] = _PROBE_MARGIN_M
+    data = mujoco.MjData(probe)
+    mujoco.mj_forward(probe, data)
+    found = [c for c in range(data.ncon) if {int(g) for g in data.contact.geom[c]} == {g1, g2}]
+    if not found:
+        raise BackendError(
+            f"this MJCF does not pack: MuJoCo finds no contact between geoms "
+            f"{model.geom(g1).name!r} and {model.geom(g2).name!r}"
+        )
+    contact = data.contact[found[0]]
+    parameters: dict[str, object] = {
+        "condim": int(contact.dim),
+        "friction": [float(f) for f in contact.friction],
+        "solref": [float(r) for r in contact.solref],
+        "solreffriction": [float(r) for r in contact.solreffriction],
+        "solimp": [float(i) for i in contact.solimp],
+        "margin": math.nan,
+        "gap": math.nan,
+    }
+    if hasattr(contact, "adhesion"):  # MuJoCo 4's adhesion, carried by the pair
+        parameters["adhesion"] = float(contact.adhesion)
+    return parameters
 
 
 def _collides(model: mujoco.MjModel, g1: int, g2: int) -> bool:
