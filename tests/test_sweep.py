@@ -79,6 +79,8 @@ def test_random_axes_alone_are_the_draws(tmp_path: Path) -> None:
         (["--grid", "formulation=1:2:2"], "formulation is not a number"),
         (["--grid", "dt=0.01:0.1:2"], "'dt' is in several sections (kinematic, mujoco)"),
         (["--grid", "k1=-1:1:3:log"], "log spacing needs FIRST > 0"),
+        (["--grid", "seed=0:1:3"], "3 points from 0 to 1 round to 2 distinct values"),
+        (["--grid", "seed=1:100:60:log"], "expected COUNT <= "),
         (["--random", "k3=0.5:5"], "--random needs --samples N"),
         (["--grid", "k1=0.1:1:2", "--grid", "control.k1=0.2:1:2"], "already swept"),
         (["--grid", "k1=0.1:1:2", "--grid", "k2,k1=0.2:1:2"], "[control] k1 is already swept"),

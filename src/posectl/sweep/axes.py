@@ -164,7 +164,33 @@ def parse_axis(spec: str, option: str, *, random: bool) -> Axis:
                 f"{where}: {part} takes whole numbers; FIRST and LAST must be integers"
             )
     integer = any(setting_of(*place).kind == "int" for place in places)
-    return Axis(name, section, key, first, last, count, log, integer, spec, tuple(places[1:]))
+    axis = Axis(name, section, key, first, last, count, log, integer, spec, tuple(places[1:]))
+    if integer and not random:
+        _check_distinct(axis, where)
+    return axis
+
+
+_DISTINCT_CHECKED = 1_000_000
+"""Grid axes of whole numbers up to this many points have their rounded values checked
+one by one (a longer one only against the number of whole values it spans)."""
+
+
+def _check_distinct(axis: Axis, where: str) -> None:
+    """Refuse a grid axis of whole numbers whose rounding makes points alike (``seed=0:1:3``
+    would run 0, 0 and 1: a point twice)."""
+    span = int(axis.last - axis.first) + 1  # the whole values from FIRST to LAST
+    if axis.count > span:
+        distinct = span
+    elif axis.count <= _DISTINCT_CHECKED:
+        distinct = len(np.unique(axis.grid()))
+    else:
+        return
+    if distinct < axis.count:
+        raise ConfigError(
+            f"{where}: {axis.name} takes whole numbers, and {axis.count} points from "
+            f"{axis.first:g} to {axis.last:g} round to {distinct} distinct values; expected "
+            f"COUNT <= {distinct}"
+        )
 
 
 def _example(random: bool) -> str:
