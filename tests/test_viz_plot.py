@@ -137,3 +137,18 @@ def test_a_figure_of_a_run_that_went_nowhere_still_draws(tmp_path: Path) -> None
     run = saved_run(tmp_path, (0.0, 0.0, 0.0))
     plot_run(run.trace, run.summary, tmp_path / "p.png")
     assert Image.open(tmp_path / "p.png").size == (1540, 935)
+
+
+def test_a_trace_cut_at_a_line_end_is_refused_against_the_summarys_steps(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = saved_run(tmp_path / "run", (2.0, 1.0, 90.0))
+    trace = run.folder / "trace.csv"
+    lines = trace.read_text(encoding="utf-8").splitlines(keepends=True)
+    trace.write_text("".join(lines[: len(lines) // 2]), encoding="utf-8")  # whole rows
+    assert main(["plot", str(run.folder), "-o", str(tmp_path / "p.png")]) == 2
+    err = capsys.readouterr().err.strip()
+    rows = len(lines) // 2 - 1
+    assert err.startswith("posectl: error: ") and len(err.splitlines()) == 1, err
+    assert f"{rows} rows, but summary.json says {len(lines) - 2} steps" in err, err
+    assert not (tmp_path / "p.png").exists()

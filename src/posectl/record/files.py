@@ -94,8 +94,13 @@ def load_run(folder: Path) -> RunFiles:
     for name in (SUMMARY, TRACE):
         if not (folder / name).is_file():
             raise ConfigError(f"run folder {str(folder)!r}: no {name} (not a posectl run folder?)")
-    read_summary(folder / SUMMARY)  # checked first: one line naming file, line, problem
-    check_trace_csv(folder / TRACE)
+    steps = read_summary(folder / SUMMARY).get("steps")  # checked first: one line naming
+    rows = check_trace_csv(folder / TRACE)  # the file, the line and the problem
+    if isinstance(steps, int) and rows != steps + 1:  # a row per step, and the last pose
+        raise ConfigError(
+            f"{str(folder / TRACE)!r}: {rows} rows, but {SUMMARY} says {steps} steps "
+            f"({steps + 1} rows); the trace is cut or is another run's"
+        )
     try:
         trace = Trace.read_csv(folder / TRACE)
     except (ValueError, StopIteration, IndexError) as exc:

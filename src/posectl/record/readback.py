@@ -95,13 +95,14 @@ def read_summary(path: Path) -> dict[str, Any]:
     return _check_summary(content, path)
 
 
-def check_trace_csv(path: Path, modes: Sequence[str] = LECTURE_MODES) -> None:
+def check_trace_csv(path: Path, modes: Sequence[str] = LECTURE_MODES) -> int:
     """Check ``trace.csv`` row by row (nothing is kept: a long trace costs no memory
     here), before the trace is read; ``modes`` are the names the ``mode`` column of the
-    lecture's layout may hold (another controller's trace names its own)."""
+    lecture's layout may hold (another controller's trace names its own). Returns the
+    number of rows."""
     try:
         with path.open(newline="", encoding="utf-8-sig") as stream:
-            _check_rows(csv.reader(stream), path, tuple(modes))
+            rows = _check_rows(csv.reader(stream), path, tuple(modes))
         cut = _ends_cleanly(path)
     except UnicodeDecodeError:
         raise ConfigError(f"{_where(path)}: not UTF-8 text") from None
@@ -111,9 +112,10 @@ def check_trace_csv(path: Path, modes: Sequence[str] = LECTURE_MODES) -> None:
         raise ConfigError(f"{_where(path)}: cannot be read ({exc.strerror})") from None
     if cut is not None:
         raise ConfigError(f"{_where(path, cut)}: cut mid-row (no line end at the end of the file)")
+    return rows
 
 
-def _check_rows(reader: Any, path: Path, modes: tuple[str, ...]) -> None:
+def _check_rows(reader: Any, path: Path, modes: tuple[str, ...]) -> int:
     header = next(reader, None)
     if header is None:
         raise ConfigError(f"{_where(path)}: empty; expected a header and one row per step")
@@ -157,6 +159,7 @@ def _check_rows(reader: Any, path: Path, modes: tuple[str, ...]) -> None:
         rows += 1
     if not rows:
         raise ConfigError(f"{_where(path)}: no rows (the run recorded no step)")
+    return rows
 
 
 def _ends_cleanly(path: Path) -> int | None:
