@@ -266,3 +266,31 @@ def test_sweep_json_counts_the_runs_that_went_one_by_one(tmp_path: Path) -> None
         assert code == 0
         info = json.loads((out / "sweep.json").read_text())
         assert info["engine"] == "vector" and info["runs_one_by_one"] == expected
+
+
+def test_a_log_on_stderr_ends_with_the_summary_not_a_stale_progress_line(
+    tmp_path: Path,
+) -> None:
+    out = tmp_path / "out"
+    log = tmp_path / "stderr.log"
+    with log.open("w") as stderr:
+        done = subprocess.run(
+            [sys.executable, "-m", "posectl.cli", "sweep", "--backend", "kinematic",
+             "--grid", "k1=0.2:0.6:2", "--suite", "random:2:0", "--no-plots", "--jobs", "1",
+             "--out", str(out)],
+            stdout=subprocess.PIPE, stderr=stderr, text=True, timeout=600, check=False,
+        )  # fmt: skip
+    assert done.returncode == 0
+    summary = done.stdout.strip().splitlines()[-1]
+    assert summary.startswith("posectl sweep: 4 of 4 runs")
+    assert log.read_text().strip().splitlines()[-1] == summary
+    # stdout and stderr into one file: the summary once
+    both = tmp_path / "both.log"
+    with both.open("w") as stream:
+        subprocess.run(
+            [sys.executable, "-m", "posectl.cli", "sweep", "--backend", "kinematic",
+             "--grid", "k1=0.2:0.6:2", "--suite", "random:2:0", "--no-plots", "--jobs", "1",
+             "--out", str(tmp_path / "again")],
+            stdout=stream, stderr=stream, text=True, timeout=600, check=True,
+        )  # fmt: skip
+    assert both.read_text().count("posectl sweep: 4 of 4 runs") == 1

@@ -5,6 +5,8 @@ sentence under the maps reports the runs' numbers, not canned ones."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -118,3 +120,31 @@ def test_the_maps_hatch_each_regime_where_the_check_applies() -> None:
     assert _hatches({"control": {"projection": "heading"}}, ["k1=0.5:1.7:2", "k3=1:30:2"]) == [
         "...", "another gain check warning",
     ]  # fmt: skip
+
+
+def test_the_success_map_says_why_hatched_cells_still_reach(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    from matplotlib.figure import Figure
+
+    from posectl.bench import resolve_suite
+    from posectl.sweep import plan_sweep
+    from posectl.sweep.figures import SPIRAL_NOTE, _heatmap
+    from posectl.sweep.run import gain_check, predicted_regimes
+
+    drawn: list[list[str]] = []
+    save = Figure.savefig
+
+    def keep_texts(figure: Figure, *args: Any, **kwargs: Any) -> None:
+        drawn.append([t.get_text() for t in figure.texts])
+        save(figure, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep_texts)
+    config = load_config(overrides={"run": {"backend": "kinematic"}})
+    plan = plan_sweep(config, resolve_suite("random:1:0"), grid=["k1=0.5:1.5:3", "k3=1:3:2"])
+    regimes = predicted_regimes(plan, gain_check(plan))
+    assert SPIRAL in regimes
+    values = np.ones(len(plan.points))  # every run reached, spiral or not
+    for rate in (True, False):
+        _heatmap(plan, values, regimes, "map", "viridis", tmp_path / "m.png", rate=rate, log=False)
+    assert drawn == [[SPIRAL_NOTE], []]  # on the success map only

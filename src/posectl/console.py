@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import time
 from collections.abc import Iterator
 from typing import Any, Self
@@ -12,7 +13,7 @@ from typing import Any, Self
 from rich.console import Console
 from rich.progress import Progress, ProgressColumn
 
-__all__ = ["ProgressLine", "err", "library_warnings", "note", "out", "warn"]
+__all__ = ["ProgressLine", "err", "library_warnings", "note", "out", "result", "warn"]
 
 # soft_wrap: a line is never cut or broken by rich (paths, commands to copy); the
 # terminal wraps it if it must. Tables still lay out to the width. Text is plain: no
@@ -118,3 +119,18 @@ def warn(message: str) -> None:
 def note(message: str) -> None:
     """One ``posectl: note:`` line on stderr, printed as written."""
     err.print(f"posectl: note: {message}", markup=False)
+
+
+def result(message: str) -> None:
+    """A job's closing line on stdout, and on stderr too where stderr is a log (not a
+    terminal, nor the file stdout goes to): a log would otherwise end on a stale
+    progress line."""
+    out.print(message, markup=False)
+    if err.is_terminal:
+        return
+    try:
+        same = os.path.samestat(os.fstat(err.file.fileno()), os.fstat(out.file.fileno()))
+    except (AttributeError, OSError, ValueError):  # not real files (captured): both differ
+        same = False
+    if not same:
+        err.print(message, markup=False)

@@ -185,11 +185,10 @@ def _bench(
         if not quiet:
             for aggregate in aggregates:
                 _print_setting(aggregate)
-            console.out.print(
+            console.result(
                 f"posectl bench: {bench.suite.name}, {len(bench.results)} runs in "
                 f"{bench.wall_time_s:.1f} s with {bench.jobs} "
-                f"job{'s' if bench.jobs > 1 else ''}; results in {out}",
-                markup=False,
+                f"job{'s' if bench.jobs > 1 else ''}; results in {out}"
             )
         folder.check()  # a file that could not be written: one line, exit 2
     return 0 if all(a.reached == a.cases for a in aggregates) else 1

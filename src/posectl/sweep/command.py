@@ -211,15 +211,14 @@ def _sweep(
             trace_points=trace_points if not ran.interrupted else (),
         )
         if not quiet:
-            console.out.print(
+            console.result(
                 f"posectl sweep: {sink.done} of {plan.runs} runs ({len(plan.points)} points x "
                 f"{len(chosen.cases)} cases, {plan.engine} engine{_one_by_one(plan, sink)}) in "
                 f"{ran.wall_time_s:.1f} s "
                 f"on {ran.where}: {sink.done / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
                 f"{sum(a.reached for a in aggregates)} reached; results in {out} "
                 f"({', '.join(p.relative_to(out).as_posix() for p in written[:12])}"
-                f"{', …' if len(written) > 12 else ''})",
-                markup=False,
+                f"{', …' if len(written) > 12 else ''})"
             )
         folder.check()  # a file that could not be written: one line, exit 2
     if ran.interrupted:

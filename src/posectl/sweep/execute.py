@@ -117,7 +117,7 @@ def execute_sweep(
 
         client = client or connect(scheduler)
         workers = workers_of(client)
-        where = f"Dask cluster {scheduler} ({workers} threads)"
+        where = f"Dask cluster {scheduler} ({workers} thread{'' if workers == 1 else 's'})"
         try:
             run_on_cluster(
                 client, run_chunk, plan.chunks(), lambda _, r: take(r), window=2 * workers

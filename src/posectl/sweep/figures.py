@@ -86,6 +86,13 @@ _GREY = "0.82"
 _LOG_PANELS = ("path_ratio",)
 """Panels on a logarithmic scale (the spiral's path grows by factors)."""
 
+SPIRAL_NOTE = (
+    "Hatched and still reaching: success counts runs that reach the goal, and a spiral "
+    "reaches it too, on a longer path\n(K ≥ 1 makes the straight approach unstable, not "
+    "the goal): the path map (heatmap-path.png) shows where the paths curl."
+)
+"""What the success map says under itself where the spiral is hatched: both are true."""
+
 _HATCHES = {SPIRAL: "///", ORBIT: "xxx", OTHER: "..."}
 _MARKERS = {SPIRAL: "x", ORBIT: "+", OTHER: "1"}
 """Regime markers over the dots of random axes (unfilled markers: drawn in ink)."""
@@ -229,6 +236,9 @@ def _heatmap(
         if log:
             plain_log_ticks(bar.ax.yaxis, mappable.norm)
         ax.set_title(f"{title}\n{plan.suite.name}, {len(plan.suite.cases)} cases per point")
+        if rate and SPIRAL in regimes:  # room kept for it below the map
+            figure.get_layout_engine().set(rect=(0.0, 0.05, 1.0, 0.95))
+            figure.text(0.01, 0.008, SPIRAL_NOTE, fontsize=7, ha="left", va="bottom")
         figure.savefig(path, dpi=110)
     finally:
         plt.close(figure)
