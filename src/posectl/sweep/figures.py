@@ -32,6 +32,7 @@ from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import LogNorm, Normalize
+from matplotlib.layout_engine import ConstrainedLayoutEngine
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter
@@ -237,7 +238,9 @@ def _heatmap(
             plain_log_ticks(bar.ax.yaxis, mappable.norm)
         ax.set_title(f"{title}\n{plan.suite.name}, {len(plan.suite.cases)} cases per point")
         if rate and SPIRAL in regimes:  # room kept for it below the map
-            figure.get_layout_engine().set(rect=(0.0, 0.05, 1.0, 0.95))
+            engine = figure.get_layout_engine()
+            assert isinstance(engine, ConstrainedLayoutEngine)
+            engine.set(rect=(0.0, 0.05, 1.0, 0.95))
             figure.text(0.01, 0.008, SPIRAL_NOTE, fontsize=7, ha="left", va="bottom")
         figure.savefig(path, dpi=110)
     finally:
