@@ -80,6 +80,8 @@ def test_random_axes_alone_are_the_draws(tmp_path: Path) -> None:
         (["--grid", "dt=0.01:0.1:2"], "'dt' is in several sections (kinematic, mujoco)"),
         (["--grid", "k1=-1:1:3:log"], "log spacing needs FIRST > 0"),
         (["--grid", "seed=0:1:3"], "3 points from 0 to 1 round to 2 distinct values"),
+        (["--grid", "max_steps=1:10:3"], "the sweep's point max_steps = 1: time limit 120 s"),
+        (["--grid", "kinematic.dt=0.000001:0.00001:2"], "is 120,000,000 control steps, more"),
         (["--grid", "seed=1:100:60:log"], "expected COUNT <= "),
         (["--random", "k3=0.5:5"], "--random needs --samples N"),
         (["--grid", "k1=0.1:1:2", "--grid", "control.k1=0.2:1:2"], "already swept"),
@@ -294,3 +296,23 @@ def test_a_log_on_stderr_ends_with_the_summary_not_a_stale_progress_line(
             stdout=stream, stderr=stream, text=True, timeout=600, check=True,
         )  # fmt: skip
     assert both.read_text().count("posectl sweep: 4 of 4 runs") == 1
+
+
+def test_a_cases_file_out_of_range_is_refused_as_bench_and_run_refuse_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cases = tmp_path / "cases.csv"
+    cases.write_text(
+        "name,start_x,start_y,start_yaw_deg,goal_x,goal_y,goal_yaw_deg\nfar,0,0,0,1e300,0,0\n"
+    )
+    messages = []
+    for command in ("sweep", "bench"):
+        axis = ["--grid", "k1=0.2:0.5:2"] if command == "sweep" else []
+        status = main([command, "--backend", "kinematic", *axis, "--cases", str(cases),
+                       "--out", str(tmp_path / command)])  # fmt: skip
+        err = capsys.readouterr().err.strip()
+        assert status == 2 and len(err.splitlines()) == 1, err
+        assert not (tmp_path / command).exists()
+        messages.append(err)
+    assert messages[0] == messages[1]
+    assert "x = 1e+300 is out of range" in messages[0]

@@ -128,7 +128,9 @@ def plan_sweep(
         A bad axis, a point whose configuration is not valid, a backend a sweep
         does not run on, an engine that does not fit the backend.
     """
-    from ..bench.execute import capped_jobs
+    from ..backends import control_period
+    from ..bench.execute import capped_jobs, case_config
+    from ..guards import check_step_budget
 
     backend = base.run.backend
     if backend not in SWEEP_BACKENDS:
@@ -138,8 +140,12 @@ def plan_sweep(
         )
     axes = parse_axes(grid, random, samples=samples)
     points = axis_points(axes, samples or 0, seed)
-    for values in points:  # every point's configuration is checked before any run
-        point_config(base, axes, values)
+    for case in suite.cases:  # each case's poses checked as run and bench check them
+        case_config(base, case)
+    for values in points:  # every point's configuration is checked before any run,
+        config = point_config(base, axes, values)  # its step budget too, as run's
+        label = ", ".join(f"{a.name} = {v:g}" for a, v in zip(axes, values, strict=True))
+        check_step_budget(config, control_period(config), f"the sweep's point {label}: ")
     chosen = _engine_for(backend, engine)
     runs = len(points) * len(suite.cases)
     workers = capped_jobs(jobs)[0]
