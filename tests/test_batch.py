@@ -3,6 +3,8 @@ N = 1 of the same code), each robot ends on its own, and bad batches are refused
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -81,6 +83,28 @@ def test_bad_batches_are_refused_in_one_line() -> None:
         run_batch(config, np.zeros((4, 2)), np.zeros((4, 2)))
     with pytest.raises(ConfigError, match="finite"):
         run_batch(config, np.full((1, 3), np.nan), np.zeros((1, 3)))
+
+
+@pytest.mark.parametrize(
+    ("goals", "message"),
+    [
+        (
+            np.array([[0.0, 0.0, 0.0], [1e300, 0.0, 0.0]]),
+            r"goals\[1\]: x = 1e\+300 is out of range",
+        ),
+        (np.array([[0.0, 0.0, 1e5]]), r"goals\[0\]: yaw = 100000 is out of range"),
+        (np.array([[1 + 1j, 0.0, 0.0]]), "goals: values of type complex; expected real"),
+        (np.array([["1", "2", "3"]]), "goals: values of type <U1 \\(not numbers\\)"),
+        ([[1.0, None, 0.0]], "goals: values of type object"),
+    ],
+)
+def test_a_batch_checks_its_arrays_as_a_run_checks_its_poses(goals: object, message: str) -> None:
+    config = load_config(overrides={"run": {"backend": "kinematic"}})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy warning either (overflow, complex)
+        with pytest.raises(ConfigError, match=message) as refused:
+            run_batch(config, np.zeros((len(np.asarray(goals, dtype=object)), 3)), goals)
+    assert "\n" not in str(refused.value)
 
 
 def test_a_mujoco_batch_runs_its_robots_together_as_single_runs_go() -> None:

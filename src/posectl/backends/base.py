@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError
+from ..limits import LIMIT
 from ..geometry import Pose
 from ..robot import DiffDriveRobot
 
@@ -51,8 +52,16 @@ class RunEnded(Exception):
 
 
 def as_poses(value: Any, what: str = "starts") -> FloatArray:
-    """``value`` as an array of poses of shape (N, 3), or a one-line error naming it."""
-    array = np.asarray(value, dtype=float)
+    """``value`` as an array of poses of shape (N, 3), or a one-line error naming it:
+    real, finite numbers, each coordinate within the bounds a configured pose is held
+    to (:data:`posectl.limits.LIMIT` m, m, degrees)."""
+    raw = np.asarray(value)
+    if np.iscomplexobj(raw) or raw.dtype.kind not in "biuf":
+        kind = "complex" if np.iscomplexobj(raw) else f"{raw.dtype} (not numbers)"
+        raise ConfigError(
+            f"{what}: values of type {kind}; expected real numbers (x m, y m, yaw rad)"
+        )
+    array = raw.astype(float)
     if array.ndim == 1 and array.shape == (3,):
         array = array[None, :]
     if array.ndim != 2 or array.shape[1] != 3 or array.shape[0] < 1:
@@ -61,6 +70,15 @@ def as_poses(value: Any, what: str = "starts") -> FloatArray:
         )
     if not np.all(np.isfinite(array)):
         raise ConfigError(f"{what}: not every value is a finite number")
+    bounds = np.array([LIMIT, LIMIT, np.radians(LIMIT)])
+    beyond = np.argwhere(np.abs(array) > bounds)
+    if len(beyond):
+        row, column = (int(k) for k in beyond[0])
+        name = ("x", "y", "yaw")[column]
+        raise ConfigError(
+            f"{what}[{row}]: {name} = {array[row, column]:g} is out of range; expected each "
+            f"within +-{LIMIT:g} (m, m; yaw +-{bounds[2]:g} rad)"
+        )
     return array
 
 
