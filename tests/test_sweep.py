@@ -316,3 +316,44 @@ def test_a_cases_file_out_of_range_is_refused_as_bench_and_run_refuse_it(
         messages.append(err)
     assert messages[0] == messages[1]
     assert "x = 1e+300 is out of range" in messages[0]
+
+
+def test_a_huge_sweep_is_refused_with_its_size_before_anything_is_planned(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "huge"
+    status = main(["sweep", "--backend", "kinematic", "--suite", "random:1000:0", "--grid",
+                   "k1=0.1:1.5:1000", "--grid", "k3=0.5:5:1000", "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1 and not out.exists(), err
+    assert "the sweep is 1,000,000,000 runs (1,000,000 points x 1,000 cases), about 600 GB" in err
+    assert "more than --max-runs 10,000,000" in err
+    # the same under a lower cap, and a random axis of a billion draws
+    assert main(["sweep", "--backend", "kinematic", "--random", "k1=0.1:1", "--samples",
+                 "1000000000", "--out", str(out)]) == 2  # fmt: skip
+    assert "1,000,000,000 points x 14 cases" in capsys.readouterr().err
+    assert main(["sweep", "--backend", "kinematic", "--grid", "k1=0.1:1:3", "--suite",
+                 "random:4:0", "--max-runs", "11", "--out", str(out)]) == 2  # fmt: skip
+    assert "the sweep is 12 runs (3 points x 4 cases)" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_dry_run_prints_the_plan_and_runs_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "dry"
+    status = main(["sweep", "--backend", "kinematic", "--grid", "k1=0.2:0.6:3", "--suite",
+                   "random:5:0", "--dry-run", "--out", str(out)])  # fmt: skip
+    printed = capsys.readouterr().out.strip()
+    assert status == 0 and not out.exists()
+    assert printed.startswith("posectl sweep plan: 15 runs (3 points x 5 cases), about 9 kB")
+    assert "vector engine" in printed and "s on " in printed and "runs timed here" in printed
+
+
+def test_a_sweep_larger_than_the_free_disk_is_refused(tmp_path: Path) -> None:
+    from posectl.sweep.plan import PlanSize
+    from posectl.sweep.run import check_disk
+
+    check_disk(tmp_path / "new" / "folder", PlanSize(10, 10))  # fits
+    with pytest.raises(ConfigError, match=r"about 6 PB of runs.csv .* free on"):
+        check_disk(tmp_path / "new" / "folder", PlanSize(10**9, 10**4))

@@ -30,8 +30,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError
-from ..limits import LIMIT
 from ..geometry import Pose
+from ..limits import LIMIT
 from ..robot import DiffDriveRobot
 
 __all__ = ["Backend", "RunEnded", "SingleRobotBackend", "as_poses"]

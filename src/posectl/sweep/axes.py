@@ -35,7 +35,7 @@ from ..bench.settings import resolve_key
 from ..config import Config, setting_of
 from ..errors import ConfigError
 
-__all__ = ["Axis", "axis_points", "parse_axes", "parse_axis"]
+__all__ = ["Axis", "axis_points", "parse_axes", "parse_axis", "point_count"]
 
 _NUMERIC = ("float", "int")
 
@@ -246,6 +246,13 @@ def parse_axes(
     if samples is not None and not random:
         raise ConfigError("--samples needs a --random axis to draw")
     return tuple(axes)
+
+
+def point_count(axes: Sequence[Axis], samples: int = 0) -> int:
+    """How many points :func:`axis_points` makes, computed without making them: the
+    grid axes' counts multiplied, times ``samples`` where there are random axes."""
+    count = math.prod(axis.count for axis in axes if not axis.random)
+    return count * samples if any(axis.random for axis in axes) else count
 
 
 def axis_points(axes: Sequence[Axis], samples: int = 0, seed: int = 0) -> NDArray[np.float64]:

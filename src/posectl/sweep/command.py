@@ -23,6 +23,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemaini
 from .. import console
 from ..console import ProgressLine
 from ..errors import ConfigError, sigterm_as_interrupt
+from .run import MAX_RUNS
 
 if TYPE_CHECKING:
     from .plan import SweepPlan
@@ -93,6 +94,12 @@ def sweep_command() -> click.Command:
         metavar="N",
         help="Runs per chunk (task). Default: by engine and size.",
     )
+    @click.option("--max-runs", type=click.IntRange(min=1), default=MAX_RUNS, show_default=True,
+                  metavar="N", help="Refuse a sweep of more runs, with its size, before "
+                  "anything is planned or run.")  # fmt: skip
+    @click.option("--dry-run", is_flag=True,
+                  help="Print the plan (runs, points, engine, disk, the time estimated from "
+                  "a few runs timed here) and exit 0 without running it.")  # fmt: skip
     @click.option("--out", "out_dir", type=str, default=None,
                   help="Results folder: new or empty (docs/results.md). Default: a new "
                   "timestamped folder under runs/sweep/.")  # fmt: skip
@@ -123,6 +130,8 @@ def _sweep(
     jobs: int | None,
     scheduler: str | None,
     chunk_runs: int | None,
+    max_runs: int,
+    dry_run: bool,
     out_dir: str | None,
     overwrite: bool,
     trace_points: tuple[int, ...],
@@ -148,6 +157,7 @@ def _sweep(
     from ..record.outdir import OutputFolder
     from . import plan_sweep, write_outputs
     from .execute import execute_sweep
+    from .run import check_disk
     from .sink import ResultSink, parquet_available
 
     if samples is not None and samples < 1:
@@ -169,7 +179,12 @@ def _sweep(
         engine=engine,
         chunk_runs=chunk_runs,
         jobs=jobs,
+        max_runs=max_runs,
     )
+    if dry_run:
+        _print_plan(plan, jobs, scheduler)
+        return 0
+    check_disk(Path(out_dir or "runs"), plan.size)
     for point in trace_points:
         if point >= len(plan.points):
             raise ConfigError(
@@ -268,3 +283,30 @@ class _Progress(ProgressLine):
             f"posectl sweep: {self.done}/{self.total} runs, {self.rate:,.0f} runs/s, "
             f"about {left:.0f} s left"
         )
+
+
+def _print_plan(plan: SweepPlan, jobs: int | None, scheduler: str | None) -> None:
+    """``--dry-run``: the plan, and its time estimated from a few runs timed here."""
+    from ..bench.execute import capped_jobs
+    from .run import calibrate
+
+    workers = 1 if scheduler else min(capped_jobs(jobs)[0], max(1, plan.chunk_count))
+    timed = calibrate(plan)
+    estimate = timed.estimate_s(plan, workers)
+    where = (
+        f"the Dask cluster at {scheduler}"
+        if scheduler
+        else f"{workers} local process" + ("es" if workers > 1 else "")
+    )
+    console.out.print(
+        f"posectl sweep plan: {plan.size.describe()}; {plan.engine} engine, "
+        f"{plan.chunk_count:,} chunks of up to {plan.chunk_runs:,} runs; about "
+        f"{estimate:,.1f} s on {where}"
+        + (
+            f" (and {timed.start_up_s:.1f} s per worker to compile the loop, once)"
+            if timed.start_up_s > 0.5
+            else ""
+        )
+        + f", from {timed.runs:,} runs timed here",
+        markup=False,
+    )

@@ -22,7 +22,7 @@ from ..cases import Case
 from ..config import Config
 from .axes import Axis
 
-__all__ = ["ENGINES", "Chunk", "SweepPlan"]
+__all__ = ["ENGINES", "RUN_FILE_BYTES", "Chunk", "PlanSize", "SweepPlan", "format_bytes"]
 
 ENGINES = ("runs", "vector", "mujoco-batch")
 """How a chunk is run: ``runs`` one ``posectl run`` after the other (any backend),
@@ -78,6 +78,53 @@ class Chunk:
         return self.cases[run % len(self.cases)]
 
 
+RUN_FILE_BYTES = 600
+"""Disk per run of ``runs.csv`` and ``runs.parquet`` together, bytes: 380 B a row of
+runs.csv and 200 to 380 B of runs.parquet measured on kinematic and MuJoCo sweeps (the
+parquet's share shrinks as its columns compress over many rows)."""
+
+
+@dataclass(frozen=True)
+class PlanSize:
+    """A sweep's size, known before its points are made.
+
+    Attributes
+    ----------
+    points, cases : int
+        Points of the axes, and cases of the suite each point runs.
+    """
+
+    points: int
+    cases: int
+
+    @property
+    def runs(self) -> int:
+        """Points times cases."""
+        return self.points * self.cases
+
+    @property
+    def disk_bytes(self) -> int:
+        """The runs files' estimated size (:data:`RUN_FILE_BYTES` a run), bytes."""
+        return self.runs * RUN_FILE_BYTES
+
+    def describe(self) -> str:
+        """``1,000,000,000 runs (1,000,000 points x 1000 cases), about 600 GB of runs
+        files``."""
+        return (
+            f"{self.runs:,} runs ({self.points:,} points x {self.cases:,} cases), about "
+            f"{format_bytes(self.disk_bytes)} of runs.csv and runs.parquet"
+        )
+
+
+def format_bytes(count: float) -> str:
+    """``count`` bytes in kB, MB, GB, TB or PB, three figures (or whole ones)."""
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if count < 1000 or unit == "PB":
+            return f"{count:,.0f} {unit}" if count >= 100 else f"{count:.3g} {unit}"
+        count /= 1000
+    return ""  # not reached
+
+
 @dataclass(frozen=True)
 class SweepPlan:
     """Every run of a sweep.
@@ -109,6 +156,11 @@ class SweepPlan:
     def runs(self) -> int:
         """Runs in all: points times cases."""
         return len(self.points) * len(self.suite.cases)
+
+    @property
+    def size(self) -> PlanSize:
+        """Its size: points, cases, runs, the runs files' disk."""
+        return PlanSize(len(self.points), len(self.suite.cases))
 
     @property
     def chunk_count(self) -> int:

@@ -48,18 +48,21 @@ from ..bench.suites import Suite
 from ..config import Config
 from ..errors import ConfigError
 from ..record.outdir import OutputFolder, ResultFiles
-from .axes import Axis, axis_points, parse_axes, point_config
+from .axes import Axis, axis_points, parse_axes, point_config, point_count
 from .execute import SweepRun, execute_sweep
-from .plan import SweepPlan
+from .plan import PlanSize, SweepPlan, format_bytes
 from .predicted import measured_against_predicted, predicted_regime
 from .sink import AGGREGATED, PointAggregate, ResultSink, parquet_available
 
 __all__ = [
     "BEST_CSV",
+    "MAX_RUNS",
     "POINTS_CSV",
     "SWEEP_JSON",
     "SweepResult",
     "best_points",
+    "calibrate",
+    "check_disk",
     "gain_check",
     "plan_sweep",
     "predicted_regimes",
@@ -108,6 +111,74 @@ def _engine_for(backend: str, asked: str) -> str:
     return asked
 
 
+MAX_RUNS = 10_000_000
+"""The most runs a sweep may plan by default (``--max-runs``): a larger one is refused
+with its size before any point is made (10⁹ runs would take 22 GB to plan, half a day
+to run and 400 GB of runs files)."""
+
+_CALIBRATION_RUNS = {"vector": (256, 2048), "mujoco-batch": (8,), "runs": (4,)}
+"""Runs timed by :func:`calibrate` on each engine (a fraction of a second's work): the
+vector engine twice, to tell its cost per chunk from its cost per run."""
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What :func:`calibrate` timed: ``runs`` runs; ``per_run_s`` and ``per_chunk_s``
+    the costs of a run and of a chunk (s); ``start_up_s`` a worker's one-off start-up
+    (compiling the vector loop)."""
+
+    runs: int
+    per_run_s: float
+    per_chunk_s: float
+    start_up_s: float
+
+    def estimate_s(self, plan: SweepPlan, workers: int) -> float:
+        """The plan's wall time on ``workers`` workers, s (start-up not included)."""
+        work = plan.runs * self.per_run_s + plan.chunk_count * self.per_chunk_s
+        return work / max(1, workers)
+
+
+def calibrate(plan: SweepPlan) -> Calibration:
+    """Time the plan's first runs here, on its engine (:data:`_CALIBRATION_RUNS`)."""
+    import dataclasses
+    import time
+
+    from .chunks import run_chunk
+
+    def timed(runs: int) -> float:
+        sample = dataclasses.replace(plan, chunk_runs=runs)
+        began = time.perf_counter()
+        run_chunk(next(iter(sample.chunks())))
+        return time.perf_counter() - began
+
+    sizes = [min(plan.runs, n) for n in _CALIBRATION_RUNS[plan.engine]]
+    if not plan.runs:
+        return Calibration(0, 0.0, 0.0, 0.0)
+    if len(sizes) == 1 or sizes[0] == sizes[-1]:
+        return Calibration(sizes[0], timed(sizes[0]) / sizes[0], 0.0, 0.0)
+    first = timed(sizes[0])  # compiles the loop
+    small, large = timed(sizes[0]), timed(sizes[1])
+    per_run = max(0.0, (large - small) / (sizes[1] - sizes[0]))
+    per_chunk = max(0.0, small - per_run * sizes[0])
+    return Calibration(sizes[0] + 2 * sizes[1], per_run, per_chunk, max(0.0, first - small))
+
+
+def check_disk(folder: Path, size: PlanSize) -> None:
+    """Refuse a sweep whose runs files would not fit on the disk of ``folder`` (or of
+    its nearest existing parent), with both sizes in one line."""
+    import shutil
+
+    where = folder.resolve()
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    free = shutil.disk_usage(where).free
+    if size.disk_bytes > free:
+        raise ConfigError(
+            f"the sweep is {size.describe()}: more than the {format_bytes(free)} free on "
+            f"{str(where)!r}; narrow the axes or the suite, or free the disk"
+        )
+
+
 def plan_sweep(
     base: Config,
     suite: Suite,
@@ -119,14 +190,17 @@ def plan_sweep(
     engine: str = "auto",
     chunk_runs: int | None = None,
     jobs: int | None = None,
+    max_runs: int = MAX_RUNS,
 ) -> SweepPlan:
-    """Check and plan a sweep: the axes, every point's configuration, the engine.
+    """Check and plan a sweep: its size (refused above ``max_runs`` runs before any
+    point is made), the axes, every point's configuration, the engine.
 
     Raises
     ------
     ConfigError
-        A bad axis, a point whose configuration is not valid, a backend a sweep
-        does not run on, an engine that does not fit the backend.
+        A bad axis, a sweep of more than ``max_runs`` runs, a point whose
+        configuration is not valid, a backend a sweep does not run on, an engine that
+        does not fit the backend.
     """
     from ..backends import control_period
     from ..bench.execute import capped_jobs, case_config
@@ -139,6 +213,12 @@ def plan_sweep(
             "simulators: thousands of runs; use posectl bench for CoppeliaSim)"
         )
     axes = parse_axes(grid, random, samples=samples)
+    size = PlanSize(point_count(axes, samples or 0), len(suite.cases))
+    if size.runs > max_runs:
+        raise ConfigError(
+            f"the sweep is {size.describe()}: more than --max-runs {max_runs:,}; narrow the "
+            f"axes or the suite, or give --max-runs {size.runs}"
+        )
     points = axis_points(axes, samples or 0, seed)
     for case in suite.cases:  # each case's poses checked as run and bench check them
         case_config(base, case)
@@ -147,10 +227,9 @@ def plan_sweep(
         label = ", ".join(f"{a.name} = {v:g}" for a, v in zip(axes, values, strict=True))
         check_step_budget(config, control_period(config), f"the sweep's point {label}: ")
     chosen = _engine_for(backend, engine)
-    runs = len(points) * len(suite.cases)
     workers = capped_jobs(jobs)[0]
-    size = chunk_runs or max(1, min(_CHUNK_RUNS[chosen], math.ceil(runs / (4 * workers))))
-    return SweepPlan(axes, points, suite, base, chosen, size)
+    per_chunk = chunk_runs or max(1, min(_CHUNK_RUNS[chosen], math.ceil(size.runs / (4 * workers))))
+    return SweepPlan(axes, points, suite, base, chosen, per_chunk)
 
 
 def gain_check(plan: SweepPlan) -> list[list[str]]:
@@ -288,6 +367,7 @@ def run_sweep(
     ``out`` is claimed first (a new or empty folder, or an earlier posectl result
     with ``overwrite``); :class:`~posectl.record.outdir.WriteError` when a file could
     not be written (the others are)."""
+    check_disk(Path(out), plan.size)
     with OutputFolder.claim(out, kind="sweep", overwrite=overwrite) as folder:
         names = [case.name for case in plan.suite.cases]
         sink = ResultSink(folder, plan.axes, plan.points, names, parquet=parquet_available())
