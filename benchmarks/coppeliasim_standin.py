@@ -12,6 +12,10 @@ server can do).
 
     .venv/bin/python benchmarks/coppeliasim_standin.py [--steps 2000] [--thread]
 
+A third figure: how soon a pause is named, from the pause button (pressed in the
+test double during a step) to posectl's line ``simulation paused in CoppeliaSim:
+waiting for play``, over ``--pauses`` runs (test double in a thread, for its hook).
+
 Not a test: the numbers depend on the machine. CoppeliaSim itself adds its own
 step time (physics, rendering) on top of these round trips.
 """
@@ -19,6 +23,7 @@ step time (physics, rendering) on top of these round trips.
 from __future__ import annotations
 
 import argparse
+import logging
 import statistics
 import subprocess
 import sys
@@ -90,11 +95,48 @@ def whole_runs(port: int, repeats: int) -> list[float]:
     return rates
 
 
+def pause_latency(pauses: int) -> list[float]:
+    """Seconds from a pause (pressed during the 10th step of a run) to the paused line."""
+    return [_one_pause() for _ in range(pauses)]
+
+
+def _one_pause() -> float:
+    from posectl.backends.coppeliasim.backend import PAUSED_LINE
+    from posectl.geometry import Pose
+
+    pressed: list[float] = []
+    said: list[float] = []
+    with Standin(goal=Pose.from_deg(1, 0.5, 0)) as server:
+
+        def hook(func: str) -> None:
+            if func == "sim.step" and server.world.total_steps == 10 and not pressed:
+                pressed.append(time.perf_counter())
+                server.user_pause()
+
+        class Said(logging.Handler):
+            def emit(self, record: logging.LogRecord) -> None:
+                if record.getMessage() == PAUSED_LINE and pressed and not said:
+                    said.append(time.perf_counter())
+                    server.user_resume()
+
+        server.on_request = hook
+        handler = Said(logging.WARNING)
+        logger = logging.getLogger("posectl")
+        logger.addHandler(handler)
+        try:
+            result = run(_config(server.port))
+        finally:
+            logger.removeHandler(handler)
+    assert result.reached and said, result.detail
+    return said[0] - pressed[0]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="control steps of the first figure")
     parser.add_argument("--repeats", type=int, default=5, help="whole runs of the second figure")
     parser.add_argument("--thread", action="store_true", help="test double in this process")
+    parser.add_argument("--pauses", type=int, default=5, help="runs of the pause figure")
     options = parser.parse_args()
     where = "a thread of this process" if options.thread else "its own process"
     print(f"CoppeliaSim test double in {where}, loopback TCP, dt 0.05 s")
@@ -115,6 +157,10 @@ def main() -> int:
         f"the 2 ms window costs {rates[0.0] / rates[2.0]:.2f}x in control steps/s; "
         f"simulated time still runs {rates[2.0] * 0.05:.0f}x faster than real time"
     )
+    if options.pauses:
+        latencies = pause_latency(options.pauses)
+        print(f"pause named {1000 * statistics.median(latencies):.1f} ms after the pause button "
+              f"(median of {len(latencies)}; max {1000 * max(latencies):.1f} ms)")  # fmt: skip
     return 0
 
 

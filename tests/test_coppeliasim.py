@@ -21,8 +21,10 @@ from coppeliasim_zmqremoteapi_client import RemoteAPIClient
 
 from posectl import load_config
 from posectl.backends.coppeliasim import build_scene, from_config
+from posectl.backends.coppeliasim.backend import PAUSED_LINE
+from posectl.backends.coppeliasim.doctor import release_stepping
 from posectl.backends.coppeliasim.objects import close_matches, place_robot
-from posectl.backends.coppeliasim.remote import Remote, plain
+from posectl.backends.coppeliasim.remote import SERVER_IDLE_TIMEOUT_S, Remote, plain
 from posectl.backends.coppeliasim.versions import Version
 from posectl.config import Config
 from posectl.errors import BackendError
@@ -665,15 +667,206 @@ def test_on_4_6_0_rev5_the_stop_button_during_a_step_ends_the_run_instead_of_han
         assert server.clients == {}
 
 
-def test_a_simulation_held_by_another_client_ends_the_run_with_a_clear_error() -> None:
-    with Standin(running=True, goal=Pose(2, 0, 0)) as server:
-        other = RemoteAPIClient("127.0.0.1", server.port)
-        other.socket.setsockopt(zmq.LINGER, 0)
-        try:
-            other.require("sim").setStepping(True)  # and never steps
-            result = run(_config(server, call_timeout=1.0))
-            assert result.reason == "simulation-held"
-            assert "another client holds a stepping level without stepping" in result.detail
-            assert server.stepping_levels() == [1]  # the other client's, none of posectl's
-        finally:
-            other.context.destroy(linger=0)
+@contextlib.contextmanager
+def _holder(server: Standin) -> Iterator[Any]:
+    """Another client of ``server`` that takes a stepping level and never steps (a stepping
+    program stopped with Ctrl-C leaves this behind); its ``sim``."""
+    other = RemoteAPIClient("127.0.0.1", server.port)
+    other.socket.setsockopt(zmq.LINGER, 0)
+    try:
+        sim = other.require("sim")
+        sim.setStepping(True)
+        yield sim
+    finally:
+        other.context.destroy(linger=0)
+
+
+def test_a_simulation_held_by_another_client_ends_the_run_with_a_true_message() -> None:
+    with Standin(running=True, goal=Pose(2, 0, 0)) as server, _holder(server):
+        result = run(_config(server, call_timeout=1.0))
+        assert result.reason == "simulation-held"
+        detail = result.detail
+        assert "another client holds a stepping level without stepping" in detail
+        assert "posectl doctor --release" in detail and "\n" not in detail
+        assert "10 min after its last message" in detail and "60 s for posectl's own" in detail
+        assert server.stepping_levels() == [1]  # the other client's, none of posectl's
+        assert server.state == 17  # attached: left running, and held
+
+
+def test_the_stop_button_on_a_held_simulation_is_named_as_held_and_release_frees_it() -> None:
+    """The classroom case: a stepping program was stopped with Ctrl-C, then the stop button
+    pressed; the simulation stays in its last pass before the stop, for the holder."""
+    with Standin(running=True, goal=Pose(2, 0, 0)) as server, _holder(server):
+        server.user_stop()
+        result = run(_config(server, call_timeout=1.0))
+        assert result.reason == "simulation-held", result.detail
+        assert "the stop button does not release it" in result.detail
+        assert "posectl doctor --release" in result.detail
+        assert server.state == 22
+        release_stepping(_config(server).coppeliasim)
+        assert server.state == 0 and server.stepping_levels() == [0]
+
+
+def test_held_in_a_simulation_posectl_started_its_stop_releases_every_level() -> None:
+    with Standin(goal=Pose(2, 0, 0)) as server, _holder(server):  # took its level while stopped
+        result = run(_config(server, call_timeout=1.0))
+        assert result.reason == "simulation-held"
+        assert "posectl stopped the simulation it had started, which released every" in (
+            result.detail
+        )
+        assert "doctor --release" not in result.detail
+        assert server.state == 0 and server.stepping_levels() == [0]  # released by the stop
+
+
+def test_after_a_held_step_the_next_request_is_a_new_client_with_posectls_idle_time() -> None:
+    with Standin(running=True) as server, _holder(server), _remote(server) as remote:
+        remote.call("setStepping", True)
+        first = remote._client.uuid
+        assert server.clients[first].timeout_s == SERVER_IDLE_TIMEOUT_S
+        remote.call_timeout = 0.5
+        assert remote.step() is False  # held: posectl's client ended itself (_*end*_)
+        assert first not in server.clients
+        remote.call("getSimulationTime")
+        renewed = remote._client.uuid
+        assert renewed != first and renewed in server.clients
+        # ver and timeout came with its first request again: not the add-on's 600 s
+        assert server.clients[renewed].timeout_s == SERVER_IDLE_TIMEOUT_S
+
+
+def test_a_level_kept_over_the_stop_button_is_normalised_to_one_at_the_next_start() -> None:
+    """The stop button keeps stepping levels and restarts the step count at 0; a level
+    taken on top would keep the old step as the one waited for, and the next simulation
+    would run free until it passed it."""
+    with Standin(user_stop_after_steps=40) as server:
+        config = _config(server, goal_object="")
+        with from_config(config) as backend:
+            first = run(config.updated({"run": {"goal": [3.0, 0.0, 0.0]}}), backend=backend)
+            assert first.reason == "simulation-stopped"
+            assert server.stepping_levels() == [1]  # the stop button kept it
+            before = server.total_steps
+            second = run(config.updated({"run": {"goal": [0.5, 0.0, 0.0]}}), backend=backend)
+            assert second.reached, second.detail
+            assert server.total_steps - before == second.steps  # no step ran free
+            assert server.stepping_levels() == [1]
+        _check_left_as_found(server)
+
+
+def test_callbacks_forwarded_inside_a_step_are_answered_and_the_run_goes_on() -> None:
+    with Standin(goal=Pose.from_deg(1, 0.5, 0)) as server:
+        queued: list[int] = []
+
+        def hook(func: str) -> None:
+            steps = server.world.total_steps
+            if func == "sim.step" and steps in (5, 9) and steps not in queued:
+                queued.append(steps)
+                server.queue_callback("sysCall_ext_custom", [1, "a"])
+
+        server.on_request = hook
+        result = run(_config(server))
+        assert result.reached, result.detail
+        assert server.callback_answers == [[], []]  # _*executed*_ with nothing returned
+        assert server.protocol_violations == 0
+        _check_left_as_found(server)
+
+
+def test_close_leaves_alone_a_simulation_the_user_stopped_and_started_again() -> None:
+    with Standin(goal=Pose.from_deg(2, 1, 90), user_stop_after_steps=15) as server:
+        restarted: list[bool] = []
+
+        def hook(func: str) -> None:
+            if server.world.state == 0 and server.world.total_steps >= 15 and not restarted:
+                restarted.append(True)
+                server.world.request_start()  # the user presses play again
+
+        server.on_request = hook
+        result = run(_config(server))
+        assert result.reason == "simulation-stopped" and restarted
+        assert result.backend_info["simulation"] == "started by posectl"
+        assert server.state == 17  # the user's simulation: left running
+        _check_left_as_found(server)
+
+
+def _count_polls_after_pause_line(server: Standin, caplog: pytest.LogCaptureFixture) -> None:
+    """Resume the paused simulation after 20 state polls that follow the pause line."""
+    polls: list[int] = []
+
+    def hook(func: str) -> None:
+        said = any(r.getMessage() == PAUSED_LINE for r in caplog.records)
+        if said and func == "sim.getSimulationState" and server.world.state == 8:
+            polls.append(1)
+            if len(polls) == 20:
+                server.world.state = 17  # the user presses play
+
+    server.on_request = hook
+
+
+def test_attaching_to_a_paused_simulation_names_the_pause_once(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    with Standin(paused=True, goal=Pose.from_deg(1, 0.5, 0)) as server:
+        _count_polls_after_pause_line(server, caplog)
+        with caplog.at_level("WARNING"):
+            result = run(_config(server))
+        assert result.reached, result.detail
+        lines = [r.getMessage() for r in caplog.records]
+        assert lines.count(PAUSED_LINE) == 1  # at the attach, not again at each poll
+        assert PAUSED_LINE == (
+            "posectl: simulation paused in CoppeliaSim: waiting for play (Ctrl-C to stop)"
+        )
+
+
+def test_a_pause_during_a_run_is_named_once_per_pause(caplog: pytest.LogCaptureFixture) -> None:
+    with Standin(goal=Pose.from_deg(1, 0.5, 0)) as server:
+        pauses: list[int] = []
+        polls: list[int] = []
+
+        def hook(func: str) -> None:
+            steps = server.world.total_steps
+            if func == "sim.step" and steps in (10, 20) and steps not in pauses:
+                pauses.append(steps)
+                server.user_pause()
+            elif func == "sim.getSimulationState" and server.world.state == 8:
+                polls.append(1)
+                if len(polls) % 20 == 0:
+                    server.user_resume()
+
+        server.on_request = hook
+        with caplog.at_level("WARNING"):
+            result = run(_config(server))
+        assert result.reached, result.detail
+        assert pauses == [10, 20]
+        assert [r.getMessage() for r in caplog.records].count(PAUSED_LINE) == 2
+        assert server.stepped_steps == result.steps
+
+
+def test_a_release_newer_than_4_10_is_read_through_the_property_api_and_warned(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    with Standin(version=4_110_000, absent={"getInt32Param"}, goal=Pose(1, 0, 0)) as server:
+        with caplog.at_level("WARNING"), from_config(_config(server)) as backend:
+            info = backend.info()
+        assert info["coppeliasim_version"] == "4.11.0-rev0"
+        (line,) = [r.getMessage() for r in caplog.records]
+        assert line.startswith("posectl: warning: CoppeliaSim 4.11.0-rev0 at ")
+        assert "newer than 4.10, untested" in line
+
+
+def test_a_function_gone_in_a_newer_release_is_named_with_the_version() -> None:
+    absent = {"getInt32Param", "getModelProperty"}
+    with Standin(version=4_110_000, absent=absent, goal=Pose(1, 0, 0)) as server:
+        result = run(_config(server))
+        assert result.reason == "backend-error"
+        message = result.detail
+        assert "CoppeliaSim 4.11.0-rev0 at tcp://127.0.0.1" in message
+        assert "has no function sim.getModelProperty" in message
+        assert "newer than the releases posectl was checked against" in message
+        assert "needs CoppeliaSim 4.6 or later" not in message
+
+
+@pytest.mark.parametrize("version", [4_070_002, 4_100_000])
+def test_r_is_measured_whether_get_shape_bb_gives_one_value_or_two(version: int) -> None:
+    with Standin(version=version, goal=Pose(1, 0, 0)) as server:
+        with from_config(_config(server)) as backend:
+            info = backend.info()
+        assert info["measured_wheel_radius_m"] == pytest.approx(0.0975)
+        assert info["geometry_source"]["wheel_radius"] == "scene"

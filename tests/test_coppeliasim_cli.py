@@ -11,6 +11,11 @@ from __future__ import annotations
 import csv
 import json
 import math
+import queue
+import signal
+import subprocess
+import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -322,3 +327,44 @@ def test_scene_without_the_goals_colour_and_arrow_is_one_warning(
         assert "the goal /Goal is there, but its colour or heading arrow is not" in line
         assert "goal /Goal: created" in out
         assert server.handle("/Goal") >= 0 and server.handle("/Goal/GoalHeading") == -1
+
+
+def test_a_run_attached_to_a_paused_scene_names_the_pause_and_ctrl_c_ends_it(
+    tmp_path: Path,
+) -> None:
+    out = tmp_path / "run"
+    with Standin(paused=True, goal=Pose.from_deg(1, 0.5, 0)) as server:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "posectl.cli", *_run(server, out, "--goal-object", "/Goal")],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        lines: queue.Queue[str] = queue.Queue()
+        assert process.stderr is not None
+        stderr = process.stderr
+
+        def read() -> None:
+            for text in stderr:
+                lines.put(text)
+
+        threading.Thread(target=read, daemon=True).start()
+        try:
+            # Said as soon as the run attaches (a bounded wait for the line, not a sleep);
+            # the deadline only keeps a broken build from hanging the suite.
+            line = lines.get(timeout=60.0)
+            assert line.rstrip("\n") == (
+                "posectl: simulation paused in CoppeliaSim: waiting for play (Ctrl-C to stop)"
+            )
+            assert server.state == 8 and server.total_steps == 0
+            process.send_signal(signal.SIGINT)
+            process.wait(timeout=60.0)
+        finally:
+            process.kill()
+        rest = []
+        while not lines.empty():
+            rest.append(lines.get())
+        assert process.returncode == 130, rest
+        assert "Traceback" not in "".join(rest)
+        summary = _summary(out)
+        assert summary["reason"] == "interrupted" and summary["steps"] == 0
+        assert server.motor_targets() == (0.0, 0.0) and server.state == 8  # left as found
+        assert server.clients == {}

@@ -3,7 +3,8 @@ named on each broken one, exit 0 / 1 / 2, and the scene left as found."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import io
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -140,3 +141,71 @@ def test_a_simulation_held_by_another_client_fails_the_stepping_check(
             assert line.startswith("✗ ") and "another client holds a stepping level" in line
         finally:
             other.context.destroy(linger=0)
+
+
+@pytest.fixture
+def held(tmp_path: Path) -> Iterator[tuple[Standin, str]]:
+    """A running simulation held by another client (a level, never a step), and a config
+    file with a short call timeout."""
+    with Standin(running=True) as server:
+        other = RemoteAPIClient("127.0.0.1", server.port)
+        other.socket.setsockopt(zmq.LINGER, 0)
+        config = tmp_path / "fast.toml"
+        config.write_text("[coppeliasim]\ncall_timeout = 1.0\n")
+        try:
+            other.require("sim").setStepping(True)  # and never steps
+            yield server, str(config)
+        finally:
+            other.context.destroy(linger=0)
+
+
+def test_release_ends_every_clients_stepping_after_a_yes(
+    held: tuple[Standin, str], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    server, config = held
+    monkeypatch.setattr("sys.stdin", io.StringIO("y\n"))
+    status, lines = _doctor(capsys, server.port, "--config", config, "--release")
+    assert status == 0, lines
+    release = _line(lines, "release")
+    assert release.startswith("✓ release: sim.stopSimulation released every client's stepping")
+    assert "at t = " in release and "is now stopped" in release
+    assert _line(lines, "stepping").startswith("✓ ")  # the checks after it: no longer held
+    assert server.stepping_levels() == [0] and server.state == 0
+
+
+def test_release_asks_first_and_a_no_changes_nothing(
+    held: tuple[Standin, str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    server, config = held
+    for answer in ("n\n", ""):  # "no", and no answer at all (stdin closed)
+        monkeypatch.setattr("sys.stdin", io.StringIO(answer))
+        status = main(["doctor", "--host", "127.0.0.1", "--port", str(server.port),
+                       "--config", config, "--release"])  # fmt: skip
+        assert status == 1
+        assert server.stepping_levels() == [1] and server.state == 17  # still held
+
+
+def test_release_with_yes_does_not_ask(
+    held: tuple[Standin, str], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    server, config = held
+    monkeypatch.setattr("sys.stdin", io.StringIO(""))  # nothing to read: asking would fail
+    status, lines = _doctor(capsys, server.port, "--config", config, "--release", "--yes")
+    assert status == 0 and lines[0].startswith("✓ release: "), lines
+    assert server.stepping_levels() == [0]
+
+
+def test_yes_without_release_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    status = main(["doctor", "--port", str(free_port()), "--yes"])
+    _, err = capsys.readouterr()
+    assert status == 2 and err.strip() == "posectl: error: --yes only applies to --release"
+
+
+def test_the_held_stepping_check_says_how_to_release(
+    held: tuple[Standin, str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    server, config = held
+    status, lines = _doctor(capsys, server.port, "--config", config)
+    assert status == 1
+    line = _line(lines, "stepping")
+    assert "posectl doctor --release" in line and "10 min" in line

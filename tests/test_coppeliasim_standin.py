@@ -278,7 +278,9 @@ def test_stop_simulation_resets_stepping_but_the_stop_button_does_not(standin: S
     sim = _client(standin).require("sim")
     sim.setStepping(True)
     _running(sim)
+    sim.step()
     standin.user_stop()
+    sim.step()  # the last pass before the stop is a step: it waits for the stepping client
     _until(sim, sim.simulation_stopped)
     assert sim.setStepping(True) == 1  # the stop button kept the level
     _running(sim)
@@ -442,3 +444,89 @@ def test_the_idle_time_a_client_asks_for_is_honoured_from_4_6_0_rev10(
 ) -> None:
     with Standin(version=version) as server, _Raw(server, "c"):  # it asks for 60 s
         assert server.clients["c"].timeout_s == idle_s
+
+
+@pytest.mark.parametrize(("version", "with_pose"), [(4_070_002, False), (4_080_000, True)])
+def test_get_shape_bb_gives_the_size_alone_before_4_8(version: int, with_pose: bool) -> None:
+    with Standin(version=version) as server:
+        sim = _client(server).require("sim")
+        wheel = sim.getObject("/PioneerP3DX/leftMotor/leftWheel")
+        box = sim.getShapeBB(wheel)
+        size = box[0] if with_pose else box
+        assert isinstance(box, tuple) is with_pose
+        assert size == pytest.approx([0.195, 0.195, 0.047])
+
+
+def test_the_property_api_gives_the_version_from_4_8_and_absent_functions_are_unlisted() -> None:
+    with Standin(version=4_070_000) as old:
+        assert not hasattr(_client(old).require("sim"), "getIntProperty")
+    with Standin(version=4_110_000, absent={"getInt32Param"}) as server:
+        sim = _client(server).require("sim")
+        assert not hasattr(sim, "getInt32Param")
+        assert sim.getIntProperty(sim.handle_app, "productVersionNb") == 4_110_000
+
+
+def test_the_stop_button_waits_for_a_client_that_holds_a_level_until_stop_simulation() -> None:
+    """The last pass before a stop is a step: a level held without stepping holds the stop
+    too; only sim.stopSimulation (its wrapper resets every level) lets it through."""
+    with Standin(running=True) as server:
+        holder = _client(server).require("sim")
+        holder.setStepping(True)  # and never steps
+        other = _client(server).require("sim")
+        server.user_stop()
+        for _ in range(20):
+            assert other.getSimulationState() == 22  # last before stop, for good
+        other.stopSimulation()
+        _until(other, other.simulation_stopped)
+        assert holder.setStepping(True) == 0  # released
+
+
+def test_a_queued_callback_comes_before_the_reply_and_others_are_told_to_repeat() -> None:
+    with Standin(running=True) as server, _Raw(server, "a") as a, _Raw(server, "b") as b:
+        server.queue_callback("onButton", [7])
+        assert a.ask("sim.getSimulationTime") == {"func": "onButton", "args": [7]}
+        # Until "a" answers, the add-on reads no other client's request:
+        assert b.ask("sim.getSimulationTime") == {"func": "_*repeat*_", "args": []}
+        assert a.ask("_*executed*_", "done") == {"ret": [server.world.time]}
+        assert server.callback_answers == [["done"]]
+        # "b" had one queued too; then its request is answered.
+        assert b.ask("sim.getSimulationTime") == {"func": "onButton", "args": [7]}
+        assert b.ask("_*executed*_")["ret"] == [server.world.time]
+
+
+def test_a_callback_inside_sim_step_comes_before_a_wait() -> None:
+    wait = {"func": "_*wait*_", "args": []}
+    with Standin(running=True, queue_window_s=60.0) as server, _Raw(server, "c") as raw:
+        raw.ask("sim.setStepping", True)
+        assert raw.ask("sim.step") == wait
+        server.queue_callback("onTimer")
+        assert raw.ask("_*executed*_") == {"func": "onTimer", "args": []}
+        assert raw.ask("_*executed*_") == wait  # the callback answered: the step goes on
+        assert server.callback_answers == [[]]
+
+
+def test_the_stock_client_answers_a_callback_by_itself() -> None:
+    with Standin(running=True) as server:
+        sim = _client(server).require("sim")
+        sim.setStepping(True)
+        server.queue_callback("noSuchPythonFunction", [1, 2])
+        sim.step()
+        assert server.callback_answers and server.protocol_violations == 0
+
+
+def test_a_pause_takes_effect_between_steps_and_a_paused_step_returns_at_once() -> None:
+    wait = {"func": "_*wait*_", "args": []}
+    with Standin(running=True, queue_window_s=0.0) as server, _Raw(server, "c") as raw:
+        raw.ask("sim.setStepping", True)
+        assert raw.ask("sim.step") == wait
+        server.user_pause()  # pressed during the step: the step is still made
+        assert server.state == 17
+        reply = raw.ask("_*executed*_")
+        while reply == wait:
+            reply = raw.ask("_*executed*_")
+        assert reply == {"ret": []} and server.state == 8
+        steps = server.total_steps
+        assert raw.ask("sim.step") == wait  # paused: one _*wait*_, then at once
+        assert raw.ask("_*executed*_") == {"ret": []} and server.total_steps == steps
+    with Standin(paused=True) as paused:
+        assert _client(paused).require("sim").getSimulationState() == 8

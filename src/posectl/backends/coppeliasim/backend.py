@@ -31,7 +31,7 @@ from ...geometry import Pose
 from ...robot import DiffDriveRobot
 from ..base import FloatArray, RunEnded, SingleRobotBackend
 from .objects import Geometry, find_object, measure_geometry, place_robot, planar_pose
-from .remote import SIM, Remote, RemoteError
+from .remote import SIM, Remote, RemoteError, held_message
 
 if TYPE_CHECKING:
     from ...config import CoppeliaSimSettings
@@ -49,6 +49,8 @@ _PAUSED = (SIM.simulation_paused, SIM.simulation_advancing_lastbeforepause)
 _DRAW_BATCH = 10  # path points per addDrawingObjectItem call
 _DRAW_SPACING = 0.005  # m between drawn path points
 _POLL = 0.01  # s between state polls while CoppeliaSim starts, stops or is paused
+PAUSED_LINE = "posectl: simulation paused in CoppeliaSim: waiting for play (Ctrl-C to stop)"
+"""Said once per pause, as soon as a step or the attach finds the simulation paused."""
 
 
 class CoppeliaSimBackend(SingleRobotBackend):
@@ -104,6 +106,11 @@ class CoppeliaSimBackend(SingleRobotBackend):
         self._floor_z = 0.0
         self._sim_time = self._t0 = 0.0
         self._started = False  # posectl started the simulation (and stops it)
+        # sim.intparam_stop_request_counter right after posectl's start (None: unknown):
+        # another stop request since (the stop button, another client) makes the
+        # simulation running now someone else's, even if it was restarted.
+        self._stops_at_start: int | None = None
+        self._pause_said = False  # the paused line was said for the pause in progress
         self._stepping = False  # posectl holds a stepping level
         self._model_property: int | None = None  # the robot's, to restore
         # The base's world pose [x, y, z, qx, qy, qz, qw] before posectl first placed
@@ -146,9 +153,11 @@ class CoppeliaSimBackend(SingleRobotBackend):
         raises :class:`BackendError` (reason ``simulation-running``). :meth:`close`
         puts the robot back where it stood before the first placement.
         """
-        state = self._wait_state(lambda s: s not in _STOPPING[1:], "finish stopping")
+        if int(self.remote.call("getSimulationState")) in _STOPPING[1:]:
+            self._release_stepping()  # the stop waits for this level's next step
+        state = self._wait_state(lambda s: s not in _STOPPING[1:], "finish stopping", held=True)
         if start is not None:
-            if state != SIM.simulation_stopped and self._started:
+            if state != SIM.simulation_stopped and self._ours():
                 # Ours, from the last run on this backend: stopping it puts the robot
                 # back at that run's start, and resets every stepping level.
                 self.remote.call("stopSimulation")
@@ -163,16 +172,22 @@ class CoppeliaSimBackend(SingleRobotBackend):
         self._neutralise_script()
         # Stepping before the start: CoppeliaSim then waits for the first sim.step
         # instead of running steps of its own while this client catches up. A stop
-        # resets every client's stepping level, so it is set again for every run;
+        # resets every client's stepping level, so it is taken again for every run;
         # the stop button does not, and then the level is brought back to one.
-        if int(self.remote.call("setStepping", True)) > 0:
-            self.remote.call("setStepping", False)
+        self.remote.take_stepping()
         self._stepping = True
         if state == SIM.simulation_stopped:
             # Marked first: should the request's reply be lost, close still stops it.
             self._started = True
+            self._stops_at_start = None
             self.remote.call("startSimulation")
             self._wait_state(lambda s: bool(s & SIM.simulation_advancing), "start")
+            self._stops_at_start = self._stop_requests()
+        else:
+            self._started = self._ours()  # an earlier run's, or one posectl attached to
+        self._pause_said = False
+        if state in _PAUSED:
+            self._say_paused()
         self._create_drawing()
         self._sim_time = self._t0 = float(self.remote.call("getSimulationTime"))
         self._read_pose()
@@ -209,8 +224,10 @@ class CoppeliaSimBackend(SingleRobotBackend):
                     f"the simulation was stopped in CoppeliaSim at t = {before - self._t0:.2f} s",
                 )
             if state in _PAUSED:
-                # Paused by the user: wait, however long, for resume or stop.
+                # Paused by the user: say so, and wait, however long, for play or stop.
+                self._say_paused()
                 state = self._wait_state(lambda s: s not in _PAUSED, "resume", timeout=math.inf)
+                self._pause_said = False
                 if state in _STOPPING:
                     raise RunEnded(
                         "simulation-stopped", "the simulation was stopped while it was paused"
@@ -312,44 +329,78 @@ class CoppeliaSimBackend(SingleRobotBackend):
         if self._drawing is not None:
             self._cosmetic("removeDrawingObject", self._drawing)
             self._drawing = None
-        if self._started:
-            state = int(self.remote.call("getSimulationState"))
-            if state != SIM.simulation_stopped:
-                self.remote.call("stopSimulation")  # also resets every stepping level
-            self._wait_state(lambda s: s == SIM.simulation_stopped, "stop")
-        if self._stepping:
-            # Released in every case: the stop button keeps stepping levels, and a
-            # level left behind would hold CoppeliaSim's next runs at that step count.
-            self.remote.call("setStepping", False)
-            self._stepping = False
+        ours = self._ours()
+        if ours and int(self.remote.call("getSimulationState")) not in _STOPPING:
+            self.remote.call("stopSimulation")  # also resets every stepping level
+        self._release_stepping()
+        state = self._wait_state(
+            (lambda s: s == SIM.simulation_stopped) if ours else (lambda s: s not in _STOPPING[1:]),
+            "stop" if ours else "finish stopping",
+        )
         if self._model_property is not None:
             self.remote.call("setModelProperty", self._base, self._model_property)
             self._model_property = None
         if self._home is not None:
             # Only placed with the simulation stopped, which posectl then started and
             # has just stopped: CoppeliaSim has restored the placed pose, not this one.
-            self.remote.call("setObjectPose", self._base, self._home, SIM.handle_world)
+            # A simulation restarted by the user is left alone, and the robot in it.
+            if state == SIM.simulation_stopped:
+                self.remote.call("setObjectPose", self._base, self._home, SIM.handle_world)
+            else:
+                log.warning(
+                    "posectl: warning: the simulation was restarted in CoppeliaSim at %s and is "
+                    "left running: the robot is not put back where it stood before the run",
+                    self.remote.endpoint,
+                )
             self._home = None
+
+    def _release_stepping(self) -> None:
+        """Give up posectl's stepping level. Needed in every case: the stop button keeps
+        levels, and waits for the next step of every client that holds one (the last
+        pass before a stop is a step), as does every later simulation."""
+        if self._stepping:
+            self.remote.call("setStepping", False)
+            self._stepping = False
 
     def _held(self) -> None:
         """``sim.step`` did not return within the call timeout although CoppeliaSim kept
         answering; the remote ended this client (and its stepping level) to get out."""
         self._stepping = False
         state = int(self.remote.call("getSimulationState"))
-        if state in _STOPPING:
+        version = self.remote.version
+        if state in _STOPPING and (version is None or version.stop_button_hangs_step):
             # CoppeliaSim 4.6.0-rev0..8 after the stop button: sim.step never returns.
+            # Later, a stop in progress here is one that waits for the holder's step.
             raise RunEnded(
                 "simulation-stopped",
                 f"the simulation was stopped in CoppeliaSim at t = {self.time:.2f} s (the step "
                 f"in progress did not return: CoppeliaSim {self.remote.version})",
             )
         raise BackendError(
-            f"the simulation of CoppeliaSim at {self.remote.endpoint} did not advance within "
-            f"{self.settings.call_timeout:g} s of sim.step although CoppeliaSim answers: another "
-            "client holds a stepping level without stepping; close it (or CoppeliaSim forgets "
-            "it after a minute without messages)",
+            held_message(self.remote.endpoint, self.settings.call_timeout, self._ours()),
             reason="simulation-held",
         )
+
+    def _stop_requests(self) -> int | None:
+        """CoppeliaSim's count of stop requests (``sim.intparam_stop_request_counter``);
+        None where it cannot be read."""
+        return self.remote.int_param(
+            "intparam_stop_request_counter", SIM.intparam_stop_request_counter
+        )
+
+    def _ours(self) -> bool:
+        """True while the simulation is the one posectl started: no stop was requested
+        since (a stop and a restart by the user make the running one theirs)."""
+        if not self._started:
+            return False
+        if self._stops_at_start is None:
+            return True  # the counter cannot be read: as before, posectl's until stopped
+        return self._stop_requests() == self._stops_at_start
+
+    def _say_paused(self) -> None:
+        if not self._pause_said:
+            self._pause_said = True
+            log.warning(PAUSED_LINE)
 
     def _running_error(self) -> BackendError:
         return BackendError(
@@ -381,10 +432,15 @@ class CoppeliaSimBackend(SingleRobotBackend):
             self._model_property = prop
 
     def _wait_state(
-        self, done: Callable[[int], bool], what: str, timeout: float | None = None
+        self,
+        done: Callable[[int], bool],
+        what: str,
+        timeout: float | None = None,
+        held: bool = False,
     ) -> int:
         """Poll the simulation state until ``done(state)`` (at most ``timeout`` s, the
-        call timeout by default); returns the state reached."""
+        call timeout by default); returns the state reached. ``held``: a stop that does
+        not finish, posectl holding no level, is held by another client's (so said)."""
         limit = self.settings.call_timeout if timeout is None else timeout
         deadline = time.monotonic() + limit
         while True:
@@ -392,6 +448,11 @@ class CoppeliaSimBackend(SingleRobotBackend):
             if done(state):
                 return state
             if time.monotonic() > deadline:
+                if held and state in _STOPPING[1:]:
+                    raise BackendError(
+                        held_message(self.remote.endpoint, limit, released=False),
+                        reason="simulation-held",
+                    )
                 raise BackendError(
                     f"CoppeliaSim at {self.remote.endpoint} did not {what} its simulation "
                     f"within {limit:g} s (state {state})",

@@ -23,13 +23,13 @@ from typing import TYPE_CHECKING
 from ...errors import BackendError
 from ...robot import P3DX, DiffDriveRobot
 from .objects import find_object, measure_geometry, planar_pose
-from .remote import SIM, Remote
+from .remote import SIM, Remote, held_message
 from .versions import SUPPORTED
 
 if TYPE_CHECKING:
     from ...config import CoppeliaSimSettings
 
-__all__ = ["Check", "diagnose"]
+__all__ = ["Check", "diagnose", "release_stepping"]
 
 PASS, FAIL, SKIP = "✓", "✗", "–"
 GEOMETRY_TOLERANCE = 0.05  # relative: R and L within 5 % of the preset pass
@@ -192,15 +192,14 @@ def _stepping_and_wheels(
         and not prop & SIM.modelproperty_scripts_inactive
         and ((prop & SIM.modelproperty_not_model) != SIM.modelproperty_not_model)
     )
-    if int(remote.call("setStepping", True)) > 0:
-        remote.call("setStepping", False)  # a level left by the stop button: back to one
+    remote.take_stepping()  # one level, also after a stop button left one
     try:
         if ours:
             if restore_prop:
                 remote.call("setModelProperty", base, prop | SIM.modelproperty_scripts_inactive)
             remote.call("startSimulation")
             _wait(remote, lambda s: bool(s & SIM.simulation_advancing), settings.call_timeout)
-        yield _stepping(remote)
+        yield _stepping(remote, released=ours)
         if ours:
             yield _wheels(remote, base, left, right)
         else:
@@ -220,17 +219,15 @@ def _stepping_and_wheels(
             remote.call("setModelProperty", base, prop)
 
 
-def _stepping(remote: Remote) -> Check:
+def _stepping(remote: Remote, released: bool) -> Check:
+    """``released``: the doctor started the simulation, and its stop releases every level."""
     dt = float(remote.call("getSimulationTimeStep"))
     t0 = float(remote.call("getSimulationTime"))
     for _ in range(STEPPING_STEPS):
         if not remote.step():
             return Check(
-                FAIL, "stepping",
-                f"sim.step did not return within {remote.call_timeout:g} s although CoppeliaSim "
-                "answers: another client holds a stepping level without stepping; close it (or "
-                "CoppeliaSim forgets it after a minute without messages)",
-            )  # fmt: skip
+                FAIL, "stepping", held_message(remote.endpoint, remote.call_timeout, released)
+            )
     advanced = (float(remote.call("getSimulationTime")) - t0) / dt
     name = "stepping"
     if abs(advanced - STEPPING_STEPS) > 0.01:
@@ -245,6 +242,39 @@ def _stepping(remote: Remote) -> Check:
         name,
         f"synchronous: {STEPPING_STEPS} sim.step calls, {STEPPING_STEPS} steps of {dt:g} s",
     )
+
+
+def release_stepping(settings: CoppeliaSimSettings) -> Check:
+    """End the stepping of every client of the CoppeliaSim at ``settings.host:port``:
+    ``sim.stopSimulation``, whose wrapper in the ZMQ remote API add-on sets every
+    client's stepping level to 0 (the stop button does not), then wait until stopped.
+
+    For a simulation held by a client that holds a level and does not step (a program
+    stopped with Ctrl-C while stepping). The simulation stops: CoppeliaSim puts the
+    scene back as it was at the start.
+
+    Raises
+    ------
+    BackendError
+        CoppeliaSim cannot be reached, or does not stop within ``settings.call_timeout``.
+    """
+    remote = Remote(settings.host, settings.port, settings.connect_timeout, settings.call_timeout)
+    try:
+        state = int(remote.call("getSimulationState"))
+        seconds = float(remote.call("getSimulationTime"))
+        remote.call("stopSimulation")
+        _wait(remote, lambda s: s == SIM.simulation_stopped, settings.call_timeout)
+    finally:
+        remote.close()
+    was = (
+        "it was stopped already"
+        if state == SIM.simulation_stopped
+        else f"the simulation, at t = {seconds:.2f} s, is now stopped"
+    )
+    return Check(
+        PASS, "release",
+        f"sim.stopSimulation released every client's stepping level at {remote.endpoint}; {was}",
+    )  # fmt: skip
 
 
 def _wheels(remote: Remote, base: int, left: int, right: int) -> Check:

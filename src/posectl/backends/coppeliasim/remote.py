@@ -28,6 +28,7 @@ import signal
 import socket
 import threading
 import time
+import uuid
 from collections.abc import Callable, Mapping, Sequence
 from types import FrameType
 from typing import Any
@@ -37,7 +38,7 @@ import zmq
 from coppeliasim_zmqremoteapi_client import RemoteAPIClient
 
 from ...errors import BackendError
-from .versions import Version
+from .versions import SUPPORTED, Version
 
 __all__ = ["SIM", "Remote", "RemoteError", "plain"]
 
@@ -51,6 +52,7 @@ class SIM:
     handle_world = -1
     handle_all = -2
     handle_scene = -12
+    handle_app = -13
     handleflag_addmultiple = 0x1000000
     object_shape_type = 0
     object_joint_type = 1
@@ -72,6 +74,7 @@ class SIM:
     simulation_advancing_lastbeforepause = 19
     simulation_advancing_abouttostop = 21
     simulation_advancing_lastbeforestop = 22
+    intparam_stop_request_counter = 29
     intparam_program_full_version = 39
 
 
@@ -81,6 +84,36 @@ SERVER_IDLE_TIMEOUT_S = 60
 The client's default is 600 s; a client that vanished while it held a stepping
 level keeps a running simulation waiting that long, so posectl asks for less. The
 loop talks to CoppeliaSim every control step, also while the simulation is paused."""
+
+STOCK_CLIENT_IDLE_TIMEOUT_S = 600
+"""What the stock Python client asks for (``self.timeout = 10*60``, sent with its first
+request only), and the add-on's default for a client that sent none."""
+
+
+def held_message(endpoint: str, call_timeout_s: float, released: bool) -> str:
+    """What to say when ``sim.step`` did not return within ``call_timeout_s`` although
+    CoppeliaSim kept answering: another client holds a stepping level and does not step.
+
+    ``released``: posectl stops the simulation it started, and that stop
+    (``sim.stopSimulation``) resets every client's stepping level.
+    """
+    text = (
+        f"the simulation of CoppeliaSim at {endpoint} did not advance within "
+        f"{call_timeout_s:g} s although CoppeliaSim answers: another client "
+        "holds a stepping level without stepping (a program stopped with Ctrl-C while "
+        "stepping leaves one behind; the stop button does not release it)"
+    )
+    if released:
+        return (
+            text + "; posectl stopped the simulation it had started, which released every "
+            "client's stepping level (sim.stopSimulation): run again"
+        )
+    return (
+        text + "; close that program, or run posectl doctor --release (it stops the simulation "
+        "with sim.stopSimulation, which releases every client's level); else CoppeliaSim "
+        f"forgets that client {STOCK_CLIENT_IDLE_TIMEOUT_S // 60} min after its last message "
+        f"(the stock client's idle time; {SERVER_IDLE_TIMEOUT_S} s for posectl's own)"
+    )
 
 
 class RemoteError(BackendError):
@@ -263,17 +296,19 @@ class Remote:
             self.version = self._read_version()
 
     def _read_version(self) -> Version | None:
-        """The server's version (``sim.intparam_program_full_version``); a warning for a
-        release with a known defect. None when it cannot be read."""
-        if not self.has("getInt32Param"):
-            return None
-        param = getattr(
-            self._sim, "intparam_program_full_version", SIM.intparam_program_full_version
-        )
-        try:
-            value = self.call("getInt32Param", param)
-        except RemoteError:
-            return None
+        """The server's version, with a warning for a release with a known defect or newer
+        than those posectl was checked against. None when it cannot be read.
+
+        ``sim.getInt32Param(sim.intparam_program_full_version)`` up to 4.10; from 4.8 that
+        function is deprecated, and the property API gives the same number
+        (``sim.getIntProperty(sim.handle_app, 'productVersionNb')``)."""
+        value = self.int_param("intparam_program_full_version", SIM.intparam_program_full_version)
+        if value is None and self.has("getIntProperty"):
+            app = getattr(self._sim, "handle_app", SIM.handle_app)
+            try:
+                value = self.call("getIntProperty", app, "productVersionNb")
+            except RemoteError:
+                value = None
         if not isinstance(value, int) or isinstance(value, bool):
             return None
         version = Version(value)
@@ -283,12 +318,23 @@ class Remote:
             )
         return version
 
-    def _end(self, client: Any, uuid: str) -> bool:
-        """Tell the server that client ``uuid`` is gone (``_*end*_``), through ``client``'s
+    def int_param(self, name: str, fallback: int) -> int | None:
+        """``sim.getInt32Param(sim.<name>)`` (the constant's value from the server's listing,
+        else ``fallback``); None where the function is gone or refuses the parameter."""
+        if not self.has("getInt32Param"):
+            return None
+        try:
+            value = self.call("getInt32Param", getattr(self._sim, name, fallback))
+        except RemoteError:
+            return None
+        return value if isinstance(value, int) and not isinstance(value, bool) else None
+
+    def _end(self, client: Any, client_uuid: str) -> bool:
+        """Tell the server that client ``client_uuid`` is gone (``_*end*_``), through ``client``'s
         socket: it forgets that client at once, with its stepping level, even inside a
         ``sim.step`` (the message is read before any client's call is resumed)."""
         try:
-            client.socket.send(cbor2.dumps({"func": "_*end*_", "args": [], "uuid": uuid}))
+            client.socket.send(cbor2.dumps({"func": "_*end*_", "args": [], "uuid": client_uuid}))
             client.socket.recv()
         except zmq.ZMQError:
             return False
@@ -384,13 +430,39 @@ class Remote:
         try:
             method = getattr(self._sim, func)
         except AttributeError:
-            raise BackendError(
-                f"CoppeliaSim at {self.endpoint} has no function sim.{func}: posectl needs "
-                "CoppeliaSim 4.6 or later",
-                reason="backend-error",
-            ) from None
+            raise BackendError(self._missing(func), reason="backend-error") from None
         sent = [plain(a) for a in args]
         return self._exchange(func, lambda: method(*sent))
+
+    def _missing(self, func: str) -> str:
+        """The message for a function that this CoppeliaSim's ``sim`` does not list."""
+        version = self.version
+        where = f"at {self.endpoint} has no function sim.{func}"
+        if version is None:
+            return (
+                f"CoppeliaSim {where} and its version cannot be read: posectl supports {SUPPORTED}"
+            )
+        if version.newer_than_tested:
+            return (
+                f"CoppeliaSim {version} {where}: it is newer than the releases posectl was "
+                f"checked against ({SUPPORTED}); use one of those"
+            )
+        return f"CoppeliaSim {version} {where}: posectl supports {SUPPORTED}"
+
+    def take_stepping(self) -> None:
+        """Hold exactly one stepping level, counted from the current step.
+
+        ``sim.setStepping(True)`` nests, and only the change from level 0 to 1 sets the
+        step the client waits for (``desiredStep``) to the current one. A level kept over
+        a stop button (which keeps levels but restarts the step count at 0) would let the
+        next simulation run free until it passed the old count: then the level is taken
+        back to 0 and raised to 1 again."""
+        previous = int(self.call("setStepping", True))
+        if previous == 0:
+            return
+        for _ in range(previous + 1):
+            self.call("setStepping", False)
+        self.call("setStepping", True)
 
     def step(self) -> bool:
         """``sim.step``, with the ``_*wait*_`` / ``_*executed*_`` exchange driven here and
@@ -412,27 +484,43 @@ class Remote:
 
     def _bounded_step(self) -> bool:
         client = self._client
-        client._send({"func": "sim.step", "args": []})
+        sent: dict[str, Any] = {"func": "sim.step", "args": []}
+        client._send(dict(sent))
         deadline = time.monotonic() + self.call_timeout
         reply = client._recv()
-        while isinstance(reply, dict) and reply.get("func") in ("_*wait*_", "_*repeat*_"):
-            if reply["func"] == "_*repeat*_":  # the server was busy: ask again
-                client._send({"func": "sim.step", "args": []})
-            elif time.monotonic() > deadline:
-                client.socket.send(
-                    cbor2.dumps({"func": "_*end*_", "args": [], "uuid": client.uuid})
-                )
-                client.socket.recv()
+        while isinstance(reply, dict) and "func" in reply:
+            if reply["func"] == "_*repeat*_":
+                # The server was busy with another client's callback: send the same again.
+                client._send(dict(sent))
+            elif reply["func"] == "_*wait*_" and time.monotonic() > deadline:
+                if not self._end(client, client.uuid):
+                    raise zmq.Again()  # no answer to the end either: the connection is lost
                 self._trips_before += 1
+                self._renew(client)
                 return False
             else:
-                client._send({"func": "_*executed*_", "args": []})
+                # _*wait*_, or a callback the add-on forwards (a queued sysCall_ext call,
+                # {func, args}): posectl offers no callbacks and answers it as the stock
+                # client answers one it does not know, done with nothing returned.
+                sent = {"func": "_*executed*_", "args": []}
+                client._send(dict(sent))
             reply = client._recv()
         if isinstance(reply, dict) and "err" in reply:
             raise Exception(reply["err"])  # as the client's own call raises it
         if not isinstance(reply, dict) or "ret" not in reply:
             raise KeyError("ret")
         return True
+
+    def _renew(self, client: Any) -> None:
+        """Give ``client`` a new identity after it was ended on the server (``_*end*_``).
+
+        The add-on creates a client at the first request of an unknown uuid, with the
+        ``timeout`` of that request or 600 s; the stock client sends ``ver``, ``lang`` and
+        ``timeout`` with its first request only (``sendCnt == 1``). A new uuid and a
+        restarted count make the next request that first one again."""
+        self._trips_before += int(client.sendCnt)
+        client.sendCnt = 0
+        client.uuid = str(uuid.uuid4())
 
     def _exchange(self, func: str, action: Callable[[], Any]) -> Any:
         """Run one call's exchange (``action``), counting it and turning its failures into

@@ -23,6 +23,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-robot", action="store_true", help="start with an empty scene")
     parser.add_argument("--legacy-names", action="store_true", help="pre-4.3 P3DX names")
     parser.add_argument("--running", action="store_true", help="simulation already running")
+    parser.add_argument("--paused", action="store_true", help="simulation running and paused")
     parser.add_argument("--goal", metavar="X,Y,YAW_DEG", help="put a /Goal dummy there")
     parser.add_argument("--die-after-steps", type=int, metavar="N", help="vanish after N steps")
     parser.add_argument(
@@ -45,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     standin = Standin(
         port=options.port, protocol=options.protocol, robot=not options.no_robot,
         legacy_names=options.legacy_names, goal=goal, running=options.running,
+        paused=options.paused,
         die_after_steps=options.die_after_steps,
         user_stop_after_steps=options.user_stop_after_steps,
         version=options.coppeliasim_version, queue_window_s=options.queue_window_ms / 1000.0,

@@ -12,6 +12,7 @@ CONSTANTS: dict[str, int] = {
     "handle_all": -2,
     "handle_parent": -11,
     "handle_scene": -12,
+    "handle_app": -13,
     "handleflag_addmultiple": 0x1000000,
     "object_shape_type": 0,
     "object_joint_type": 1,
@@ -35,12 +36,14 @@ CONSTANTS: dict[str, int] = {
     "shapeintparam_respondable": 3004,
     "colorcomponent_ambient_diffuse": 0,
     "intparam_program_version": 1,
+    "intparam_stop_request_counter": 29,
     "intparam_program_revision": 30,
     "intparam_program_full_version": 39,
     "simulation_stopped": 0,
     "simulation_paused": 8,
     "simulation_advancing": 16,
     "simulation_advancing_running": 17,
+    "simulation_advancing_lastbeforepause": 19,
     "simulation_advancing_lastbeforestop": 22,
 }
 C = CONSTANTS
@@ -60,6 +63,12 @@ HALF_TRACK = 0.1655  # m, half the 0.331 m wheel separation
 BASE_HEIGHT = 0.1388  # m, height of the base object's origin above the floor
 MOTOR_MAX_SPEED = 12.3  # rad/s, jointfloatparam_maxvel of the motor joints
 SCRIPT_SPEED = 2.0  # rad/s, the stock Braitenberg script's v0 with no obstacle seen
+
+SHAPE_BB_POSE_SINCE = 4_080_000
+"""``sim.getShapeBB`` returns (size, pose) from 4.8; before, the size alone."""
+
+PROPERTY_API_SINCE = 4_080_000
+"""The property API (``sim.getIntProperty(sim.handle_app, 'productVersionNb')``...) from 4.8."""
 
 DEFAULT_VERSION = 4_100_000
 """The CoppeliaSim the test double is by default: 4.10.0-rev0 (major·10⁶ + minor·10⁴ +

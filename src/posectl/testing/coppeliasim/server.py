@@ -7,9 +7,9 @@ import math
 import socket
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Collection
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import cbor2
@@ -21,6 +21,7 @@ from .constants import (
     DEFAULT_VERSION,
     LUA_LINE,
     PAUSED,
+    PROPERTY_API_SINCE,
     REFUSED,
     RUNNING,
     STOPPED,
@@ -44,6 +45,10 @@ class _Client:
     step_from: int = 0  # the step count when sim.step began (``cs``)
     step_running: bool = False  # the simulation was running when sim.step began
     waits: int = 0  # _*wait*_ replies sent to this client
+    # Queued sysCall_ext calls (``asyncFuncCalls``): (name, args), forwarded as callbacks
+    callbacks: deque[tuple[str, list[Any]]] = field(default_factory=deque)
+    # What to answer once the callback sent to this client is answered (_*executed*_)
+    after_callback: Callable[[], Any] | None = None
 
 
 SERVER_DEFAULT_IDLE_S = 600.0
@@ -113,6 +118,13 @@ class Standin:
     stall_after_steps : int or None
         After that many steps, stop reading requests (a CoppeliaSim that hangs)
         until :meth:`end_stall`.
+    paused : bool
+        Start with the simulation running and paused (as the pause button leaves it).
+    absent : collection of str
+        ``sim`` functions (without ``sim.``) left out of the module's listing, as a
+        release that removed them would (the client's ``sim`` then lacks them):
+        ``getInt32Param``... of the block deprecated from 4.8. The property API
+        (``getIntProperty``) is listed from 4.8 on.
     """
 
     def __init__(
@@ -138,6 +150,8 @@ class Standin:
         idle_timeout_s: float | None = None,
         queue_window_s: float = 0.002,
         stall_after_steps: int | None = None,
+        paused: bool = False,
+        absent: Collection[str] = (),
     ) -> None:
         if protocol not in (1, 2):
             raise ValueError(f"protocol must be 1 or 2, got {protocol!r}")
@@ -173,7 +187,14 @@ class Standin:
         self.world.version = version
         self.refuse = frozenset(refuse)
         self._api = SimApi(self.world, self.calls)
-        self._functions = self._api.functions()
+        self._functions = {
+            name: function
+            for name, function in self._api.functions().items()
+            if name not in absent and (name != "getIntProperty" or version >= PROPERTY_API_SINCE)
+        }
+        self.callback_answers: list[list[Any]] = []
+        """The ``args`` of each ``_*executed*_`` that answered a forwarded callback."""
+        self._callback_to: _Client | None = None  # the client a callback waits for
         self._signatures = {name: inspect.signature(f) for name, f in self._functions.items()}
         self._thread: threading.Thread | None = None
         self._closing = threading.Event()
@@ -184,10 +205,10 @@ class Standin:
         # one that comes in a simulation step, then lets the step advance if no client
         # holding a stepping level still wants this step (handleQueue in sysCall_actuation).
         self._window_since: float | None = None
-        if running:
+        if running or paused:
             self.world.request_start()
             self.world.pending = None
-            self.world.state = RUNNING
+            self.world.state = PAUSED if paused else RUNNING
 
     # -- life -----------------------------------------------------------------------------
 
@@ -270,7 +291,7 @@ class Standin:
             return _DIE
         self._forget_idle()
         self._free_run()
-        w.tick()
+        w.tick(held=self._held())
         self._open_window()
         request = cbor2.loads(raw)
         if not isinstance(request, dict):
@@ -291,13 +312,33 @@ class Standin:
         if func == "_*end*_":
             # Read before any client's coroutine is resumed: it ends a client even
             # inside sim.step, and its stepping level goes with it.
-            self.clients.pop(str(uuid), None)
+            ended = self.clients.pop(str(uuid), None)
+            if ended is not None and ended is self._callback_to:
+                self._callback_to = None
             return {}
         client = self._client(str(uuid), request)
+        waiting_for = self._callback_to
+        if waiting_for is not None and waiting_for is not client:
+            # The add-on waits for one client's answer to a callback (callRemoteFunction,
+            # inside an ext call): every other client is told to send its request again.
+            return {"func": "_*repeat*_", "args": []}
+        if client.after_callback is not None:
+            if func != "_*executed*_":
+                self.protocol_violations += 1
+                return {"err": f"expected _*executed*_ after a callback, got {func}"}
+            self.callback_answers.append(args)
+            self._callback_to = None
+            then, client.after_callback = client.after_callback, None
+            return self._with_callbacks(client, then)
         if client.in_step:
             if func != "_*executed*_":
                 self.protocol_violations += 1
             return self._step_reply(client)
+        return self._with_callbacks(client, lambda: self._request(client, func, args))
+
+    def _request(self, client: _Client, func: str, args: list[Any]) -> Any:
+        """A request of a client that is neither in a step nor answering a callback."""
+        w = self.world
         if func == "zmqRemoteApi.require":
             if args[:1] != ["sim"]:
                 return {"err": f"{LUA_LINE}: module '{args[0] if args else ''}' not found"}
@@ -327,6 +368,23 @@ class Standin:
                 other.level = 0
                 other.desired_step = w.steps + 10
         return self._call(name, args, lambda ret: {"ret": ret}, lambda err: {"err": err})
+
+    def _with_callbacks(self, client: _Client, then: Callable[[], Any]) -> Any:
+        """The client's queued callbacks first, one per exchange (``{func, args}``, answered
+        ``_*executed*_``), as the add-on forwards them at the start of each request and
+        before each ``_*wait*_`` of a step; then the reply ``then`` makes."""
+        if not client.callbacks:
+            return then()
+        name, args = client.callbacks.popleft()
+        client.after_callback = then
+        self._callback_to = client
+        return {"func": name, "args": args}
+
+    def _held(self) -> bool:
+        """A client holds a stepping level and has not asked for the next step."""
+        return any(
+            c.level > 0 and c.desired_step <= self.world.steps for c in self.clients.values()
+        )
 
     def _client(self, uuid: str, request: dict[str, Any]) -> _Client:
         client = self.clients.get(uuid)
@@ -372,7 +430,7 @@ class Standin:
         else:
             done = not client.step_running or w.steps != client.step_from
         if not done:
-            return self._wait(client)
+            return self._with_callbacks(client, lambda: self._wait(client))
         client.in_step = False
         return {"ret": []}
 
@@ -414,6 +472,8 @@ class Standin:
         for uuid, client in list(self.clients.items()):
             if now - client.idle_since > client.timeout_s:
                 del self.clients[uuid]
+                if client is self._callback_to:
+                    self._callback_to = None
 
     def _silent(self) -> bool:
         if self.silent_while_paused and self.world.state == PAUSED:
@@ -494,14 +554,25 @@ class Standin:
             self.world.request_stop()
 
     def user_pause(self) -> None:
-        """Pause the simulation as the pause button does."""
+        """Pause the simulation as the pause button does: between two simulation steps,
+        so once the step a client is in is made."""
         with self.lock:
-            if self.world.state == RUNNING:
-                self.world.state = PAUSED
+            in_step = any(c.in_step and c.step_running for c in self.clients.values())
+            self.world.request_pause(in_step=in_step)
+
+    def queue_callback(self, name: str, args: list[Any] | None = None) -> None:
+        """A ``sysCall_ext`` call for a function the add-on does not have (e.g. from a
+        custom UI): queued for every connected client, which gets it as a callback
+        (``{func: name, args}``) before the reply to its next request or the next
+        ``_*wait*_`` of its step, and must answer ``_*executed*_``."""
+        with self.lock:
+            for client in self.clients.values():
+                client.callbacks.append((name, list(args or [])))
 
     def user_resume(self) -> None:
         """Resume a paused simulation as the start button does."""
         with self.lock:
+            self.world.pause_at_step_end = False
             if self.world.state == PAUSED:
                 self.world.state = RUNNING
 

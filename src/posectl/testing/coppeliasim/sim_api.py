@@ -22,9 +22,8 @@ from .constants import (
     OBJECT_MISSING,
     P3DX_MODEL_FILE,
     PATH_MISSING,
-    PAUSED,
-    RUNNING,
     SHAPE,
+    SHAPE_BB_POSE_SINCE,
     WRONG_SIZE,
     WRONG_TYPE,
     C,
@@ -227,6 +226,8 @@ class SimApi:
         obj = self.w.get(handle)
         if obj.kind != SHAPE:
             raise StandinError(NOT_SHAPE)
+        if self.w.version < SHAPE_BB_POSE_SINCE:
+            return (list(obj.size),)
         return (list(obj.size), [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
 
     def f_setShapeColor(self, handle: Any, name: Any, component: Any, rgb: Any) -> tuple[Any, ...]:
@@ -270,10 +271,19 @@ class SimApi:
             C["intparam_program_full_version"]: version,
             C["intparam_program_version"]: version // 100,
             C["intparam_program_revision"]: version % 100,
+            C["intparam_stop_request_counter"]: self.w.stop_requests,
         }
         if param not in values:
             raise StandinError(INVALID_ARGUMENT)
         return (values[param],)
+
+    def f_getIntProperty(self, target: Any, name: Any, options: Any = None) -> tuple[Any, ...]:
+        """The property API (4.8+), for the one property posectl reads."""
+        if _int(target) != C["handle_app"] or not isinstance(name, str):
+            raise StandinError(WRONG_TYPE)
+        if name != "productVersionNb":
+            raise StandinError(INVALID_ARGUMENT)
+        return (self.w.version,)
 
     def f_getStringParam(self, param: Any) -> tuple[Any, ...]:
         if param == C["stringparam_modeldefaultdir"]:
@@ -294,10 +304,7 @@ class SimApi:
         return (self.w.request_start(),)
 
     def f_pauseSimulation(self) -> tuple[Any, ...]:
-        if self.w.state != RUNNING:
-            return (0,)
-        self.w.state = PAUSED
-        return (1,)
+        return (self.w.request_pause(),)
 
     def f_stopSimulation(self, wait: Any = None) -> tuple[Any, ...]:
         return (self.w.request_stop(),)

@@ -111,6 +111,8 @@ class World:
         self.total_steps = 0  # simulation steps since the stand-in started
         self.script_overrides = 0  # steps in which a stock script set the motors
         self.pending: tuple[int, int] | None = None  # (state to reach, requests left)
+        self.stop_requests = 0  # sim.intparam_stop_request_counter: every stop request
+        self.pause_at_step_end = False  # a pause requested during a step: after it
         self.snapshot: dict[int, tuple[Matrix, Matrix]] = {}
         self.robot_snapshot: dict[int, Pose] = {}
         self.poses_at_stop: dict[int, Pose] = {}  # robots' poses just before the last stop
@@ -309,20 +311,38 @@ class World:
         return 1
 
     def request_stop(self) -> int:
-        if self.state == STOPPED:
-            return 0
+        if self.state == STOPPED or (self.pending is not None and self.pending[0] == STOPPED):
+            return 0  # stopped, or stopping already
+        self.stop_requests += 1
+        self.pause_at_step_end = False
         self.state = LAST_BEFORE_STOP
         self.pending = (STOPPED, 2)  # the next request still sees "last before stop"
         return 1
 
-    def tick(self) -> None:
+    def request_pause(self, in_step: bool = False) -> int:
+        """Pause a running simulation: at once, or, ``in_step`` (a step is under way),
+        once that step is made (CoppeliaSim pauses between simulation steps)."""
+        if self.state != RUNNING:
+            return 0
+        if in_step:
+            self.pause_at_step_end = True
+        else:
+            self.state = PAUSED
+        return 1
+
+    def tick(self, held: bool = False) -> None:
         """A request arrived: a pending start or stop may now take effect.
 
-        ``pending = (state, n)``: the n-th request from now sees ``state``.
+        ``pending = (state, n)``: the n-th request from now sees ``state``. ``held``: a
+        client that holds a stepping level has not asked for the next step; the last
+        simulation pass before a stop is a step too, and waits for it (the add-on's
+        ``sysCall_actuation``), so a pending stop does not progress.
         """
         if self.pending is None:
             return
         target, left = self.pending
+        if target == STOPPED and held:
+            return
         if left > 1:
             self.pending = (target, left - 1)
             return
@@ -376,6 +396,9 @@ class World:
             self._place_base(robot)
         self.steps += 1
         self.total_steps += 1
+        if self.pause_at_step_end:
+            self.pause_at_step_end = False
+            self.state = PAUSED
 
     def _script_active(self, robot: SimRobot) -> bool:
         if robot.script is not None and robot.script not in self.objects:
