@@ -10,6 +10,9 @@ The scene is left as found: the wheel test runs only in a simulation the doctor 
 itself (a stop puts the robot back), the model's scripts are restored, the stepping
 level released and the client ended. A running simulation is stepped a few times but
 not driven.
+
+:func:`release_stepping` (``posectl doctor --release``) frees a simulation held by
+another client's stepping level, through ``sim.stopSimulation``.
 """
 
 from __future__ import annotations
