@@ -169,3 +169,23 @@ def test_jobs_are_capped_at_the_cpus_with_a_note(
     assert note in err
     info = json.loads((out / "sweep.json").read_text())
     assert len(info["workers"]) <= cores
+
+
+def test_the_next_command_removes_a_killed_sweeps_temporary_files_and_says_so(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "sweep"
+    assert main([*SWEEP, *TWO_AXES, "--out", str(out)]) in (0, 1)
+    capsys.readouterr()
+    stale = [out / ".runs.posectl-tmp-99999999.csv", out / ".runs.posectl-tmp-99999999.parquet"]
+    for path in stale:  # as a sweep killed with SIGKILL leaves them
+        path.write_bytes(b"half a file")
+    status, _, err = run_cli([*SWEEP, *TWO_AXES, "--overwrite", "--out", str(out)], capsys)
+    assert status in (0, 1), err
+    note = [line for line in err.splitlines() if "temporary file" in line]
+    assert note == [
+        f"posectl: note: {str(out)!r}: removed 2 temporary files left by a command that was "
+        "killed (.runs.posectl-tmp-99999999.csv, .runs.posectl-tmp-99999999.parquet)"
+    ]
+    assert not any(path.exists() for path in stale)
+    assert_whole(out)

@@ -295,6 +295,7 @@ class OutputFolder(ResultFiles):
             _remove_created(folder, created)
             raise
         try:
+            _remove_stale_temps(folder)
             manifest = _read_manifest(folder, flag)
             _check_contents(folder, manifest, overwrite, flag)
             # With overwrite, the earlier result goes when the new one writes its first
@@ -314,6 +315,7 @@ class OutputFolder(ResultFiles):
         folder, _ = _folder_of(path, flag, create=False)
         lock = _lock(folder, flag)
         try:
+            _remove_stale_temps(folder)
             manifest = _read_manifest(folder, flag, damaged_ok=True)
         except BaseException:
             _unlock(folder, lock)
@@ -534,6 +536,28 @@ def _check_contents(folder: Path, manifest: dict[str, Any], overwrite: bool, fla
         raise ConfigError(
             f"{flag} {where}: holds an earlier posectl {kind} result ({_names(present)}); "
             "give --overwrite to replace it, or choose another folder"
+        )
+
+
+def _remove_stale_temps(folder: Path) -> None:
+    """Remove the temporary files a killed command left in ``folder`` (while this one
+    holds the folder's lock no other command writes there, so every one is stale), and
+    say so in one note."""
+    from .. import console
+
+    stale: list[str] = []
+    for root, _dirs, files in os.walk(folder):
+        for name in files:
+            if _TEMP_MARK in name:
+                path = Path(root) / name
+                with contextlib.suppress(OSError):
+                    path.unlink()
+                    stale.append(path.relative_to(folder).as_posix())
+    if stale:
+        console.note(
+            f"{str(folder)!r}: removed {len(stale)} temporary file"
+            f"{'s' if len(stale) > 1 else ''} left by a command that was killed "
+            f"({_names(sorted(stale))})"
         )
 
 
