@@ -321,3 +321,17 @@ def test_the_mujoco_vector_env_steps_its_robots_like_single_envs() -> None:
             single, *_ = env.step(actions[i])
         env.close()
         np.testing.assert_allclose(vector["observation"][i], single["observation"], atol=1e-9)
+
+
+def test_grade_measures_each_case_as_posectl_bench_does() -> None:
+    from posectl.bench import parse_settings, resolve_suite, run_bench
+
+    config = load_config(overrides={"run": {"backend": "kinematic"}})
+    for law in ("lecture", "fastest"):
+        setting = config.updated({"control": {"law": law}})
+        graded = grade(setting, "random:4:2")
+        bench = run_bench(resolve_suite("random:4:2"), parse_settings([], setting), jobs=1)
+        for ours, theirs in zip(graded.metrics, bench.results, strict=True):
+            assert (ours.reason, ours.steps) == (theirs.metrics.reason, theirs.metrics.steps)
+            assert ours.time_over_tlb == pytest.approx(theirs.metrics.time_over_tlb, rel=1e-12)
+            assert ours.position_error_m == pytest.approx(theirs.metrics.position_error_m, abs=1e-9)

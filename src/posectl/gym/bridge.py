@@ -132,10 +132,14 @@ class Grade:
         """Fraction of the cases reached."""
         return float(np.mean([m.reached for m in self.metrics]))
 
+    def quantile(self, q: float, name: str = "time_over_tlb") -> float:
+        """The ``q`` quantile (0 to 1) of a metric over the reached cases (NaN where none)."""
+        values = [getattr(m, name) for m in self.metrics if m.reached]
+        return float(np.quantile(values, q)) if values else float("nan")
+
     def median(self, name: str = "time_over_tlb") -> float:
         """The median of a metric over the reached cases (NaN where none)."""
-        values = [getattr(m, name) for m in self.metrics if m.reached]
-        return float(np.median(values)) if values else float("nan")
+        return self.quantile(0.5, name)
 
 
 def grade(
