@@ -232,6 +232,7 @@ class PoseControlVectorEnv(_GoalFunctions, VectorEnv[dict[str, FloatArray], Any,
         (one int) restarts the stream of cases drawn as ``random:N:SEED``."""
         if seed is not None and not isinstance(seed, int | np.integer):
             raise ConfigError("seed: one integer for the vector env (the cases' stream)")
+        super().reset(seed=None if seed is None else int(seed))
         if seed is None and not self.robots.started:
             seed = int(self.np_random.integers(2**31))
         options = dict(options or {})
