@@ -4,8 +4,9 @@ Everything it does is a call into the library. Every error a user can cause is
 printed as one line ``posectl: error: ...`` with exit status 2, and no traceback.
 
 Exit status of ``posectl run``: 0 goal reached; 1 the run ended without reaching
-it (timeout, diverged, the simulator stopped, an internal error); 2 bad input or a
-simulator that failed; 130 interrupted (Ctrl-C).
+it (timeout, diverged, the simulator stopped); 2 bad input or a simulator that
+failed; 3 an internal error (a bug: one line, the traceback in a report file,
+:mod:`posectl.crash`); 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from .cli_doctor import doctor_command
 from .config import Config, RunSettings
 from .console import ProgressLine
 from .errors import (
+    EXIT_INTERNAL,
     EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_USAGE,
@@ -34,7 +36,7 @@ from .errors import (
 )
 from .geometry import wrap_angle
 from .options import SCENE_OPTIONS, build_config, config_options, options_of
-from .version import __version__
+from .version import versions
 
 if TYPE_CHECKING:
     from .backends.base import Backend
@@ -44,8 +46,17 @@ if TYPE_CHECKING:
 __all__ = ["main"]
 
 
+def _print_versions(context: click.Context, _: click.Parameter, asked: bool) -> None:
+    if asked and not context.resilient_parsing:
+        for name, version in versions().items():
+            click.echo(f"{name} {version}")
+        context.exit()
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
-@click.version_option(__version__, prog_name="posectl")
+@click.option("--version", is_flag=True, expose_value=False, is_eager=True,
+              callback=_print_versions, help="Print the versions of posectl, Python, its "
+              "libraries and the system, one per line (for a bug report), and exit.")  # fmt: skip
 def cli() -> None:
     """Drive a differential-drive robot (Pioneer P3DX) from its start pose to a goal pose
     with the lecture's pose control system.
@@ -88,10 +99,11 @@ def run_command(
     (and with --animate or --show, animation.gif).
 
     Exit status: 0 reached, 1 not reached, 2 bad input or simulator failure,
-    130 interrupted.
+    3 an internal error (a report file is written), 130 interrupted.
     """
     from .backends import control_period
     from .cli_viz import Watch
+    from .crash import raise_internal, reported_in
     from .guards import check_step_budget, distance_warnings, unused_option_warnings
     from .jobs import run_to_folder
     from .options import CONFIG_OPTIONS
@@ -129,7 +141,10 @@ def run_command(
             watch.update(step)
 
         # The folder is claimed (checked, locked) before any work: nothing runs for nothing.
-        with OutputFolder.claim(out_dir, kind="run", overwrite=overwrite) as folder:
+        with (
+            OutputFolder.claim(out_dir, kind="run", overwrite=overwrite) as folder,
+            reported_in(folder),
+        ):
             job = run_to_folder(
                 config, folder, strict=strict, notes=notes, before=before, on_step=on_step
             )
@@ -140,6 +155,7 @@ def run_command(
             if folder.missing:
                 note_missing(folder, summary)
                 folder.check()  # one line naming the file and the cause, exit 2
+            raise_internal(result.exception)  # a bug: its report here; main says it (exit 3)
     if result.reason == "interrupted":
         console.err.print(
             f"posectl: {_interrupted_by(result.detail)}; wheels stopped, results written to {out}",
@@ -304,7 +320,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with console.library_warnings(), quiet_numerics():
             status = cli.main(args=list(argv) if argv is not None else None,
                               prog_name="posectl", standalone_mode=False)  # fmt: skip
-    except click.exceptions.UsageError as exc:
+    except click.exceptions.ClickException as exc:  # a usage error, a file click opens
         console.err.print(f"posectl: error: {exc.format_message()}", markup=False)
         return EXIT_USAGE
     except click.exceptions.Abort as abort:  # click's word for KeyboardInterrupt
@@ -317,7 +333,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as interrupt:
         console.err.print(f"posectl: {interrupt or 'interrupted'}")
         return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug: one line; the traceback and versions in a report
+        from .crash import internal_error
+
+        console.err.print(internal_error(exc, _command_of(argv)), markup=False)
+        return EXIT_INTERNAL
     return int(status or 0)
+
+
+def _command_of(argv: Sequence[str] | None) -> str:
+    """``posectl COMMAND`` of the command line ``argv`` (None: this process's)."""
+    args = list(argv) if argv is not None else sys.argv[1:]
+    name = next((arg for arg in args if arg in cli.commands), None)
+    return f"posectl {name}" if name else "posectl"
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
+from .crash import InWorker
 from .errors import ConfigError
 
 __all__ = ["connect", "run_on_cluster"]
@@ -57,10 +58,13 @@ def run_on_cluster(
     ``on_result(item, result)`` here as each finishes.
 
     At most ``window`` tasks are in flight. An exception (Ctrl-C here, or a task that
-    failed, which is re-raised) cancels the tasks not yet finished.
+    failed, which is re-raised) cancels the tasks not yet finished. A task's internal
+    error comes back as an :class:`~posectl.crash.InternalError` with the task's own
+    traceback and versions.
     """
     from distributed import as_completed
 
+    task = InWorker(function, f"Dask task {getattr(function, '__name__', 'posectl')}")
     pending = iter(items)
     submitted: dict[Any, T] = {}
 
@@ -68,7 +72,7 @@ def run_on_cluster(
         item = next(pending, None)
         if item is None:
             return None
-        future = client.submit(function, item, pure=False)
+        future = client.submit(task, item, pure=False)
         submitted[future] = item
         return future
 

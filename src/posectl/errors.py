@@ -14,6 +14,7 @@ from contextlib import contextmanager
 from types import FrameType
 
 __all__ = [
+    "EXIT_INTERNAL",
     "EXIT_INTERRUPTED",
     "EXIT_NOT_REACHED",
     "EXIT_OK",
@@ -25,9 +26,10 @@ __all__ = [
     "sigterm_as_interrupt",
 ]
 
-EXIT_OK, EXIT_NOT_REACHED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_NOT_REACHED, EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 """Exit status of ``posectl run``: reached; not reached (timeout, diverged, the
-simulator stopped, an internal error); bad input or a simulator that failed;
+simulator stopped); bad input or a simulator that failed; an internal error (a bug
+in posectl: one line, and a report file with the traceback, :mod:`posectl.crash`);
 interrupted (Ctrl-C, SIGTERM)."""
 
 

@@ -31,7 +31,9 @@ from .control.common import ControlSetup
 from .control.contract import Controller
 from .control.laws import LAWS
 from .control.lecture import LectureController, stability_warnings
+from .crash import is_internal
 from .errors import (
+    EXIT_INTERNAL,
     EXIT_INTERRUPTED,
     EXIT_NOT_REACHED,
     EXIT_OK,
@@ -284,13 +286,15 @@ class FolderRun:
     @property
     def exit_status(self) -> int:
         """``posectl run``'s exit status for this run (see :data:`EXIT_OK`); a file that
-        could not be written makes it 2."""
+        could not be written makes it 2, an internal error that ended it 3."""
         if self.missing:
             return EXIT_USAGE
         if self.result.reason == "interrupted":
             return EXIT_INTERRUPTED
         if isinstance(self.result.exception, BackendError):
             return self.result.exception.exit_code
+        if is_internal(self.result.exception):
+            return EXIT_INTERNAL
         return EXIT_OK if self.result.reached else EXIT_NOT_REACHED
 
 

@@ -4,8 +4,8 @@ It parses and checks the suite and the settings, shows a progress bar while the
 library runs them, writes the results and prints one table per setting.
 
 Exit status: 0 every run of every setting reached its goal; 1 some did not (the
-results are written all the same); 2 bad input or a simulator that failed;
-130 interrupted.
+results are written all the same); 2 bad input or a simulator that failed; 3 an
+internal error (:mod:`posectl.crash`); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -120,9 +120,10 @@ def _bench(
     setting), paths-SETTING.png and histograms.png. See docs/bench.md.
 
     Exit status: 0 every run reached its goal, 1 some did not, 2 bad input or
-    simulator failure, 130 interrupted.
+    simulator failure, 3 an internal error, 130 interrupted.
     """
     from ..backends import control_period
+    from ..crash import reported_in
     from ..guards import check_step_budget
     from ..jobs import config_warnings
     from ..record.outdir import OutputFolder
@@ -148,7 +149,10 @@ def _bench(
     if capped and not quiet:
         console.note(capped)
     # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
-    with OutputFolder.claim(out_dir, kind="bench", overwrite=overwrite) as folder:
+    with (
+        OutputFolder.claim(out_dir, kind="bench", overwrite=overwrite) as folder,
+        reported_in(folder),
+    ):
         out = folder.folder
         total = len(settings) * len(chosen.cases)
         if traces:

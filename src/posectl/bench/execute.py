@@ -32,6 +32,7 @@ import numpy as np
 from ..backends import make_backend
 from ..cases import Case
 from ..config import Config
+from ..crash import InWorker, raise_internal
 from ..errors import PosectlError
 from ..guards import quiet_numerics
 from ..jobs import run
@@ -173,7 +174,9 @@ def run_case(task: CaseTask) -> CaseResult:
     """Run one case (in a worker process or here) and measure it.
 
     A backend that cannot be built (a simulator that went away) makes a result
-    with the error's reason, so that one bad run does not lose the others.
+    with the error's reason, so that one bad run does not lose the others. An
+    internal error (a bug, :mod:`posectl.crash`) that ended the run is raised, the
+    wheels stopped: the bench ends on it as on Ctrl-C.
     """
     config = task.config
     try:
@@ -184,6 +187,7 @@ def run_case(task: CaseTask) -> CaseResult:
         result = run(config, backend=backend)
     finally:
         backend.close()
+    raise_internal(result.exception)
     metrics = measure(result, _wheel_speed_limit(config), backend.compute_time_us)
     files: tuple[Path, ...] = ()
     missing: tuple[tuple[Path, str], ...] = ()
@@ -277,6 +281,9 @@ def run_bench(
         A setting whose backend cannot be built (checked before any run).
     KeyboardInterrupt
         A run was interrupted (Ctrl-C); runs not started are cancelled.
+    Exception
+        An internal error (:mod:`posectl.crash`; from a worker, an
+        :class:`~posectl.crash.InternalError`); runs not started are cancelled.
     """
     wall_start = time.perf_counter()
     cases = suite.cases
@@ -354,6 +361,9 @@ def _run_in_worker(task: CaseTask) -> CaseResult:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+_IN_WORKER = InWorker(_run_in_worker, "bench worker process")
+
+
 def _run_pooled(
     tasks: Sequence[CaseTask], workers: int, finished: Callable[[CaseResult, CaseTask], None]
 ) -> None:
@@ -362,7 +372,7 @@ def _run_pooled(
     )
     try:
         futures: dict[Future[CaseResult], CaseTask] = {
-            executor.submit(_run_in_worker, task): task for task in tasks
+            executor.submit(_IN_WORKER, task): task for task in tasks
         }
         for future in as_completed(futures):
             finished(future.result(), futures[future])

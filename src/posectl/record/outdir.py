@@ -38,6 +38,7 @@ __all__ = [
     "WriteError",
     "atomic_open",
     "atomic_path",
+    "cache_folder",
     "commit",
     "os_cause",
     "result_files",
@@ -230,6 +231,19 @@ class ResultFiles:
 def result_files(out: ResultFiles | Path) -> ResultFiles:
     """``out`` itself, or a :class:`ResultFiles` writing into the folder ``out``."""
     return out if isinstance(out, ResultFiles) else ResultFiles(Path(out))
+
+
+def cache_folder() -> Path:
+    """Where posectl keeps what is not a result (the sweep engine's compiled loops,
+    internal-error reports of commands without a results folder): ``$POSECTL_CACHE``,
+    else ``$XDG_CACHE_HOME/posectl``, else ``~/.cache/posectl`` (not created)."""
+    chosen = os.environ.get("POSECTL_CACHE", "")
+    if chosen:
+        return Path(chosen)
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    if not os.path.isabs(base):  # the XDG rule: a relative path is ignored
+        base = str(Path.home() / ".cache")
+    return Path(base) / "posectl"
 
 
 def default_run_dir(root: Path = Path("runs")) -> Path:

@@ -146,14 +146,16 @@ def _sweep(
     median and p90 of every metric per point), best.csv, heatmaps for two axes,
     line plots for one, and report.html. See docs/sweep.md.
 
-    Exit status: 0 every run reached its goal, 1 some did not, 2 bad input, 130
-    interrupted (what finished is written). The folder is claimed before any run:
-    one holding an earlier result is refused without --overwrite (docs/results.md).
+    Exit status: 0 every run reached its goal, 1 some did not, 2 bad input, 3 an
+    internal error, 130 interrupted (what finished is written). The folder is claimed
+    before any run: one holding an earlier result is refused without --overwrite
+    (docs/results.md).
     """
     from ..bench.command import command_line_overrides
     from ..bench.execute import capped_jobs
     from ..bench.suites import resolve_suite
     from ..config import load_config
+    from ..crash import raise_internal, reported_in
     from ..record.outdir import OutputFolder
     from . import plan_sweep, write_outputs
     from .execute import execute_sweep
@@ -193,7 +195,10 @@ def _sweep(
     if capped and not quiet:
         console.note(capped)
     # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
-    with OutputFolder.claim(out_dir, kind="sweep", overwrite=overwrite) as folder:
+    with (
+        OutputFolder.claim(out_dir, kind="sweep", overwrite=overwrite) as folder,
+        reported_in(folder),
+    ):
         client = None
         if scheduler is not None:  # a cluster that does not answer is found before any run
             from ..distributed import connect
@@ -223,7 +228,7 @@ def _sweep(
             sink,
             command_line=shlex.join(["posectl", *sys.argv[1:]]),
             plots=not no_plots,
-            trace_points=trace_points if not ran.interrupted else (),
+            trace_points=trace_points if ran.complete else (),
         )
         if not quiet:
             console.result(
@@ -236,6 +241,7 @@ def _sweep(
                 f"{', …' if len(written) > 12 else ''})"
             )
         folder.check()  # a file that could not be written: one line, exit 2
+        raise_internal(ran.error)  # a bug: its report here, one line, exit 3 (posectl.crash)
     if ran.interrupted:
         console.err.print(
             f"posectl: {ran.stopped_by}: {sink.done} of {plan.runs} runs finished and are written "

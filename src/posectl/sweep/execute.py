@@ -4,7 +4,9 @@ Wherever a chunk runs, its result is the same (a chunk is self-contained and eve
 engine is deterministic); the :class:`~posectl.sweep.sink.ResultSink` puts results
 back in run order. Chunks are handed out a few at a time (at most two per worker in
 flight), so that memory is bounded by the chunks in flight. Ctrl-C stops handing out
-chunks, ends the workers, and leaves the sink with every chunk that finished.
+chunks, ends the workers, and leaves the sink with every chunk that finished; an
+internal error (a bug, :mod:`posectl.crash`) here or in a worker does the same, and
+is kept in :attr:`SweepRun.error` for the caller to raise once the results are written.
 """
 
 from __future__ import annotations
@@ -14,11 +16,12 @@ import signal
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ..bench.execute import capped_jobs
 from ..bench.hygiene import die_with_parent
+from ..crash import InWorker, is_internal
 from .chunks import ChunkResult, run_chunk
 from .plan import Chunk, SweepPlan
 from .sink import ResultSink
@@ -43,17 +46,27 @@ class SweepRun:
     stopped_by : str
         ``interrupted`` (Ctrl-C) or ``terminated (SIGTERM)`` when that ended it before
         every chunk finished; else empty.
+    error : Exception or None
+        The internal error that ended it before every chunk finished
+        (:func:`posectl.crash.is_internal`; from a worker, an
+        :class:`~posectl.crash.InternalError`), or None.
     """
 
     where: str
     workers: int
     wall_time_s: float
     stopped_by: str = ""
+    error: Exception | None = field(default=None, compare=False)
 
     @property
     def interrupted(self) -> bool:
         """Ctrl-C or SIGTERM ended it before every chunk finished."""
         return bool(self.stopped_by)
+
+    @property
+    def complete(self) -> bool:
+        """Every chunk finished: neither an interrupt nor an internal error ended it."""
+        return not self.stopped_by and self.error is None
 
 
 def _ignore_interrupt() -> None:
@@ -111,34 +124,39 @@ def execute_sweep(
         if on_chunk is not None:
             on_chunk(result)
 
-    stopped_by = ""
+    stopped_by, error = "", None
     if scheduler is not None:
         from ..distributed import connect, run_on_cluster, workers_of
 
         client = client or connect(scheduler)
         workers = workers_of(client)
         where = f"Dask cluster {scheduler} ({workers} thread{'' if workers == 1 else 's'})"
-        try:
-            run_on_cluster(
-                client, run_chunk, plan.chunks(), lambda _, r: take(r), window=2 * workers
-            )
-        except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (errors.Terminated)
-            stopped_by = str(stop) or "interrupted"
-        finally:
-            client.close()
     else:
-        workers = min(capped_jobs(jobs)[0], plan.chunk_count)  # at most one per CPU
-        try:
-            if workers <= 1:
-                workers, where = 1, "this process"
-                for chunk in plan.chunks():
-                    take(run_chunk(chunk))
-            else:
-                where = f"{workers} local processes"
-                _run_local(plan, workers, take)
-        except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (errors.Terminated)
-            stopped_by = str(stop) or "interrupted"
-    return SweepRun(where, workers, time.perf_counter() - began, stopped_by)
+        workers = max(1, min(capped_jobs(jobs)[0], plan.chunk_count))  # at most one per CPU
+        where = "this process" if workers == 1 else f"{workers} local processes"
+    try:
+        if scheduler is not None:
+            try:
+                run_on_cluster(
+                    client, run_chunk, plan.chunks(), lambda _, r: take(r), window=2 * workers
+                )
+            finally:
+                client.close()
+        elif workers == 1:
+            for chunk in plan.chunks():
+                take(run_chunk(chunk))
+        else:
+            _run_local(plan, workers, take)
+    except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (errors.Terminated)
+        stopped_by = str(stop) or "interrupted"
+    except Exception as failure:  # a bug: the sweep ends as on Ctrl-C, the caller raises it
+        if not is_internal(failure):
+            raise
+        error = failure
+    return SweepRun(where, workers, time.perf_counter() - began, stopped_by, error)
+
+
+_IN_WORKER = InWorker(run_chunk, "sweep worker process")
 
 
 def _run_local(plan: SweepPlan, workers: int, take: ChunkCallback) -> None:
@@ -151,17 +169,20 @@ def _run_local(plan: SweepPlan, workers: int, take: ChunkCallback) -> None:
     def submit() -> None:
         chunk: Chunk | None = next(chunks, None)
         if chunk is not None:
-            running.add(executor.submit(run_chunk, chunk))
+            running.add(executor.submit(_IN_WORKER, chunk))
 
     try:
         for _ in range(2 * workers):
             submit()
         while running:
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
-            for future in finished:
-                running.discard(future)
+            running -= finished
+            failed = [future for future in finished if future.exception() is not None]
+            for future in finished - set(failed):  # kept before a failure goes up
                 take(future.result())
                 submit()
+            if failed:
+                failed[0].result()  # raises the chunk's exception
     except BaseException:
         # Ctrl-C, SIGTERM (or a failed chunk): end the workers now rather than after
         # their chunks (they ignore SIGTERM).

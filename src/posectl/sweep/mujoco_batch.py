@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from ..backends.mujoco import batch_from_config
 from ..bench.metrics import measure
 from ..control.lecture import LectureController
+from ..crash import raise_internal
 from ..geometry import Pose
 from ..jobs import make_controller, make_progress
 from ..loop import drive_batch
@@ -89,6 +90,7 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
             )  # fmt: skip
         finally:
             backend.close()
+        raise_internal(result.exception)  # a bug ends the sweep (wheels stopped)
         per_step_us = 1e6 * (time.perf_counter() - began) / max(1, int(result.steps.sum()))
         for i, offset in enumerate(batch.offsets):
             limit = min(batch.configs[i].control.phi_norm, batch.configs[i].robot.max_wheel_speed)

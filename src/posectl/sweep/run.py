@@ -36,18 +36,17 @@ from __future__ import annotations
 import csv
 import json
 import math
-import platform
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
 from ..bench.suites import Suite
 from ..config import Config
+from ..crash import describe, raise_internal
 from ..errors import ConfigError
 from ..record.outdir import OutputFolder, ResultFiles
+from ..version import versions
 from .axes import Axis, axis_points, parse_axes, point_config, point_count
 from .execute import SweepRun, execute_sweep
 from .plan import PlanSize, SweepPlan, format_bytes
@@ -267,17 +266,6 @@ def best_points(aggregates: Sequence[PointAggregate], count: int = 10) -> list[P
     return sorted(aggregates, key=key)[:count]
 
 
-def versions() -> dict[str, str]:
-    """The versions of Python and of the libraries that produced the results."""
-    out = {"posectl": __version__, "python": platform.python_version()}
-    for name in ("numpy", "numba", "mujoco", "matplotlib", "dask", "distributed", "pyarrow"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            continue
-    return out
-
-
 def point_columns(axes: Sequence[Axis]) -> list[str]:
     """The columns of ``points.csv``."""
     columns = ["point", *(a.name for a in axes), "runs", "reached", "success_rate"]
@@ -366,7 +354,8 @@ def run_sweep(
 
     ``out`` is claimed first (a new or empty folder, or an earlier posectl result
     with ``overwrite``); :class:`~posectl.record.outdir.WriteError` when a file could
-    not be written (the others are)."""
+    not be written (the others are). An internal error (:mod:`posectl.crash`) ends the
+    sweep as Ctrl-C does: what finished is written, then it is raised."""
     check_disk(Path(out), plan.size)
     with OutputFolder.claim(out, kind="sweep", overwrite=overwrite) as folder:
         names = [case.name for case in plan.suite.cases]
@@ -378,9 +367,10 @@ def run_sweep(
         checks = gain_check(plan)
         files = write_outputs(
             folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
-            trace_points=trace_points, checks=checks,
+            trace_points=trace_points if ran.complete else (), checks=checks,
         )  # fmt: skip
         folder.check()
+        raise_internal(ran.error)
     return SweepResult(plan, aggregates, ran, sink.done, files, predicted_regimes(plan, checks))
 
 
@@ -424,6 +414,7 @@ def write_outputs(
         "runs": plan.runs,
         "runs_done": sink.done,
         "interrupted": ran.interrupted,
+        "internal_error": None if ran.error is None else describe(ran.error),
         "where": ran.where,
         "workers": sorted(sink.workers),
         "chunk_runs": plan.chunk_runs,

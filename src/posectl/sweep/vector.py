@@ -10,10 +10,11 @@ one source, fused so that a robot's state stays in registers. Per-robot values
 memory is a few hundred bytes per run.
 
 The loop's source is generated for the kernel's arity and written, named by a hash of
-every kernel's source, under the cache folder (``$POSECTL_CACHE``, else
-``~/.cache/posectl``); numba's cache keeps the compiled code beside it, so a process
-compiles it once (about 7 s for each formulation and set of flags) and later processes
-load it in well under a second. A changed kernel gets a new file, never stale code.
+every kernel's source, under ``engine/`` of the cache folder
+(:func:`~posectl.record.outdir.cache_folder`); numba's cache keeps the compiled code
+beside it, so a process compiles it once (about 7 s for each formulation and set of
+flags) and later processes load it in well under a second. A changed kernel gets a new
+file, never stale code.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from numpy.typing import NDArray
 
 from ..config import Config
 from ..kernels import KERNELS, register_with_numba
+from ..record.outdir import cache_folder
 from .form import KernelForm
 from .plan import Chunk
 
@@ -168,8 +170,7 @@ _LANE_STEP = """        if not active_L and following < n:
 
 
 def _cache_dir() -> Path:
-    root = os.environ.get("POSECTL_CACHE") or str(Path.home() / ".cache" / "posectl")
-    return Path(root) / "engine"
+    return cache_folder() / "engine"
 
 
 def _fingerprint(form: KernelForm, constants: dict[str, float]) -> str:
