@@ -24,6 +24,7 @@ from . import console
 from .cli_doctor import doctor_command
 from .config import Config, RunSettings
 from .console import ProgressLine
+from .crash import internal_error
 from .errors import (
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
@@ -334,8 +335,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         console.err.print(f"posectl: {interrupt or 'interrupted'}")
         return EXIT_INTERRUPTED
     except Exception as exc:  # a bug: one line; the traceback and versions in a report
-        from .crash import internal_error
-
         console.err.print(internal_error(exc, _command_of(argv)), markup=False)
         return EXIT_INTERNAL
     return int(status or 0)
