@@ -403,6 +403,29 @@ def test_no_worker_outlives_a_killed_bench(tmp_path: Path) -> None:
     assert [pid for pid in helpers if _alive(pid)] == []
 
 
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to find the workers")
+def test_no_worker_outlives_a_killed_sweep(tmp_path: Path) -> None:
+    sweep = subprocess.Popen(
+        [*POSECTL, "sweep", "--backend", "mujoco", "--grid", "k1=0.3:0.6:4", "--suite",
+         "random:40:0", "--jobs", "2", "--out", str(tmp_path / "sweep")],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert sweep.stderr is not None
+    try:
+        line = sweep.stderr.readline()  # the first chunk in: the workers are running
+        assert line.startswith("posectl sweep: "), line
+        # resource tracker, forkserver and its two workers
+        helpers = _descendants(sweep.pid)
+        assert len(helpers) >= 3, helpers
+    finally:
+        sweep.kill()
+        sweep.wait()
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and any(_alive(pid) for pid in helpers):
+        time.sleep(0.05)
+    assert [pid for pid in helpers if _alive(pid)] == []
+
+
 def test_jobs_are_capped_at_the_cpus_with_a_note(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

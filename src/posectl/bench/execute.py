@@ -17,7 +17,6 @@ and put back where it stood after the run.
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
 import os
 import signal
 import time
@@ -37,7 +36,7 @@ from ..errors import PosectlError
 from ..guards import quiet_numerics
 from ..jobs import run
 from ..record.trace import Trace
-from .hygiene import die_with_parent
+from .hygiene import die_with_parent, pool_context
 from .metrics import CaseResult, measure, measure_trace
 from .report import unique_safe_names
 from .settings import BenchSetting
@@ -236,18 +235,6 @@ def _external(config: Config) -> bool:
         backend.close()
 
 
-def _pool_context() -> multiprocessing.context.BaseContext:
-    """Workers start from a fresh server process (forkserver) where there is one, so
-    that they inherit no threads or simulator handles from this process; the server
-    loads posectl once, so each worker starts in milliseconds."""
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        context = multiprocessing.get_context("forkserver")
-        # hygiene first: the forkserver dies with the bench (PR_SET_PDEATHSIG)
-        context.set_forkserver_preload([f"{__package__}._forkserver"])
-        return context
-    return multiprocessing.get_context("spawn")
-
-
 def run_bench(
     suite: Suite,
     settings: Sequence[BenchSetting],
@@ -368,7 +355,7 @@ def _run_pooled(
     tasks: Sequence[CaseTask], workers: int, finished: Callable[[CaseResult, CaseTask], None]
 ) -> None:
     executor = ProcessPoolExecutor(
-        max_workers=workers, mp_context=_pool_context(), initializer=_start_worker
+        max_workers=workers, mp_context=pool_context(__name__), initializer=_start_worker
     )
     try:
         futures: dict[Future[CaseResult], CaseTask] = {

@@ -11,7 +11,6 @@ is kept in :attr:`SweepRun.error` for the caller to raise once the results are w
 
 from __future__ import annotations
 
-import multiprocessing
 import signal
 import time
 from collections.abc import Callable
@@ -20,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..bench.execute import capped_jobs
-from ..bench.hygiene import die_with_parent
+from ..bench.hygiene import die_with_parent, pool_context
 from ..crash import InWorker, is_internal
 from .chunks import ChunkResult, run_chunk
 from .plan import Chunk, SweepPlan
@@ -76,16 +75,6 @@ def _ignore_interrupt() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     die_with_parent()
-
-
-def _pool_context() -> multiprocessing.context.BaseContext:
-    """Fresh workers from a forkserver (no inherited threads or simulator handles),
-    which has loaded posectl's sweep once; spawn where there is none."""
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload([run_chunk.__module__])
-        return context
-    return multiprocessing.get_context("spawn")
 
 
 def execute_sweep(
@@ -161,7 +150,9 @@ _IN_WORKER = InWorker(run_chunk, "sweep worker process")
 
 def _run_local(plan: SweepPlan, workers: int, take: ChunkCallback) -> None:
     executor = ProcessPoolExecutor(
-        max_workers=workers, mp_context=_pool_context(), initializer=_ignore_interrupt
+        max_workers=workers,
+        mp_context=pool_context(run_chunk.__module__),
+        initializer=_ignore_interrupt,
     )
     chunks = plan.chunks()
     running: set[Future[ChunkResult]] = set()
