@@ -860,9 +860,13 @@ def test_sigterm_on_a_long_run_keeps_the_streamed_trace(tmp_path: Path) -> None:
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     assert process.stderr is not None
-    for _ in range(2):  # the second progress line: seconds into the run, chunks written
+    # Progress lines (one every 5 s) until the run is past the first chunk of the spooled
+    # trace (4096 rows of 50 ms: 204.8 s simulated), however slow the machine is today.
+    simulated = 0.0
+    while simulated <= 4200 * 0.05:
         line = process.stderr.readline()
         assert line.startswith("posectl: kinematic t "), line
+        simulated = float(line.split()[3].split("/")[0])
     process.send_signal(signal.SIGTERM)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err
