@@ -4,7 +4,9 @@
    PythonRobotics writes ``move_to_pose`` (NumPy scalar calls on floats, one robot,
    one step at a time, exact arcs), in control steps per second;
 2. the vectorized kinematic engine (``posectl sweep --engine vector``): robot-steps per
-   second on one core, in both formulations, and the ratio to (1);
+   second on one core, in both formulations, and the ratio to (1); ``run_batch`` of
+   100 000 robots (the compiled executor with numba) and its ratio to (1)
+   (``--kinematic``: these alone);
 3. MuJoCo in batches (``--engine mujoco-batch``) against the single-robot loop
    (``posectl run``): control steps per CPU second and per wall second, and the ratios,
    for batches of 16 to 256 robots packed 32 to a MuJoCo model on every core (the
@@ -134,13 +136,15 @@ def python_reference(config: Config, cases: tuple[Case, ...], repeats: int) -> f
 
 def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, reference: float) -> None:
     """Robot-steps per second of the vectorized engine on this core, both formulations."""
-    from posectl.sweep.groups import Batch, poses_of
+    from posectl.cases import case_poses
+    from posectl.compiled import run_robots
+    from posectl.sweep.groups import Batch
     from posectl.sweep.law_forms import LAW_FORMS
-    from posectl.sweep.vector import loop_settings, run_robots
+    from posectl.sweep.vector import loop_settings
 
     copies = max(1, 10_000 // len(cases))
     robots = list(cases) * copies
-    starts, goals = poses_of(robots)
+    starts, goals = case_poses(robots)
     n = len(robots)
     lecture = LAW_FORMS["lecture"]
     for formulation in ("pinv", "ik"):
@@ -162,6 +166,25 @@ def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, referenc
             f"vectorized engine, {formulation:4s} (1 core, CPU time) {rate:12,.0f} robot-steps/s "
             f"({n} robots, {steps:,.0f} steps; {rate / reference:,.0f}x the plain loop)"
         )
+
+
+def run_batch_speed(cases: tuple[Case, ...], robots: int, repeats: int, reference: float) -> None:
+    """Robot-steps per CPU second of ``posectl.run_batch`` (the lecture law on the
+    kinematic backend, defaults otherwise; the compiled executor where numba is
+    installed) for ``robots`` robots (``cases`` repeated), and the ratio to the plain
+    loop."""
+    from posectl import run_batch
+    from posectl.cases import case_poses
+    from posectl.compiled import numba_ready
+
+    config = load_config(overrides={"run": {"backend": "kinematic"}})
+    starts, goals = case_poses(list(cases) * max(1, robots // len(cases)))
+    run_batch(config, starts[:4], goals[:4])  # compiled (or loaded) before the clock
+    seconds, steps = best_of(repeats, lambda: int(run_batch(config, starts, goals).steps.sum()))
+    rate = steps / seconds
+    executor = "compiled executor" if numba_ready() else "NumPy (drive_batch)"
+    print(f"run_batch, N = {len(starts)}, {executor} (1 core, CPU time) {rate:12,.0f} "
+          f"robot-steps/s ({steps:,} steps; {rate / reference:,.0f}x the plain loop)")  # fmt: skip
 
 
 def _worker_batch(robots: int, seed: int) -> tuple[int, float]:
@@ -343,6 +366,11 @@ def dask_against_local(base: Config, suite_name: str, grid: list[str]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller suites, one repeat")
+    parser.add_argument(
+        "--kinematic",
+        action="store_true",
+        help="only the kinematic figures: the plain loop, the engine, run_batch",
+    )
     args = parser.parse_args()
     repeats = 1 if args.quick else 3
     print(f"# posectl sweep speed (Python {platform.python_version()}, NumPy {np.__version__}, "
@@ -354,6 +382,9 @@ def main() -> None:
     reference = python_reference(kinematic, cases, repeats)
     engine_speed(load_config(overrides={"run": {"backend": "kinematic"}}), cases, repeats,
                  reference)  # fmt: skip
+    run_batch_speed(cases, 10_000 if args.quick else 100_000, repeats, reference)
+    if args.kinematic:
+        return
     from posectl.sweep.mujoco_batch import BATCH_ROBOTS
 
     mujoco_batch_against_single(

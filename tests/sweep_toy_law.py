@@ -9,7 +9,7 @@ import numpy as np
 
 from posectl.geometry import wrap_angles as wrap_kernel
 from posectl.kernels import jitable, select
-from posectl.sweep.vector import KernelForm
+from posectl.sweep.form import KernelForm
 
 MODES = ("translate", "rotate", "reached", "stop")
 

@@ -104,3 +104,28 @@ def test_a_mujoco_batch_runs_its_robots_together_as_single_runs_go() -> None:
     single_plant.close()
     message = str(refused.value)
     assert "mujoco backend simulates 1 robot" in message and "\n" not in message
+
+
+@pytest.mark.parametrize("law", ["lecture", "polar", "rtr"])
+def test_run_batch_is_one_composition_on_both_executors(
+    law: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The compiled executor (numba) and drive_batch (NumPy) give one result: the same
+    reasons, sentences, steps and times, poses to 1e-9, under an acceleration limit."""
+    config = load_config(overrides={
+        "run": {"backend": "kinematic", "time_limit": 12.0},
+        "control": {"law": law, "k1": 2.2, "k2": 0.5},
+        "kinematic": {"wheel_accel_limit": 8.0},
+    })  # fmt: skip
+    starts, goals = _pairs(120, seed=7)
+    compiled = run_batch(config, starts, goals)
+    monkeypatch.setattr("posectl.sweep.vector.numba_ready", lambda: False)
+    numpy = run_batch(config, starts, goals)
+    assert compiled.n == numpy.n == 120
+    assert list(compiled.reason) == list(numpy.reason)
+    assert compiled.detail == numpy.detail
+    assert np.array_equal(compiled.steps, numpy.steps)
+    assert np.array_equal(compiled.time_s, numpy.time_s)
+    np.testing.assert_allclose(compiled.final, numpy.final, rtol=0.0, atol=1e-9)
+    assert (compiled.backend, compiled.backend_info) == (numpy.backend, numpy.backend_info)
+    assert compiled.robot == numpy.robot

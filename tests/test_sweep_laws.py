@@ -18,13 +18,15 @@ from _sweep_compare import rows as rows_of
 from posectl import load_config
 from posectl.bench import resolve_suite
 from posectl.bench.execute import case_config
+from posectl.cases import case_poses
 from posectl.cli import main
+from posectl.compiled import OUTPUTS, REASONS, run_robots
 from posectl.config import Config
 from posectl.jobs import run
 from posectl.sweep import plan_sweep, run_sweep
-from posectl.sweep.groups import Batch, poses_of
+from posectl.sweep.groups import Batch
 from posectl.sweep.law_forms import LAW_FORMS
-from posectl.sweep.vector import OUTPUTS, REASONS, loop_settings, run_robots, vector_ready
+from posectl.sweep.vector import loop_settings, vector_ready
 
 GRIDS = {  # one value of the last axis fails (runs time out or diverge)
     "polar": ["k_rho=1:3:2", "k_alpha=1:8:2"],
@@ -75,7 +77,7 @@ def test_the_final_poses_equal_single_runs(law: str) -> None:
     law_form = LAW_FORMS[law]
     batch = Batch(np.arange(len(cases)), configs, cases)
     params, constants = law_form.columns(batch)
-    starts, goals = poses_of(cases)
+    starts, goals = case_poses(cases)
     settings = loop_settings(batch)  # the time limit is _base's 20 s
     out = run_robots(law_form.form, starts, goals, params, settings, constants)
     for i, case in enumerate(cases):
@@ -112,7 +114,7 @@ def test_a_law_sweep_on_the_command_line_runs_in_the_engine(
 def test_a_plant_with_an_acceleration_limit_runs_in_the_engine_as_single_runs(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, law: str, grid: list[str]
 ) -> None:
-    """The kinematic plant's wheel acceleration limit (robot.wheel_response, the
+    """The kinematic plant's wheel acceleration limit (backends.kinematic.plant_step, the
     backend's step) is simulated in the loop: no run goes one by one, each equals its
     single run, and the limit shows (the runs take longer than without it)."""
     limited = _base(law).updated({"kinematic": {"wheel_accel_limit": 5.0}})

@@ -3,16 +3,13 @@ on arrays, robot by robot and step by step."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
-import pytest
 from sweep_toy_law import MODES, TOY, toy_step
 
+from posectl.compiled import OUTPUTS, run_robots
 from posectl.control.checks import progress_update
+from posectl.record.metric_row import metrics_result, metrics_row, metrics_start
 from posectl.robot import arc_step
-from posectl.sweep.streaming import metrics_result, metrics_row, metrics_start
-from posectl.sweep.vector import OUTPUTS, run_robots
 
 R, L = 0.0975, 0.1655
 
@@ -62,10 +59,7 @@ def _numpy_loop(starts, goals, params, settings):  # type: ignore[no-untyped-def
                             *metrics_result(metrics)])  # fmt: skip
 
 
-def test_the_compiled_loop_runs_the_kernels_as_numpy_does(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    monkeypatch.setenv("POSECTL_CACHE", str(tmp_path))
+def test_the_compiled_loop_runs_the_kernels_as_numpy_does() -> None:
     rng = np.random.default_rng(11)
     n = 300
     starts = np.column_stack([rng.uniform(-3, 3, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
@@ -78,8 +72,8 @@ def test_the_compiled_loop_runs_the_kernels_as_numpy_does(
     compiled = run_robots(TOY, starts, goals, params, settings)
     expected = _numpy_loop(starts, goals, params, settings)
     assert compiled.shape == (n, len(OUTPUTS))
+    compiled = compiled[:, : expected.shape[1]]  # the progress check's end state aside
     assert np.array_equal(compiled[:, :2], expected[:, :2])  # steps and reasons
     assert np.allclose(compiled, expected, rtol=1e-9, atol=1e-9)
     reasons = set(compiled[:, 1])
     assert {1.0, 2.0} <= reasons and compiled[0, 0] == 0
-    assert list(tmp_path.glob("engine/engine_*.py"))  # the generated loop, cached

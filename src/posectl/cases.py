@@ -5,13 +5,15 @@ Poses are written as the user writes them: metres and degrees.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
-from .geometry import Pose
+from .geometry import Pose, wrap_angles
 
-__all__ = ["REFERENCE_CASES", "Case", "random_cases"]
+__all__ = ["REFERENCE_CASES", "Case", "case_poses", "random_cases"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +41,19 @@ class Case:
     def goal_pose(self) -> Pose:
         """The goal as a Pose (radians)."""
         return Pose.from_deg(*self.goal)
+
+
+def case_poses(cases: Sequence[Case]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Starts and goals of ``cases`` as (N, 3) arrays (m, m, rad): the poses of
+    :attr:`Case.start_pose` and :attr:`Case.goal_pose` (headings wrapped to (-pi, pi]),
+    for many cases at once."""
+
+    def poses(rows: list[tuple[float, float, float]]) -> NDArray[np.float64]:
+        table = np.array(rows, dtype=float).reshape(-1, 3)
+        table[:, 2] = wrap_angles(np.radians(table[:, 2]))
+        return table
+
+    return poses([c.start for c in cases]), poses([c.goal for c in cases])
 
 
 _O = (0.0, 0.0, 0.0)

@@ -210,12 +210,22 @@ def run_batch(
     :func:`run` makes from ``starts[i]`` to ``goals[i]`` (the same code, N = 1; on
     MuJoCo the robots are stepped together, :mod:`posectl.backends.mujoco.batch`, and
     agree with single runs to about 1e-14 m). CoppeliaSim drives one robot.
+
+    Without traces on the kinematic backend (no localization noise) and with numba
+    installed (the ``fast`` extra), the robots run in the compiled executor
+    (:mod:`posectl.compiled`): the same kernels, the same results to rounding.
     """
     start_poses, goal_poses = as_poses(starts, "starts"), as_poses(goals, "goals")
     if len(start_poses) != len(goal_poses):
         raise ConfigError(
             f"starts and goals: {len(start_poses)} starts but {len(goal_poses)} goals"
         )
+    if backend is None and not traces and config.run.backend == "kinematic":
+        from .sweep.vector import run_batch_compiled
+
+        compiled = run_batch_compiled(config, start_poses, goal_poses)
+        if compiled is not None:
+            return compiled
     owned = backend is None
     plant = make_backend(config, len(start_poses)) if backend is None else backend
     try:

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .backends.base import Backend, RunEnded, as_poses
-from .control.checks import ProgressChecker
+from .control.checks import DIVERGED, REACHED, TIMEOUT, ProgressChecker, run_end
 from .control.contract import Command, Controller
 from .errors import BackendError
 from .geometry import Pose, distance_m, end_errors
@@ -343,12 +343,15 @@ def drive_batch(
             extras = backend.extras()
             command = controller.step(poses, goal_poses)
             live = ends.live
-            reached = command.done & live
-            ending = checks.diverged(poses, command, live & ~reached, ends) | reached
-            if t >= time_limit - 1e-9:
-                timed_out = live & ~ending
+            code = checks.end(poses, command, t, time_limit)
+            reached = (code == REACHED) & live
+            diverged = (code == DIVERGED) & live
+            timed_out = (code == TIMEOUT) & live
+            ending = reached | diverged | timed_out
+            if np.count_nonzero(diverged):
+                checks.say_why(diverged, ends)
+            if np.count_nonzero(timed_out):
                 ends.say(timed_out, "timeout", f"time limit {time_limit:g} s reached")
-                ending = ending | timed_out
             # count_nonzero: cheaper than any() on small arrays
             if not np.count_nonzero(ending):  # the usual step: everyone goes on
                 backend.command(command.wheels)
@@ -458,7 +461,9 @@ class _Ends:
 
 
 class _Checks:
-    """The progress check of a batch, on the law's clock (none without a checker)."""
+    """The end decision of a batch (:func:`~posectl.control.checks.run_end`): the goal
+    check's, then the progress check's on the law's clock (none without a checker, as
+    a checker with every check off), then the time limit's."""
 
     def __init__(
         self,
@@ -468,40 +473,41 @@ class _Checks:
         goals: FloatArray,
         dt: float,
     ) -> None:
-        self.progress = progress
+        self.progress = progress if progress is not None else ProgressChecker(0.0, 0.0)
         self.goals = goals[:, 0], goals[:, 1]
         self.period = np.asarray(dt, dtype=float)  # 0-d: cheaper to combine than a float
         # The modes in which the stall clock pauses, by index (a lookup, not a search).
         self.paused_in = np.zeros(len(modes), dtype=bool)
-        for name in progress.paused_modes if progress is not None else ():
+        for name in self.progress.paused_modes:
             if name in modes:
                 self.paused_in[modes.index(name)] = True
         self.paused_codes = np.flatnonzero(self.paused_in)
-        self.state = progress.reset(end_errors(starts, goals)[0]) if progress else None
-        self.nobody = np.zeros(len(starts), dtype=bool)
+        self.state = self.progress.reset(end_errors(starts, goals)[0])
+        self.grew = np.zeros(len(starts), dtype=bool)
+        self.distance = np.zeros(len(starts))
 
-    def diverged(
-        self, poses: FloatArray, command: Command, judged: NDArray[np.bool_], ends: _Ends
-    ) -> NDArray[np.bool_]:
-        """Account for one step; the robots among ``judged`` that diverged (their
-        reasons said to ``ends``)."""
-        progress, state = self.progress, self.state
-        if progress is None or state is None:
-            return self.nobody
+    def end(self, poses: FloatArray, command: Command, t: float, time_limit: float) -> Any:
+        """The end code of each robot after one more step at ``t`` s (the progress
+        check's state accounted)."""
+        state = self.state
         gx, gy = self.goals
-        distance = distance_m(gx - poses[:, 0], gy - poses[:, 1])
+        self.distance = distance_m(gx - poses[:, 0], gy - poses[:, 1])
         if len(self.paused_codes) == 1:
             paused = command.mode == self.paused_codes[0]
         else:
             paused = self.paused_in[command.mode]
-        grew, stalled = progress.update(state, self.period * command.time_scale, distance, paused)
-        diverged = grew | stalled
-        if np.count_nonzero(diverged) and np.count_nonzero(diverged := diverged & judged):
-            for index in np.flatnonzero(diverged):
-                why = progress.why(state, bool(grew[index]), float(distance[index]), int(index))
-                ends.reasons[index], ends.details[index] = "diverged", why
-            return diverged
-        return self.nobody
+        code, state.best, state.since, self.grew = run_end(
+            command.done, self.distance, paused, self.period * command.time_scale, t,
+            time_limit, state.limit, state.best, state.since, state.stall_time,
+        )  # fmt: skip
+        return code
+
+    def say_why(self, diverged: NDArray[np.bool_], ends: _Ends) -> None:
+        """Tell ``ends`` why the ``diverged`` robots diverged."""
+        for index in np.flatnonzero(diverged):
+            why = self.progress.why(self.state, bool(self.grew[index]),
+                                    float(self.distance[index]), int(index))  # fmt: skip
+            ends.reasons[index], ends.details[index] = "diverged", why
 
 
 def _end_rows(

@@ -24,7 +24,14 @@ from numpy.typing import NDArray
 from .geometry import wrap_angles
 from .kernels import jitable, maximum, minimum, select
 
-__all__ = ["P3DX", "DiffDriveRobot", "arc_step"]
+__all__ = [
+    "P3DX",
+    "DiffDriveRobot",
+    "arc_step",
+    "rate_limit",
+    "twist_to_wheels",
+    "wheels_to_twist",
+]
 
 
 @jitable(inline=True)
@@ -48,10 +55,28 @@ def arc_step(x: Any, y: Any, yaw: Any, v: Any, omega: Any, dt: Any) -> tuple[Any
 
 
 @jitable
-def wheel_response(target: Any, previous: Any, max_change: Any) -> Any:
-    """The wheel speed (rad/s) one step after ``previous`` under an acceleration limit:
-    ``target`` approached by at most ``max_change`` (rad/s, the limit times dt; >= 0)."""
+def rate_limit(target: Any, previous: Any, max_change: Any) -> Any:
+    """``target`` approached from ``previous`` by at most ``max_change`` (>= 0; inf:
+    none), elementwise: a wheel speed (rad/s) one step later under an acceleration limit
+    (``max_change`` the limit times dt), or any command under a rate limit."""
     return previous + minimum(maximum(target - previous, -max_change), max_change)
+
+
+@jitable
+def wheels_to_twist(phi_r: Any, phi_l: Any, wheel_radius: Any, half_track: Any) -> tuple[Any, Any]:
+    """Forward kinematics: wheel speeds (phi_r, phi_l) rad/s to (v m/s, omega rad/s),
+    v = R/2 (phi_r + phi_l), omega = R/(2L) (phi_r - phi_l)."""
+    return (
+        0.5 * wheel_radius * (phi_r + phi_l),
+        0.5 * wheel_radius * (phi_r - phi_l) / half_track,
+    )
+
+
+@jitable
+def twist_to_wheels(v: Any, omega: Any, wheel_radius: Any, half_track: Any) -> tuple[Any, Any]:
+    """Inverse kinematics, the closed form of the handout's 2x2 inverse: (v m/s, omega
+    rad/s) to (phi_r, phi_l) rad/s, phi_r = (v + L omega)/R, phi_l = (v - L omega)/R."""
+    return (v + half_track * omega) / wheel_radius, (v - half_track * omega) / wheel_radius
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,17 +132,12 @@ class DiffDriveRobot:
     def forward(self, phi_r: Any, phi_l: Any) -> tuple[Any, Any]:
         """Forward kinematics: wheel speeds (rad/s; floats or arrays) to (v m/s,
         omega rad/s)."""
-        r, half_track = self.wheel_radius, self.half_track
-        return r * (phi_r + phi_l) / 2.0, r * (phi_r - phi_l) / (2.0 * half_track)
+        return wheels_to_twist(phi_r, phi_l, self.wheel_radius, self.half_track)
 
     def inverse(self, v: Any, omega: Any) -> tuple[Any, Any]:
-        """Inverse kinematics: (v m/s, omega rad/s) to wheel speeds (phi_r, phi_l), rad/s.
-
-        The closed form of the handout's 2x2 inverse:
-        phi_r = (v + L*omega)/R, phi_l = (v - L*omega)/R.
-        """
-        r, half_track = self.wheel_radius, self.half_track
-        return (v + half_track * omega) / r, (v - half_track * omega) / r
+        """Inverse kinematics: (v m/s, omega rad/s) to wheel speeds (phi_r, phi_l), rad/s
+        (:func:`twist_to_wheels`)."""
+        return twist_to_wheels(v, omega, self.wheel_radius, self.half_track)
 
 
 P3DX = DiffDriveRobot(

@@ -17,13 +17,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..geometry import Pose, wrap_angles
-from ..robot import DiffDriveRobot, arc_step, wheel_response
+from ..kernels import jitable, select
+from ..robot import DiffDriveRobot, arc_step, rate_limit, wheels_to_twist
 from .base import Backend, as_poses
 
 if TYPE_CHECKING:
     from ..config import Config
 
-__all__ = ["KinematicBackend", "control_period", "from_config", "integrate_arc"]
+__all__ = ["KinematicBackend", "control_period", "from_config", "integrate_arc", "plant_step"]
 
 FloatArray = NDArray[np.float64]
 
@@ -33,6 +34,27 @@ def integrate_arc(pose: Pose, v: float, omega: float, dt: float) -> Pose:
     ``dt`` seconds, exactly (one pose; see :func:`posectl.robot.arc_step`)."""
     x, y, yaw = arc_step(pose.x, pose.y, pose.yaw, v, omega, dt)
     return Pose(float(x), float(y), float(yaw))
+
+
+@jitable(inline=True)
+def plant_step(
+    x: Any, y: Any, yaw: Any, wheel_r: Any, wheel_l: Any, phi_r: Any, phi_l: Any,
+    max_change: Any, limited: Any, wheel_radius: Any, half_track: Any, dt: Any,
+) -> tuple[Any, Any, Any, Any, Any]:  # fmt: skip
+    """One step of the kinematic plant: the wheels, turning at (``wheel_r``,
+    ``wheel_l``) rad/s, follow the command (``phi_r``, ``phi_l``) rad/s at once, or where
+    ``limited`` by at most ``max_change`` rad/s (the acceleration limit times ``dt``);
+    their twist held for ``dt`` seconds moves the pose (x m, y m, yaw rad) along its exact
+    arc. Returns the new (x, y, yaw, wheel_r, wheel_l).
+
+    The kernel of :meth:`KinematicBackend.step` and of the compiled executor
+    (:mod:`posectl.compiled`).
+    """
+    new_r = select(limited, rate_limit(phi_r, wheel_r, max_change), phi_r)
+    new_l = select(limited, rate_limit(phi_l, wheel_l, max_change), phi_l)
+    v, omega = wheels_to_twist(new_r, new_l, wheel_radius, half_track)
+    new_x, new_y, new_yaw = arc_step(x, y, yaw, v, omega, dt)
+    return new_x, new_y, new_yaw, new_r, new_l
 
 
 class KinematicBackend(Backend):
@@ -123,17 +145,15 @@ class KinematicBackend(Backend):
         self._target = wheels.copy()
 
     def step(self) -> None:
-        if self._accel_limit > 0.0:
-            self._wheels = wheel_response(self._target, self._wheels, self._accel_limit * self.dt)
-        else:
-            self._wheels = self._target
-        v, omega = self.robot.forward(self._wheels[:, 0], self._wheels[:, 1])
-        pose = self._pose
+        pose, wheels, target = self._pose, self._wheels, self._target
         moved = np.empty_like(pose)  # a new array: the loop may hold the last one
-        moved[:, 0], moved[:, 1], moved[:, 2] = arc_step(
-            pose[:, 0], pose[:, 1], pose[:, 2], v, omega, self.dt
-        )
-        self._pose = moved
+        turning = np.empty_like(wheels)
+        (moved[:, 0], moved[:, 1], moved[:, 2], turning[:, 0], turning[:, 1]) = plant_step(
+            pose[:, 0], pose[:, 1], pose[:, 2], wheels[:, 0], wheels[:, 1],
+            target[:, 0], target[:, 1], self._accel_limit * self.dt, self._accel_limit > 0.0,
+            self.robot.wheel_radius, self.robot.half_track, self.dt,
+        )  # fmt: skip
+        self._pose, self._wheels = moved, turning
         self._steps += 1
         self._observe()
 

@@ -1,7 +1,10 @@
 """Per-case metrics of a run, computed from its trace (docs/bench.md defines each).
 
-Motion metrics use the ground-truth pose (the trace's ``x_true``/``y_true``/
-``yaw_true`` columns where a backend records them, else ``x``/``y``/``yaw``).
+Each metric of the motion and the commands is defined once, row by row, by
+:func:`posectl.record.metric_row.metrics_row` (the compiled executor's too); the
+functions here fold it over a trace. Motion metrics use the ground-truth pose (the
+trace's ``x_true``/``y_true``/``yaw_true`` columns where a backend records them, else
+``x``/``y``/``yaw``).
 Command metrics use what was sent to the motors: the normalized wheel speeds
 ``phi_r_n``/``phi_l_n``, and the body velocity they give,
 ``v = R (phi_r_n + phi_l_n) / 2`` and ``omega = R (phi_r_n - phi_l_n) / (2 L)``.
@@ -11,7 +14,6 @@ the last row is the stop (all zero).
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -22,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..cases import Case
 from ..geometry import Pose, end_errors
 from ..loop import RunResult
+from ..record.metric_row import REVERSAL_SPEED_M_S, mode_codes, trace_metrics
 from ..record.trace import Trace
 from ..robot import DiffDriveRobot
 from .bounds import rtr_time, tlb_time, wheel_bound_time
@@ -39,12 +42,9 @@ __all__ = [
     "path_ratio",
     "regime_switches",
     "rms_jerk",
+    "row_metrics",
     "total_rotation",
 ]
-
-REVERSAL_SPEED_M_S = 1e-3
-"""Forward speeds within +-1 mm/s count as standing still (no sign), so that turning
-in place (v = 0 up to rounding) is not read as a reversal."""
 
 PATH_RATIO_MIN_M = 1e-3
 """Start and goal closer than this (1 mm) have no path ratio (NaN): a pure rotation's
@@ -196,18 +196,27 @@ MACHINE_DEPENDENT = ("compute_time_us", "wall_time_s")
 """Fields measured on the wall clock: they differ from run to run, the rest do not."""
 
 
+def row_metrics(trace: Trace, robot: DiffDriveRobot | None = None) -> dict[str, float]:
+    """The metrics of :func:`~posectl.record.metric_row.metrics_row` over ``trace``'s
+    rows (``robot``'s R and L for the sent velocity; those that need none may omit it),
+    by :data:`~posectl.record.metric_row.METRIC_NAMES`."""
+    radius, half_track = (1.0, 1.0) if robot is None else (robot.wheel_radius, robot.half_track)
+    if not len(trace):
+        empty = np.zeros(0)
+        return trace_metrics(empty, empty, empty, empty, empty, empty, empty, radius, half_track)
+    x, y, yaw = trace.true_pose()
+    codes = np.asarray(mode_codes(trace.mode_names), dtype=float)[trace["mode"].astype(np.int64)]
+    return trace_metrics(trace["t"], x, y, yaw, trace["phi_r_n"], trace["phi_l_n"], codes,
+                         radius, half_track)  # fmt: skip
+
+
 def total_rotation(trace: Trace) -> float:
     """Sum of the absolute ground-truth heading changes between rows, radians.
 
     Each change is wrapped to (-pi, pi] (the robot turns far less than half a turn
     per control step), so crossing the +-180 degree seam costs nothing extra.
     """
-    if len(trace) < 2:
-        return 0.0
-    _, _, yaw = trace.true_pose()
-    steps = np.diff(yaw)
-    wrapped = np.mod(steps + np.pi, 2.0 * np.pi) - np.pi
-    return float(np.sum(np.abs(wrapped)))
+    return row_metrics(trace)["total_rotation_rad"]
 
 
 def path_ratio(
@@ -241,17 +250,12 @@ def direction_reversals(trace: Trace, robot: DiffDriveRobot) -> int:
     Speeds within :data:`REVERSAL_SPEED_M_S` of zero carry no sign: forward, stop,
     backward is one reversal; forward, stop, forward is none.
     """
-    if not len(trace):
-        return 0
-    v, _ = trace.sent_velocity(robot)
-    signs = np.sign(v[np.abs(v) > REVERSAL_SPEED_M_S])
-    return int(np.count_nonzero(np.diff(signs)))
+    return int(row_metrics(trace, robot)["direction_reversals"])
 
 
 def regime_switches(trace: Trace) -> int:
     """Changes between the ``translate`` and the ``rotate`` regime from row to row."""
-    modes = [mode for mode in trace.modes() if mode in ("translate", "rotate")]
-    return sum(1 for before, after in itertools.pairwise(modes) if before != after)
+    return int(row_metrics(trace)["regime_switches"])
 
 
 def control_effort(trace: Trace) -> float:
@@ -260,14 +264,12 @@ def control_effort(trace: Trace) -> float:
     Each row's command is held until the next row; the last row (the stop) is not
     held. Proportional to the energy a motor with viscous losses spends.
     """
-    if len(trace) < 2:
-        return 0.0
-    squares = trace["phi_r_n"] ** 2 + trace["phi_l_n"] ** 2
-    return float(np.sum(squares[:-1] * np.diff(trace["t"])))
+    return row_metrics(trace)["control_effort_rad2_s"]
 
 
 def rms_jerk(t: Array, values: Array) -> float:
-    """Root mean square of the second time derivative of a sampled velocity.
+    """Root mean square of the second time derivative of a sampled velocity
+    (:func:`~posectl.record.metric_row.metrics_row`'s jerk of v, given ``values``).
 
     The robot is at rest before the first sample (a reset leaves it standing), so a
     zero is put one period before ``t[0]``; the second derivative at each inner
@@ -287,14 +289,10 @@ def rms_jerk(t: Array, values: Array) -> float:
     float
         The RMS jerk (m/s^3 or rad/s^3); 0 with fewer than one inner sample.
     """
-    if len(t) < 2:
-        return 0.0
-    period = float(t[1] - t[0])
-    times = np.concatenate([[t[0] - period], t])
-    x = np.concatenate([[0.0], values])
-    h = np.diff(times)
-    second = 2.0 * (np.diff(x[1:]) / h[1:] - np.diff(x[:-1]) / h[:-1]) / (h[1:] + h[:-1])
-    return float(np.sqrt(np.mean(second**2)))
+    zero = np.zeros(len(t))
+    # both wheels at ``values`` on a robot of R = 1 m: v = values, exactly
+    return trace_metrics(np.asarray(t, dtype=float), zero, zero, zero, values, values, zero,
+                         1.0, 1.0)["rms_jerk_v_m_s3"]  # fmt: skip
 
 
 def _ratio(time_s: float, reference_s: float) -> float:
@@ -344,11 +342,10 @@ def measure_trace(
     bound = wheel_bound_time(start, goal, robot, wheel_speed_rad_s)
     rtr = rtr_time(start, goal, robot, wheel_speed_rad_s)
     tlb = tlb_time(start, goal, robot, wheel_speed_rad_s)
-    v, omega = trace.sent_velocity(robot) if len(trace) else (np.zeros(0), np.zeros(0))
-    t = trace["t"] if len(trace) else np.zeros(0)
+    rows = row_metrics(trace, robot)
     # The summary's own measures of the end (one definition: geometry.end_errors).
     position_error, heading_error = (float(e[0]) for e in end_errors(final.as_row(), goal.as_row()))
-    path_length = trace.path_length()
+    path_length = rows["path_length_m"]
     return CaseMetrics(
         reached=reached,
         reason=reason,
@@ -363,13 +360,13 @@ def measure_trace(
         heading_error_deg=math.degrees(heading_error),
         path_length_m=path_length,
         path_ratio=float(path_ratio(path_length, start.as_row(), goal.as_row())[0]),
-        total_rotation_deg=math.degrees(total_rotation(trace)),
-        max_wheel_speed_rad_s=trace.max_wheel_speed(),
-        direction_reversals=direction_reversals(trace, robot),
-        regime_switches=regime_switches(trace),
-        control_effort_rad2_s=control_effort(trace),
-        rms_jerk_v_m_s3=rms_jerk(t, v),
-        rms_jerk_omega_rad_s3=rms_jerk(t, omega),
+        total_rotation_deg=math.degrees(rows["total_rotation_rad"]),
+        max_wheel_speed_rad_s=rows["max_wheel_speed_rad_s"],
+        direction_reversals=int(rows["direction_reversals"]),
+        regime_switches=int(rows["regime_switches"]),
+        control_effort_rad2_s=rows["control_effort_rad2_s"],
+        rms_jerk_v_m_s3=rows["rms_jerk_v_m_s3"],
+        rms_jerk_omega_rad_s3=rows["rms_jerk_omega_rad_s3"],
         compute_time_us=compute_time_us,
         tlb_time_s=tlb,
         bound_time_s=bound,

@@ -17,12 +17,33 @@ from numpy.typing import NDArray
 from ..kernels import jitable, maximum, select
 
 __all__ = [
+    "DIVERGED",
+    "DIVERGE_MARGIN_M",
+    "END_CODES",
+    "REACHED",
+    "RUNNING",
+    "TIMEOUT",
     "GoalChecker",
     "ProgressChecker",
     "ProgressState",
     "goal_reached",
+    "progress_start",
     "progress_update",
+    "run_end",
 ]
+
+RUNNING, REACHED, TIMEOUT, DIVERGED = 0, 1, 2, 3
+"""The codes :func:`run_end` decides: still running, or why a run ends."""
+
+END_CODES = ("", "reached", "timeout", "diverged")
+"""The end reasons by their code (:data:`RUNNING` has none)."""
+
+DIVERGE_MARGIN_M = 1.0
+"""The distance always allowed on top of the start distance times the divergence
+factor, m (:class:`ProgressChecker`'s default)."""
+
+TIME_SLACK_S = 1e-9
+"""What the time limit and the stall time are read short by (sums of dt round down)."""
 
 
 @jitable
@@ -80,6 +101,44 @@ def progress_update(
     return new_best, new_since, grew, stalled
 
 
+@jitable(inline=True)
+def progress_start(
+    start_distance: Any, diverge_factor: Any, stall_time: Any, diverge_margin: Any
+) -> tuple[Any, Any, Any, Any]:
+    """The progress check's state (limit m, best m, since s, stall time s) of runs that
+    start ``start_distance`` metres from their goals (:class:`ProgressChecker`'s
+    settings; a factor <= 0 turns both checks off, a stall time <= 0 the stall's: an
+    infinite threshold never trips)."""
+    checking = diverge_factor > 0.0
+    limit = select(checking, diverge_factor * start_distance + diverge_margin, np.inf)
+    stall = select(checking & (stall_time > 0.0), stall_time - TIME_SLACK_S, np.inf)
+    return limit, start_distance + 0.0, start_distance * 0.0, stall
+
+
+@jitable(inline=True)
+def run_end(
+    done: Any, distance: Any, paused: Any, law_dt: Any, t: Any, time_limit: Any,
+    limit: Any, best: Any, since: Any, stall_time: Any,
+) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    """The end decision of one control step at time ``t`` (s), in its order: the goal
+    reached (``done``, the controller's check), else diverged (:func:`progress_update`
+    of ``distance`` m, ``paused``, ``law_dt`` s), else the time limit (``time_limit`` s).
+
+    Returns the code (:data:`RUNNING`, :data:`REACHED`, :data:`DIVERGED`,
+    :data:`TIMEOUT`), the progress check's new (best, since), and whether a divergence
+    was the distance growing past its limit (else a stall). The loop of
+    :func:`posectl.loop.drive_batch` and the compiled executor both decide with it.
+    """
+    new_best, new_since, grew, stalled = progress_update(
+        distance, paused, law_dt, limit, best, since, stall_time
+    )
+    timed_out = t >= time_limit - TIME_SLACK_S
+    code = select(
+        done, REACHED, select(grew | stalled, DIVERGED, select(timed_out, TIMEOUT, RUNNING))
+    )
+    return code, new_best, new_since, grew
+
+
 @dataclass(slots=True)
 class ProgressState:
     """The progress checker's state for N robots (arrays of shape (N,)).
@@ -131,19 +190,17 @@ class ProgressChecker:
 
     diverge_factor: float
     stall_time: float
-    diverge_margin: float = 1.0
+    diverge_margin: float = DIVERGE_MARGIN_M
     paused_modes: tuple[str, ...] = ("rotate",)
 
     def reset(self, start_distance: NDArray[np.float64]) -> ProgressState:
         """The state for runs whose starts are ``start_distance`` (N,) metres from
         their goals."""
         start = np.asarray(start_distance, dtype=float)
-        limit = self.diverge_factor * start + self.diverge_margin
-        if self.diverge_factor <= 0.0:  # both checks off (a setting, not a value)
-            limit = np.full_like(start, np.inf)
-        on = self.diverge_factor > 0.0 and self.stall_time > 0.0
-        stall_time = np.asarray(self.stall_time - 1e-9 if on else np.inf, dtype=float)
-        return ProgressState(limit, start.copy(), np.zeros_like(start), stall_time)
+        limit, best, since, stall_time = progress_start(
+            start, self.diverge_factor, self.stall_time, self.diverge_margin
+        )
+        return ProgressState(limit, best, since, np.asarray(stall_time, dtype=float))
 
     def update(
         self, state: ProgressState, law_dt: Any, distance: Any, paused: Any

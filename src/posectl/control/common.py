@@ -18,7 +18,7 @@ import numpy as np
 
 from ..geometry import wrap_angles
 from ..kernels import jitable, maximum, minimum, select
-from ..robot import DiffDriveRobot
+from ..robot import DiffDriveRobot, rate_limit, twist_to_wheels, wheels_to_twist
 from .contract import Command, FloatArray
 
 __all__ = [
@@ -180,21 +180,6 @@ before, cost three calls of libm and half of a law's step in the sweep engine)."
 
 
 @jitable
-def twist_to_wheels(v: Any, omega: Any, wheel_radius: Any, half_track: Any) -> tuple[Any, Any]:
-    """Inverse kinematics: (v m/s, omega rad/s) to (phi_r, phi_l) rad/s."""
-    return (v + half_track * omega) / wheel_radius, (v - half_track * omega) / wheel_radius
-
-
-@jitable
-def wheels_to_twist(phi_r: Any, phi_l: Any, wheel_radius: Any, half_track: Any) -> tuple[Any, Any]:
-    """Forward kinematics: (phi_r, phi_l) rad/s to (v m/s, omega rad/s)."""
-    return (
-        0.5 * wheel_radius * (phi_r + phi_l),
-        0.5 * wheel_radius * (phi_r - phi_l) / half_track,
-    )
-
-
-@jitable
 def common_scale(phi_r: Any, phi_l: Any, limit: Any) -> Any:
     """The one factor (<= 1) that brings both wheels within ``limit`` rad/s.
 
@@ -227,12 +212,6 @@ def brake_speed(distance: Any, accel: Any, dt: Any) -> Any:
 def clamp(value: Any, low: Any, high: Any) -> Any:
     """``value`` limited to [low, high] (``np.clip``, which numba lacks for floats)."""
     return minimum(maximum(value, low), high)
-
-
-@jitable
-def rate_limit(target: Any, previous: Any, max_change: Any) -> Any:
-    """``target`` moved towards from ``previous`` by at most ``max_change`` (>= 0; inf: none)."""
-    return previous + clamp(target - previous, -max_change, max_change)
 
 
 LATCH_BAND_M = 0.01

@@ -228,9 +228,8 @@ class Trace:
     def sent_velocity(self, robot: DiffDriveRobot) -> tuple[Array, Array]:
         """Forward speed v (m/s) and yaw rate omega (rad/s) as sent to the motors: the
         forward kinematics of the normalized wheel speeds ``phi_r_n``/``phi_l_n``."""
-        phi_r, phi_l = self["phi_r_n"], self["phi_l_n"]
-        r, half_track = robot.wheel_radius, robot.half_track
-        return r * (phi_r + phi_l) / 2.0, r * (phi_r - phi_l) / (2.0 * half_track)
+        v, omega = robot.forward(self["phi_r_n"], self["phi_l_n"])
+        return v, omega
 
     def max_wheel_speed(self) -> float:
         """Largest wheel speed sent to the motors, rad/s."""

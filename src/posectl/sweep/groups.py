@@ -11,7 +11,6 @@ runs are grouped by it.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
@@ -23,7 +22,7 @@ from ..config import Config
 from .axes import point_config
 from .plan import Chunk
 
-__all__ = ["CONTROLLER_ARRAYS", "Batch", "batches", "poses_of"]
+__all__ = ["CONTROLLER_ARRAYS", "Batch", "batches"]
 
 CONTROLLER_ARRAYS = (
     ("control", "k1"), ("control", "k2"), ("control", "k3"), ("control", "e_tol"),
@@ -90,10 +89,3 @@ def batches(chunk: Chunk, per_robot: Sequence[tuple[str, str]], size: int = 0) -
                 [m[1] for m in part],
                 [m[2] for m in part],
             )
-
-
-def poses_of(cases: Sequence[Case]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Starts and goals of ``cases`` as (N, 3) arrays (m, m, rad)."""
-    starts = np.array([[c.start[0], c.start[1], math.radians(c.start[2])] for c in cases])
-    goals = np.array([[c.goal[0], c.goal[1], math.radians(c.goal[2])] for c in cases])
-    return starts.reshape(-1, 3), goals.reshape(-1, 3)

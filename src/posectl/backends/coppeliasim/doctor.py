@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ...errors import BackendError
+from ...geometry import wrap_angle
 from ...robot import P3DX, DiffDriveRobot
 from .objects import find_object, measure_geometry, planar_pose
 from .remote import SIM, Remote
@@ -263,7 +264,7 @@ def _wheels(remote: Remote, base: int, left: int, right: int) -> Check:
     after = planar_pose(remote.call("getObjectMatrix", base, SIM.handle_world))
     c, s = math.cos(before.yaw), math.sin(before.yaw)
     forward = (after.x - before.x) * c + (after.y - before.y) * s
-    turned_deg = math.degrees(math.remainder(after.yaw - before.yaw, math.tau))
+    turned_deg = math.degrees(wrap_angle(after.yaw - before.yaw))
     shown = (
         f"right {commanded[0]:g}, left {commanded[1]:g} rad/s for {WHEEL_TEST_S:g} s: measured "
         f"{measured[0]:.2f}, {measured[1]:.2f} rad/s; {forward:+.3f} m forward, "

@@ -1,7 +1,10 @@
-"""The streamed metrics (posectl.sweep.streaming) equal the bench's trace metrics, on
-arrays and compiled by numba."""
+"""The metric row (posectl.record.metric_row), folded over a trace in Python and
+compiled by numba, equals the metrics' definitions (docs/bench.md) written on the
+whole trace with NumPy."""
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 import pytest
@@ -9,33 +12,45 @@ import pytest
 from posectl import load_config, run
 from posectl.bench import resolve_suite
 from posectl.bench.execute import case_config
-from posectl.bench.metrics import (
-    control_effort,
-    direction_reversals,
-    regime_switches,
-    rms_jerk,
-    total_rotation,
-)
-from posectl.record.trace import Trace
-from posectl.robot import DiffDriveRobot
-from posectl.sweep.streaming import (
+from posectl.record.metric_row import (
     MODE_OTHER,
     MODE_ROTATE,
     MODE_TRANSLATE,
+    REVERSAL_SPEED_M_S,
     metrics_result,
     metrics_row,
     metrics_start,
 )
+from posectl.record.trace import Trace
+from posectl.robot import DiffDriveRobot
 
 MODES = {"translate": MODE_TRANSLATE, "rotate": MODE_ROTATE}
 
 
+def _rms_jerk(t: np.ndarray, values: np.ndarray) -> float:  # type: ignore[type-arg]
+    if len(t) < 2:
+        return 0.0
+    times = np.concatenate([[t[0] - (t[1] - t[0])], t])
+    x = np.concatenate([[0.0], values])
+    h = np.diff(times)
+    second = 2.0 * (np.diff(x[1:]) / h[1:] - np.diff(x[:-1]) / h[:-1]) / (h[1:] + h[:-1])
+    return float(np.sqrt(np.mean(second**2)))
+
+
 def _expected(trace: Trace, robot: DiffDriveRobot) -> list[float]:
+    """Each metric as docs/bench.md defines it, on the whole trace."""
     v, omega = trace.sent_velocity(robot)
+    x, y, yaw = trace.true_pose()
+    turns = np.mod(np.diff(yaw) + np.pi, 2.0 * np.pi) - np.pi
+    signs = np.sign(v[np.abs(v) > REVERSAL_SPEED_M_S])
+    regimes = [m for m in trace.modes() if m in ("translate", "rotate")]
+    squares = trace["phi_r_n"] ** 2 + trace["phi_l_n"] ** 2
     return [
-        trace.path_length(), total_rotation(trace), trace.max_wheel_speed(),
-        direction_reversals(trace, robot), regime_switches(trace), control_effort(trace),
-        rms_jerk(trace["t"], v), rms_jerk(trace["t"], omega),
+        float(np.sum(np.hypot(np.diff(x), np.diff(y)))), float(np.sum(np.abs(turns))),
+        trace.max_wheel_speed(), int(np.count_nonzero(np.diff(signs))),
+        sum(a != b for a, b in itertools.pairwise(regimes)),
+        float(np.sum(squares[:-1] * np.diff(trace["t"]))),
+        _rms_jerk(trace["t"], v), _rms_jerk(trace["t"], omega),
     ]  # fmt: skip
 
 

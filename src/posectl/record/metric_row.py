@@ -1,18 +1,16 @@
-"""The bench's per-run metrics taken row by row, without keeping the trace.
+"""A run's motion and command metrics, one trace row at a time: their one definition.
 
-:mod:`posectl.bench.metrics` computes a run's metrics from its whole trace; the
-vectorized engine keeps no trace (a million runs would not fit), so it feeds each
-row the trace would have had into :func:`metrics_row` and reads the metrics out
-with :func:`metrics_result` at the end. Both are elementwise kernels
-(:mod:`posectl.kernels`): on floats inside the engine's compiled loop, or on arrays
-of shape (N,) for N runs at once. They follow the definitions of
-:mod:`posectl.bench.metrics` step for step (docs/bench.md): path length and total
-rotation from the ground-truth poses, the largest normalized wheel speed, direction
-reversals of the sent forward speed (ignoring |v| <= 1 mm/s), translate/rotate
+Each row of a trace (the command sent at ``t`` and held until the next row, the last
+row the stop) goes into :func:`metrics_row`; :func:`metrics_result` reads the metrics
+out at the end (docs/bench.md defines each): path length and total rotation from the
+ground-truth poses, the largest normalized wheel speed, direction reversals of the
+sent forward speed (ignoring |v| <= :data:`REVERSAL_SPEED_M_S`), translate/rotate
 switches, control effort (each row's command held until the next row) and the RMS
-jerk of v and omega (the robot at rest one period before the first row). Sums are
-taken in row order, so they agree with NumPy's pairwise sums to rounding (1e-12
-relative).
+jerk of v and omega (the robot at rest one period before the first row).
+
+Both are elementwise kernels (:mod:`posectl.kernels`): the compiled executor
+(:mod:`posectl.compiled`) calls them on floats at each step and keeps no trace; the
+bench's metrics of a recorded trace (:func:`trace_metrics`) fold them over its rows.
 
 The state is a tuple of :data:`STATE_SIZE` values per run, starting at
 :func:`metrics_start`.
@@ -20,28 +18,51 @@ The state is a tuple of :data:`STATE_SIZE` values per run, starting at
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..bench.metrics import REVERSAL_SPEED_M_S
-from ..geometry import distance_m
-from ..kernels import fmod, jitable, maximum, select
+from ..geometry import distance_m, wrap_angles
+from ..kernels import jitable, maximum, select
+from ..robot import wheels_to_twist
 
 __all__ = [
+    "METRIC_NAMES",
     "MODE_OTHER",
     "MODE_ROTATE",
     "MODE_TRANSLATE",
+    "REVERSAL_SPEED_M_S",
     "STATE_SIZE",
     "metrics_result",
     "metrics_row",
     "metrics_start",
+    "mode_codes",
+    "trace_metrics",
 ]
+
+REVERSAL_SPEED_M_S = 1e-3
+"""Forward speeds within +-1 mm/s count as standing still (no sign), so that turning
+in place (v = 0 up to rounding) is not read as a reversal."""
 
 MODE_OTHER, MODE_TRANSLATE, MODE_ROTATE = 0.0, 1.0, 2.0
 """How a row's regime is passed: translate, rotate, or anything else (reached, stop)."""
 
 STATE_SIZE = 21
+
+METRIC_NAMES = (
+    "path_length_m", "total_rotation_rad", "max_wheel_speed_rad_s", "direction_reversals",
+    "regime_switches", "control_effort_rad2_s", "rms_jerk_v_m_s3", "rms_jerk_omega_rad_s3",
+)  # fmt: skip
+"""What :func:`metrics_result` returns, in order."""
+
+
+def mode_codes(modes: tuple[str, ...]) -> tuple[float, ...]:
+    """Each mode's code for :func:`metrics_row` (:data:`MODE_TRANSLATE`,
+    :data:`MODE_ROTATE`, else :data:`MODE_OTHER`), by the mode's index."""
+    return tuple({"translate": MODE_TRANSLATE, "rotate": MODE_ROTATE}.get(m, MODE_OTHER)
+                 for m in modes)  # fmt: skip
 
 
 @jitable
@@ -82,16 +103,12 @@ def metrics_row(
     ``half_track`` (m)."""
     rows = state[0]
     later = rows > 0.0
-    step_yaw = yaw - state[3]
-    # np.mod (as total_rotation takes it): fmod, moved into [0, 2 pi) where negative
-    remainder = fmod(step_yaw + np.pi, 2.0 * np.pi)
-    remainder = select(remainder < 0.0, remainder + 2.0 * np.pi, remainder)
-    wrapped = remainder - np.pi
+    # each heading change wrapped (the robot turns far less than half a turn per step)
+    wrapped = wrap_angles(yaw - state[3])
     path = state[4] + select(later, distance_m(x - state[1], y - state[2]), 0.0)
     rotation = state[5] + select(later, np.abs(wrapped), 0.0)
     largest = maximum(state[6], maximum(np.abs(phi_r_n), np.abs(phi_l_n)))
-    v = wheel_radius * (phi_r_n + phi_l_n) / 2.0
-    omega = wheel_radius * (phi_r_n - phi_l_n) / (2.0 * half_track)
+    v, omega = wheels_to_twist(phi_r_n, phi_l_n, wheel_radius, half_track)
     moving = np.abs(v) > REVERSAL_SPEED_M_S
     sign = select(moving, np.sign(v), state[7])
     reversals = state[8] + select(moving & (state[7] != 0.0) & (sign != state[7]), 1.0, 0.0)
@@ -138,3 +155,46 @@ def metrics_result(state: tuple[Any, ...]) -> tuple[Any, ...]:
         select(some, np.sqrt(state[16] / inner), 0.0),
         select(some, np.sqrt(state[17] / inner), 0.0),
     )
+
+
+def _fold(
+    t: Any, x: Any, y: Any, yaw: Any, phi_r_n: Any, phi_l_n: Any, modes: Any,
+    wheel_radius: float, half_track: float,
+) -> tuple[Any, ...]:  # fmt: skip
+    """:func:`metrics_result` after every row, in order."""
+    state = metrics_start(0.0)
+    for k in range(len(t)):
+        state = metrics_row(state, t[k], x[k], y[k], yaw[k], phi_r_n[k], phi_l_n[k],
+                            modes[k], wheel_radius, half_track)  # fmt: skip
+    return metrics_result(state)
+
+
+_compiled_fold: list[Any] = []
+
+
+def trace_metrics(
+    t: NDArray[np.float64], x: NDArray[np.float64], y: NDArray[np.float64],
+    yaw: NDArray[np.float64], phi_r_n: NDArray[np.float64], phi_l_n: NDArray[np.float64],
+    modes: NDArray[np.float64], wheel_radius: float, half_track: float,
+) -> dict[str, float]:  # fmt: skip
+    """The metrics of a recorded trace's rows (``t`` s, the ground-truth pose m, m, rad,
+    the normalized wheel speeds sent rad/s, the rows' mode codes), ``{name: value}``
+    by :data:`METRIC_NAMES`: :func:`metrics_row` folded over the rows, compiled by numba
+    where it is installed (the ``fast`` extra), else in Python."""
+    from ..compiled import numba_ready
+
+    fold: Callable[..., tuple[Any, ...]] = _fold
+    if numba_ready():
+        if not _compiled_fold:
+            from numba import njit
+
+            from ..kernels import register_with_numba
+
+            register_with_numba()
+            _compiled_fold.append(njit(cache=True, nogil=True, error_model="numpy")(_fold))
+        fold = _compiled_fold[0]
+    columns = [
+        np.ascontiguousarray(c, dtype=float) for c in (t, x, y, yaw, phi_r_n, phi_l_n, modes)
+    ]
+    values = fold(*columns, float(wheel_radius), float(half_track))
+    return {name: float(v) for name, v in zip(METRIC_NAMES, values, strict=True)}

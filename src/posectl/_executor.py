@@ -1,0 +1,106 @@
+"""The compiled executor's loop (:mod:`posectl.compiled`), imported only where numba is
+installed: it imports numba."""
+
+from __future__ import annotations
+
+import types
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numba import njit
+from numba.extending import register_jitable
+from numba.np.unsafe.ndarray import to_fixed_tuple as _to_fixed_tuple
+
+from .backends.kinematic import plant_step
+from .control.checks import REACHED, RUNNING, progress_start, run_end
+from .geometry import distance_m
+from .kernels import register_with_numba
+from .record.metric_row import metrics_result, metrics_row, metrics_start
+
+__all__ = ["executor"]
+
+to_fixed_tuple: Any = _to_fixed_tuple  # numba's: (array, compile-time length) -> tuple
+
+
+def executor(
+    kernel: Callable[..., tuple[Any, ...]],
+    start_state: tuple[float, ...],
+    free: int,
+    constants: tuple[float, ...],
+    codes: tuple[float, ...],
+    resting: tuple[bool, ...],
+    stop_mode: int,
+) -> Callable[..., None]:
+    """The compiled executor of ``kernel``: its state starts at ``start_state``, its
+    parameters are ``free`` columns of each robot's row and then ``constants``;
+    ``codes``, ``resting`` (per mode: the metric's code, whether the stall clock pauses)
+    and ``stop_mode`` (recorded where a run ends unreached) come from its form."""
+    register_with_numba()
+    kernel = _called(kernel)
+    state_end = 5 + len(start_state)
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def execute(
+        starts: Any, goals: Any, params: Any, settings: Any, out: Any
+    ) -> None:  # pragma: no cover - compiled
+        for i in range(starts.shape[0]):
+            x, y, yaw = starts[i, 0], starts[i, 1], starts[i, 2]
+            gx, gy, gyaw = goals[i, 0], goals[i, 1], goals[i, 2]
+            dt, time_limit = settings[i, 0], settings[i, 1]
+            radius, half_track, accel = settings[i, 5], settings[i, 6], settings[i, 7]
+            limit, best, since, stall_time = progress_start(
+                np.hypot(gx - x, gy - y), settings[i, 2], settings[i, 3], settings[i, 4]
+            )
+            row: Any = to_fixed_tuple(params[i], free) + constants
+            state = start_state
+            metrics = metrics_start(0.0)
+            wheel_r = wheel_l = 0.0  # the plant's wheels start at rest
+            steps = 0
+            while True:
+                t = steps * dt
+                result = kernel(x, y, yaw, gx, gy, gyaw, *state, *row)
+                phi_r, phi_l, mode, done, scale = (
+                    result[0],
+                    result[1],
+                    result[2],
+                    result[3],
+                    result[4],
+                )
+                state = result[5:state_end]
+                code, best, since, grew = run_end(
+                    done, distance_m(gx - x, gy - y), resting[mode], dt * scale, t,
+                    time_limit, limit, best, since, stall_time,
+                )  # fmt: skip
+                if code != RUNNING:  # the end row: nothing commanded
+                    last = mode if code == REACHED else stop_mode
+                    metrics = metrics_row(metrics, t, x, y, yaw, 0.0, 0.0, codes[last],
+                                          radius, half_track)  # fmt: skip
+                    break
+                metrics = metrics_row(metrics, t, x, y, yaw, phi_r, phi_l, codes[mode],
+                                      radius, half_track)  # fmt: skip
+                x, y, yaw, wheel_r, wheel_l = plant_step(
+                    x, y, yaw, wheel_r, wheel_l, phi_r, phi_l, accel * dt, accel > 0.0,
+                    radius, half_track, dt,
+                )  # fmt: skip
+                steps += 1
+            out[i, 0], out[i, 1], out[i, 2] = steps, code, t
+            out[i, 3], out[i, 4], out[i, 5] = x, y, yaw
+            values = metrics_result(metrics)
+            for k in range(len(values)):
+                out[i, 6 + k] = values[k]
+            out[i, 6 + len(values)] = grew
+            out[i, 7 + len(values)], out[i, 8 + len(values)] = best, since
+
+    return execute
+
+
+def _called(kernel: Callable[..., tuple[Any, ...]]) -> Callable[..., tuple[Any, ...]]:
+    """``kernel`` as the executor calls it: with its state and parameters unpacked
+    (``*state, *row``), which numba allows only for a function it does not inline
+    itself (LLVM still may): the kernel's code under its own name, so registered."""
+    alias = types.FunctionType(kernel.__code__, kernel.__globals__, kernel.__name__,
+                               kernel.__defaults__, kernel.__closure__)  # fmt: skip
+    alias.__qualname__ = kernel.__qualname__
+    register_jitable(inline="never")(alias)
+    return alias

@@ -1,0 +1,124 @@
+"""The compiled executor: N robots' runs on the kinematic plant, compiled by numba.
+
+The second executor of the one composition that :func:`posectl.loop.drive_batch` runs
+on arrays (any backend): each control step is the controller's kernel (its
+:class:`~posectl.sweep.form.KernelForm`), the end decision
+(:func:`~posectl.control.checks.run_end`, after
+:func:`~posectl.control.checks.progress_start`), the metric row
+(:func:`~posectl.record.metric_row.metrics_row`) and the plant's step
+(:func:`~posectl.backends.kinematic.plant_step`). The executor only schedules the
+robots, one after the other, each from its start to its end with its own parameters,
+and calls those kernels; nothing per step is stored, so memory is a few hundred bytes
+per run. The results equal ``drive_batch`` on a
+:class:`~posectl.backends.kinematic.KinematicBackend` (to rounding: tests check 1e-9).
+
+The executor of a form is a numba-compiled closure over the form's kernel and its
+constants (the parameters the same for every robot: the compiler folds them into the
+kernel and drops the branches they rule out). numba caches it on disk beside this
+module (its cache is keyed by the closure's values), so a process compiles a form
+once (seconds) and later processes load it. numba is the ``fast`` extra; without it
+:func:`numba_ready` is False and callers take ``drive_batch``.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .control.checks import END_CODES
+from .record.metric_row import METRIC_NAMES, mode_codes
+
+if TYPE_CHECKING:
+    from .sweep.form import KernelForm
+
+__all__ = ["OUTPUTS", "REASONS", "SETTINGS", "numba_ready", "run_robots"]
+
+OUTPUTS = ("steps", "reason", "end_time_s", "x", "y", "yaw", *METRIC_NAMES,
+           "grew", "best_m", "since_s")  # fmt: skip
+"""The columns of the executor's output, per robot: its steps, end (``reason`` by its
+code, time s, pose m, m, rad), metrics, and the progress check's state at the end
+(whether a divergence grew past the limit, else stalled; the closest distance m; the
+law's seconds since it improved)."""
+
+REASONS = END_CODES
+"""End reasons by the executor's code (0: still running, never returned)."""
+
+SETTINGS = ("dt_s", "time_limit_s", "diverge_factor", "stall_time_s", "diverge_margin_m",
+            "wheel_radius_m", "half_track_m", "wheel_accel_limit_rad_s2")  # fmt: skip
+"""The per-robot settings of the executor itself, in order (the progress check's, the
+plant's)."""
+
+
+@functools.cache
+def numba_ready() -> bool:
+    """True when numba is installed (the ``fast`` extra): the compiled executor runs."""
+    return importlib.util.find_spec("numba") is not None
+
+
+_EXECUTORS: dict[tuple[Any, ...], Callable[..., None]] = {}
+
+
+def _split(form: KernelForm, constants: Mapping[str, float]) -> tuple[int, tuple[float, ...]]:
+    """How many of the form's parameters each robot's row gives, and the constants
+    after them: the longest tail of ``form.params`` named in ``constants`` (the
+    constants before it are read from the rows)."""
+    free = len(form.params)
+    while free > 0 and form.params[free - 1] in constants:
+        free -= 1
+    return free, tuple(float(constants[name]) for name in form.params[free:])
+
+
+def run_robots(
+    form: KernelForm,
+    starts: NDArray[np.float64],
+    goals: NDArray[np.float64],
+    params: NDArray[np.float64],
+    settings: NDArray[np.float64],
+    constants: Mapping[str, float] | None = None,
+) -> NDArray[np.float64]:
+    """Run N robots to their ends; (N, len(:data:`OUTPUTS`)) results.
+
+    Parameters
+    ----------
+    form : KernelForm
+        The controller.
+    starts, goals : ndarray, shape (N, 3)
+        Poses, m, m, rad.
+    params : ndarray, shape (N, len(form.params))
+        Each robot's parameters, in ``form.params`` order.
+    settings : ndarray, shape (N, len(SETTINGS))
+        Each robot's executor settings, in :data:`SETTINGS` order.
+    constants : mapping of str to float, or None
+        Parameters the same for every robot (their ``params`` columns are then not
+        read), compiled in where they end ``form.params``.
+    """
+    constants = dict(constants or {})
+    n = len(starts)
+    params = np.array(params, dtype=float).reshape(n, len(form.params))
+    for k, name in enumerate(form.params):
+        if name in constants:
+            params[:, k] = constants[name]
+    free, folded = _split(form, constants)
+    key = (form.kernel, form.state, free, folded, form.modes, form.resting, form.stopped)
+    if key not in _EXECUTORS:
+        from ._executor import executor
+
+        _EXECUTORS[key] = executor(
+            form.kernel, tuple(float(v) for v in form.state), free, folded,
+            mode_codes(form.modes), tuple(m in form.resting for m in form.modes),
+            form.modes.index(form.stopped),
+        )  # fmt: skip
+    out = np.zeros((n, len(OUTPUTS)))
+    _EXECUTORS[key](
+        np.ascontiguousarray(starts, dtype=float),
+        np.ascontiguousarray(goals, dtype=float),
+        np.ascontiguousarray(params[:, :free]),
+        np.ascontiguousarray(settings, dtype=float),
+        out,
+    )
+    return out
