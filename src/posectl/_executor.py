@@ -3,8 +3,10 @@ installed: it imports numba."""
 
 from __future__ import annotations
 
-import types
+import functools
+import hashlib
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,7 +20,7 @@ from .geometry import distance_m
 from .kernels import register_with_numba
 from .record.metric_row import metrics_result, metrics_row, metrics_start
 
-__all__ = ["executor"]
+__all__ = ["executor", "folded"]
 
 to_fixed_tuple: Any = _to_fixed_tuple  # numba's: (array, compile-time length) -> tuple
 
@@ -37,13 +39,16 @@ def executor(
     ``codes``, ``resting`` (per mode: the metric's code, whether the stall clock pauses)
     and ``stop_mode`` (recorded where a run ends unreached) come from its form."""
     register_with_numba()
-    kernel = _called(kernel)
+    kernel = _called(kernel, len(start_state), free + len(constants))
     state_end = 5 + len(start_state)
+    sources = _sources()  # a closure value: in numba's cache key, so edits recompile
 
     @njit(cache=True, nogil=True, error_model="numpy")
     def execute(
         starts: Any, goals: Any, params: Any, settings: Any, out: Any
     ) -> None:  # pragma: no cover - compiled
+        if len(sources) == 0:  # never (folded away)
+            return
         for i in range(starts.shape[0]):
             x, y, yaw = starts[i, 0], starts[i, 1], starts[i, 2]
             gx, gy, gyaw = goals[i, 0], goals[i, 1], goals[i, 2]
@@ -59,7 +64,7 @@ def executor(
             steps = 0
             while True:
                 t = steps * dt
-                result = kernel(x, y, yaw, gx, gy, gyaw, *state, *row)
+                result = kernel(x, y, yaw, gx, gy, gyaw, state, row)
                 phi_r, phi_l, mode, done, scale = (
                     result[0],
                     result[1],
@@ -95,12 +100,52 @@ def executor(
     return execute
 
 
-def _called(kernel: Callable[..., tuple[Any, ...]]) -> Callable[..., tuple[Any, ...]]:
-    """``kernel`` as the executor calls it: with its state and parameters unpacked
-    (``*state, *row``), which numba allows only for a function it does not inline
-    itself (LLVM still may): the kernel's code under its own name, so registered."""
-    alias = types.FunctionType(kernel.__code__, kernel.__globals__, kernel.__name__,
-                               kernel.__defaults__, kernel.__closure__)  # fmt: skip
-    alias.__qualname__ = kernel.__qualname__
-    register_jitable(inline="never")(alias)
-    return alias
+@functools.cache
+def _sources() -> str:
+    """A hash of posectl's source files: numba's cache checks only the executor's own
+    file, and the kernels it compiles in live in others (any edit recompiles)."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.rglob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _called(
+    kernel: Callable[..., tuple[Any, ...]], states: int, params: int
+) -> Callable[..., tuple[Any, ...]]:
+    """``kernel`` as the executor calls it: ``call(x, y, yaw, gx, gy, gyaw, state, row)``
+    with ``states`` values in the tuple ``state`` and ``params`` in ``row``.
+
+    The one line of text written here only spells the arguments out
+    (``state[0], ..., row[0], ...``): numba inlines no call with unpacked arguments
+    (``*state``), and inlined, the constants among them fold into the kernel (the lecture
+    law's flags drop the formulation, projection and tolerance not taken; 1.2x the
+    robot-steps per second of a call LLVM is left to inline)."""
+    spelled = [f"state[{k}]" for k in range(states)] + [f"row[{k}]" for k in range(params)]
+    text = (f"def call(x, y, yaw, gx, gy, gyaw, state, row):\n"
+            f"    return kernel(x, y, yaw, gx, gy, gyaw, {', '.join(spelled)})\n")  # fmt: skip
+    namespace: dict[str, Any] = {"kernel": kernel}
+    exec(text, namespace)
+    call: Callable[..., tuple[Any, ...]] = namespace["call"]
+    register_jitable(inline="always")(call)
+    return call
+
+
+def folded(fold: Callable[..., tuple[Any, ...]]) -> Callable[..., tuple[Any, ...]]:
+    """``fold(t, x, y, yaw, phi_r_n, phi_l_n, modes, wheel_radius, half_track)`` (the
+    metric row over a trace's rows, :mod:`posectl.record.metric_row`) compiled, cached
+    as the executor is."""
+    register_with_numba()
+    register_jitable(fold)
+    sources = _sources()
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def run(
+        t: Any, x: Any, y: Any, yaw: Any, phi_r_n: Any, phi_l_n: Any, modes: Any,
+        wheel_radius: float, half_track: float,
+    ) -> tuple[Any, ...]:  # fmt: skip
+        if len(sources) == 0:  # never (folded away)
+            t = t[:0]
+        return fold(t, x, y, yaw, phi_r_n, phi_l_n, modes, wheel_radius, half_track)
+
+    return run

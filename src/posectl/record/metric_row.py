@@ -186,12 +186,9 @@ def trace_metrics(
     fold: Callable[..., tuple[Any, ...]] = _fold
     if numba_ready():
         if not _compiled_fold:
-            from numba import njit
+            from .._executor import folded
 
-            from ..kernels import register_with_numba
-
-            register_with_numba()
-            _compiled_fold.append(njit(cache=True, nogil=True, error_model="numpy")(_fold))
+            _compiled_fold.append(folded(_fold))
         fold = _compiled_fold[0]
     columns = [
         np.ascontiguousarray(c, dtype=float) for c in (t, x, y, yaw, phi_r_n, phi_l_n, modes)

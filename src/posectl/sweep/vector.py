@@ -193,11 +193,13 @@ def run_batch_compiled(
         return None
     began = time.perf_counter()
     n = len(starts)
-    batch = Batch(np.arange(n), [config] * n, [Case("", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))] * n)
+    # every robot has the configuration's columns: worked out once, repeated
+    one = Batch(np.arange(1), [config], [Case("", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))])
     law = LAW_FORMS[law_name(config)]
-    params, constants = law.columns(batch)
-    out = columns_of(OUTPUTS, run_robots(law.form, starts, goals, params, loop_settings(batch),
-                                         constants))  # fmt: skip
+    params, constants = law.columns(one)
+    settings = np.repeat(loop_settings(one), n, axis=0)
+    out = columns_of(OUTPUTS, run_robots(law.form, starts, goals, np.repeat(params, n, axis=0),
+                                         settings, constants))  # fmt: skip
     reasons = np.array(REASONS, dtype=object)[out["reason"].astype(np.int64)]
     final = np.column_stack([out["x"], out["y"], out["yaw"]])
     limit = config.run.time_limit
