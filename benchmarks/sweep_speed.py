@@ -134,20 +134,19 @@ def python_reference(config: Config, cases: tuple[Case, ...], repeats: int) -> f
 
 def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, reference: float) -> None:
     """Robot-steps per second of the vectorized engine on this core, both formulations."""
+    from posectl.jobs import kernel_params
     from posectl.sweep.groups import Batch, poses_of
-    from posectl.sweep.law_forms import LAW_FORMS
     from posectl.sweep.vector import loop_settings, run_robots
 
     copies = max(1, 10_000 // len(cases))
     robots = list(cases) * copies
     starts, goals = poses_of(robots)
     n = len(robots)
-    lecture = LAW_FORMS["lecture"]
     for formulation in ("pinv", "ik"):
         # the engine's own columns for these runs (as posectl sweep builds them)
         batch = Batch(np.arange(n), [config.updated({"control": {"formulation": formulation}})] * n,
                       robots)  # fmt: skip
-        params, flags = lecture.columns(batch)
+        lecture, params, flags = kernel_params(batch.configs)
         settings = loop_settings(batch)
         run_robots(lecture.form, starts[:4], goals[:4], params[:4], settings[:4], flags)
         best = math.inf

@@ -391,15 +391,9 @@ def test_a_batch_step_is_the_single_steps_side_by_side(formulation: str, toleran
 
 
 def test_parts_can_be_passed_as_objects() -> None:
-    class Stubborn:
-        """A tolerance of one's own: never inside."""
-
-        def inside(self, e_x: Any, e_y: Any, state: Any) -> Any:
-            return np.zeros(np.shape(e_x), dtype=bool)
-
     controller = LectureController.from_settings(
         P3DX, k1=0.5, k2=0.5, k3=1.5, e_tol=0.02, yaw_tol=math.radians(1), phi_norm=10.0,
-        formulation=InverseKinematicsGenerator(P3DX), tolerance=Stubborn(),
+        formulation=InverseKinematicsGenerator(P3DX), tolerance=SquareTolerance(0.0001),
     )  # fmt: skip
     step = step_one(controller, Pose(0.0, 0.0, 0.0), Pose(0.001, 0.0, 0.0))
     assert controller.modes[step.mode[0]] == "translate"

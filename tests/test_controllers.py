@@ -37,7 +37,7 @@ from posectl.jobs import control_setup, run, run_batch
 from posectl.loop import BatchResult
 from posectl.robot import P3DX
 
-NAMES = tuple(LAWS)
+NAMES = tuple(name for name in LAWS if name != "lecture")  # goal check: the circle
 SETUP = ControlSetup(P3DX)
 
 
@@ -302,7 +302,7 @@ def test_the_bench_timing_wrapper_keeps_the_plant_limits() -> None:
 
 
 def test_reports_judge_the_other_laws_by_the_circle() -> None:
-    from posectl.record.outcome import GoalCheck
+    from posectl.views.outcome import GoalCheck
 
     control = {"e_tol": 0.02, "yaw_tol": 1.0, "tolerance": "latched", "hysteresis": 0.01}
     lecture = GoalCheck.of({"config": {"control": control}})

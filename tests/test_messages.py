@@ -13,7 +13,7 @@ import pytest
 
 from posectl.cli import main
 from posectl.geometry import Pose
-from posectl.record.outcome import GoalCheck
+from posectl.views.outcome import GoalCheck
 
 
 def _run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:

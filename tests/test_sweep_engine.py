@@ -15,10 +15,9 @@ from _sweep_compare import rows as rows_of
 from posectl import load_config
 from posectl.bench import resolve_suite
 from posectl.bench.metrics import MACHINE_DEPENDENT
-from posectl.control.lecture import LectureController
+from posectl.control.lecture import LectureController, lecture_step
 from posectl.robot import P3DX
 from posectl.sweep import plan_sweep, run_sweep
-from posectl.sweep.lecture_form import lecture_step
 
 
 @pytest.mark.parametrize(
@@ -68,7 +67,7 @@ def test_the_lecture_kernel_is_the_controllers_step() -> None:
                                    6.0, P3DX.wheel_radius, P3DX.half_track,
                                    float(formulation == "pinv"), float(projection == "heading"),
                                    1.0)  # fmt: skip
-                phi_rn, phi_ln, mode, done, factor, inside = out
+                phi_rn, phi_ln, mode, done, factor, inside = out[:6]
                 assert np.array_equal(phi_rn, command.wheels[:, 0])
                 assert np.array_equal(phi_ln, command.wheels[:, 1])
                 assert np.array_equal(mode, command.mode) and np.array_equal(done, command.done)

@@ -20,10 +20,9 @@ from posectl.bench import resolve_suite
 from posectl.bench.execute import case_config
 from posectl.cli import main
 from posectl.config import Config
-from posectl.jobs import run
+from posectl.jobs import kernel_params, run
 from posectl.sweep import plan_sweep, run_sweep
 from posectl.sweep.groups import Batch, poses_of
-from posectl.sweep.law_forms import LAW_FORMS
 from posectl.sweep.vector import OUTPUTS, REASONS, loop_settings, run_robots, vector_ready
 
 GRIDS = {  # one value of the last axis fails (runs time out or diverge)
@@ -72,9 +71,8 @@ def test_the_final_poses_equal_single_runs(law: str) -> None:
     cases = list(resolve_suite("random:6:9").cases)
     configs = [config] * len(cases)
     assert vector_ready(config)
-    law_form = LAW_FORMS[law]
     batch = Batch(np.arange(len(cases)), configs, cases)
-    params, constants = law_form.columns(batch)
+    law_form, params, constants = kernel_params(batch.configs)
     starts, goals = poses_of(cases)
     settings = loop_settings(batch)  # the time limit is _base's 20 s
     out = run_robots(law_form.form, starts, goals, params, settings, constants)

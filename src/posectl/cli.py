@@ -197,7 +197,7 @@ class _Progress(ProgressLine):
 
 
 def _print_summary(run: RunSummary, out: Path) -> None:
-    from .record.outcome import GoalCheck
+    from .views.outcome import GoalCheck, controller_label
 
     summary = run.to_dict()
     control = summary["config"]["control"]
@@ -206,7 +206,7 @@ def _print_summary(run: RunSummary, out: Path) -> None:
     head = "[green]reached the goal[/]" if reached else f"[red]not reached: {run.reason}[/]"
     console.out.print(
         f"posectl: {head} in {run.time_s:.2f} s ({run.steps} steps) on "
-        f"{run.backend}, {run.controller_label}",
+        f"{run.backend}, {controller_label(run)}",
         markup=True,  # the colours; the reason and names are posectl's own words
     )
     if run.detail and not reached:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from .backends import BACKEND_MODULES
 from .control.common import gains_of
 from .control.fastest import FastestGains
 from .control.graceful import GracefulGains
@@ -43,10 +44,10 @@ __all__ = [
     "load_config",
 ]
 
-BACKEND_NAMES = ("mujoco", "kinematic", "coppeliasim")
+BACKEND_NAMES = tuple(BACKEND_MODULES)
 """The backends ``--backend`` accepts; the first is the default."""
 
-LAW_NAMES = ("lecture", *LAWS)
+LAW_NAMES = tuple(LAWS)
 """The controllers ``--law`` accepts; the first (the lecture's law) is the default."""
 
 
@@ -390,7 +391,7 @@ class CoppeliaSimSettings:
 _SECTIONS: dict[str, type] = {
     "run": RunSettings,
     "control": ControlSettings,
-    **{f"control.{name}": law.gains for name, law in LAWS.items()},
+    **{law.section: law.gains for law in LAWS.values() if law.section != "control"},
     "robot": RobotSettings,
     "kinematic": KinematicSettings,
     "mujoco": MujocoSettings,
@@ -469,10 +470,15 @@ class Config:
         return Pose.from_deg(*self.run.goal)
 
     def gains(self, law: str | None = None) -> Any:
-        """The gains of ``law`` (default: the chosen ``[control] law``), or None for the
-        lecture law, whose gains are ``[control]`` itself."""
-        name = self.control.law if law is None else law
-        return getattr(self, name) if name in LAWS else None
+        """The gains of ``law`` (default: the chosen ``[control] law``), from its section
+        (:attr:`posectl.control.laws.Law.section`; ``[control]`` itself holds the
+        lecture law's)."""
+        chosen = LAWS[self.control.law if law is None else law]
+        if chosen.section == "control":
+            return chosen.gains(
+                **{f.name: getattr(self.control, f.name) for f in fields(chosen.gains)}
+            )
+        return getattr(self, _attribute(chosen.section))
 
     def updated(self, values: Mapping[str, Mapping[str, Any]], source: str = "") -> Config:
         """A copy with ``{section: {key: value}}`` applied and checked.

@@ -17,20 +17,21 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
+from typing import Any
 
-from numpy.typing import ArrayLike
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .backends import Backend, control_period, make_backend
 from .backends.base import as_poses
 from .config import Config
 from .control.checks import ProgressChecker
 from .control.common import ControlSetup
-from .control.contract import Controller
-from .control.laws import LAWS
-from .control.lecture import LectureController, stability_warnings
+from .control.contract import Controller, ControllerBase
+from .control.laws import LAWS, Law
 from .errors import (
     EXIT_INTERRUPTED,
     EXIT_NOT_REACHED,
@@ -51,7 +52,9 @@ from .version import __version__
 __all__ = [
     "FolderRun",
     "config_warnings",
+    "control_parts",
     "control_setup",
+    "kernel_params",
     "make_controller",
     "make_progress",
     "run",
@@ -64,11 +67,11 @@ __all__ = [
 def control_setup(
     config: Config, robot: DiffDriveRobot, plant: Backend | None = None, dt: float | None = None
 ) -> ControlSetup:
-    """What a law beyond the lecture's takes from the run: ``robot``, the control period
+    """What a law takes from the run beside its gains: ``robot``, the control period
     (``plant.dt``, else ``dt``, else the configured backend's), the goal check of
-    ``[control]`` (e_tol as a circle, yaw_tol), the wheel limit min(phi_norm,
-    max_wheel_speed), and the plant's wheel acceleration and response lag (``plant``'s;
-    without one, the kinematic backend's configured limit or none)."""
+    ``[control]`` (e_tol, yaw_tol), the wheel limit min(phi_norm, max_wheel_speed), and
+    the plant's wheel acceleration and response lag (``plant``'s; without one, the
+    kinematic backend's configured limit or none)."""
     c = config.control
     period = plant.dt if plant is not None else dt or control_period(config) or 0.05
     if plant is not None:
@@ -87,54 +90,93 @@ def control_setup(
     )
 
 
+def _per_robot(values: Sequence[Any]) -> Any:
+    """The one value where all of ``values`` (one per robot) agree, else, for numbers, an
+    array of shape (N,); for dataclasses, field by field."""
+    first = values[0]
+    if all(value == first for value in values[1:]):
+        return first
+    if hasattr(first, "__dataclass_fields__"):
+        return replace(
+            first,
+            **{f.name: _per_robot([getattr(v, f.name) for v in values]) for f in fields(first)},
+        )
+    if isinstance(first, bool | str) or not isinstance(first, int | float):
+        raise ConfigError(
+            f"robots driven together must share {first!r}: got {sorted(set(map(str, values)))}"
+        )
+    return np.array(values, dtype=float)
+
+
+def control_parts(
+    configs: Config | Sequence[Config], robot: DiffDriveRobot, plant: Backend | None = None
+) -> tuple[Law, ControlSetup, Any]:
+    """The law, setup and gains of N robots' configurations (one, or one per robot): the
+    one way a controller for N robots is built (:func:`make_controller`). What differs
+    from robot to robot (gains, tolerances, the wheel limit) becomes an array of shape
+    (N,); the law, its parts' names, the robot and the plant must be the same."""
+    each = [configs] if isinstance(configs, Config) else list(configs)
+    law = LAWS[_per_robot([config.control.law for config in each])]
+    setup = _per_robot([control_setup(config, robot, plant) for config in each])
+    gains = _per_robot([config.gains() for config in each])
+    return law, setup, gains
+
+
 def make_controller(
-    config: Config, robot: DiffDriveRobot, plant: Backend | None = None
+    configs: Config | Sequence[Config], robot: DiffDriveRobot, plant: Backend | None = None
 ) -> Controller:
-    """The pose controller of ``config.control`` (its ``law``) for ``robot``; a law
-    that plans at the plant's limits takes them from ``plant`` (:func:`control_setup`)."""
-    c = config.control
-    if c.law != "lecture":
-        return LAWS[c.law].build(control_setup(config, robot, plant), config.gains())
-    return LectureController.from_settings(
-        robot,
-        k1=c.k1,
-        k2=c.k2,
-        k3=c.k3,
-        e_tol=c.e_tol,
-        yaw_tol=math.radians(c.yaw_tol),
-        phi_norm=c.phi_norm,
-        formulation=c.formulation,
-        projection=c.projection,
-        tolerance=c.tolerance,
-        hysteresis=c.hysteresis,
-    )
+    """The pose controller of ``config.control`` (its ``law``) for ``robot``, or for N
+    robots with one configuration each (:func:`control_parts`); a law that plans at the
+    plant's limits takes them from ``plant`` (:func:`control_setup`)."""
+    law, setup, gains = control_parts(configs, robot, plant)
+    return law.build(setup, gains)
+
+
+def kernel_params(
+    configs: Sequence[Config],
+) -> tuple[Law, NDArray[np.float64], dict[str, float]]:
+    """The law of N runs and its kernel's parameters for the compiled executor: shape
+    (N, len(form.params)), each run's from its own configuration (its robot, the
+    kinematic backend's control period: :func:`control_setup`, as ``posectl run``
+    builds it), and the parameters named in ``form.compiled`` that every run shares,
+    to compile in (``{name: value}``)."""
+    law = LAWS[_per_robot([config.control.law for config in configs])]
+    known: dict[int, tuple[float, ...]] = {}  # the runs of a sweep's point share one Config
+    rows = []
+    for config in configs:
+        if id(config) not in known:
+            setup = control_setup(config, config.robot.description())
+            known[id(config)] = law.params(setup, config.gains())
+        rows.append(known[id(config)])
+    params = np.array(rows, dtype=float).reshape(len(rows), len(law.form.params))
+    constants = {}
+    for name in law.form.compiled:
+        column = params[:, law.form.params.index(name)]
+        if len(column) and np.all(column == column[0]):
+            constants[name] = float(column[0])
+    return law, params, constants
 
 
 def make_progress(config: Config, controller: Controller | None = None) -> ProgressChecker | None:
     """The divergence detection of ``config.run`` (None when disabled); its stall clock
-    pauses while ``controller`` turns on the spot (its ``turning_modes``; the lecture
-    law's ``rotate``)."""
+    pauses while ``controller`` turns on the spot (its ``paused_modes``)."""
     if config.run.diverge_factor <= 0.0 and config.run.stall_time <= 0.0:
         return None
-    turning = tuple(getattr(controller, "turning_modes", ("rotate",)))
-    return ProgressChecker(config.run.diverge_factor, config.run.stall_time, paused_modes=turning)
+    paused = (controller or ControllerBase).paused_modes
+    return ProgressChecker(config.run.diverge_factor, config.run.stall_time, paused_modes=paused)
 
 
 def config_warnings(config: Config, dt: float | None, plant: Backend | None = None) -> list[str]:
     """Why settings in ``config`` are outside the safe range, one sentence each, for a
     backend whose control period is ``dt`` seconds (``Backend.dt``, once connected;
-    None when not known yet: the K3 dt check is then left out). The laws beyond the
-    lecture's have their own gain checks (``Law.warnings``), which use the plant's
-    limits where ``plant`` is given."""
-    c = config.control
-    if c.law != "lecture":
-        setup = control_setup(
-            config, config.robot.description() if plant is None else plant.robot, plant, dt
-        )
-        warnings = LAWS[c.law].warnings(config.gains(), setup)
-    else:
-        warnings = stability_warnings(c.k1, c.k2, c.k3, 0.0 if dt is None else dt, c.projection)
+    None when not known yet: the configured backend's); each law has its own gain
+    check (``Law.warnings``), which uses the plant's limits where ``plant`` is given."""
+    robot = config.robot.description() if plant is None else plant.robot
+    warnings = LAWS[config.control.law].warnings(
+        config.gains(), control_setup(config, robot, plant, dt)
+    )
     warnings += resolution_warnings(config)
+    c = config.control
     if c.phi_norm > config.robot.max_wheel_speed:
         warnings.append(
             f"phi_norm = {c.phi_norm:g} rad/s is above the wheels' limit "

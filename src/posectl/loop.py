@@ -252,8 +252,7 @@ def _stop_quietly(backend: Backend) -> None:
 
 def _stop_columns(controller: Controller) -> tuple[str, ...]:
     """The controller's columns that a stop row zeroes (all but those it keeps)."""
-    kept = tuple(getattr(controller, "kept_when_stopped", ()))
-    return tuple(name for name in controller.columns if name not in kept)
+    return tuple(name for name in controller.columns if name not in controller.kept_when_stopped)
 
 
 def drive_batch(
@@ -334,7 +333,7 @@ def drive_batch(
                 goal_poses,
                 (*controller.columns, *backend.extras()),
                 modes=controller.modes,
-                csv_layout=getattr(controller, "csv_layout", None),
+                csv_layout=controller.csv_layout,
                 stream_to=trace_file,
             )
         while True:

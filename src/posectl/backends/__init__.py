@@ -27,10 +27,11 @@ __all__ = [
 ]
 
 BACKEND_MODULES = {
-    "kinematic": "posectl.backends.kinematic",
     "mujoco": "posectl.backends.mujoco",
+    "kinematic": "posectl.backends.kinematic",
     "coppeliasim": "posectl.backends.coppeliasim",
 }
+"""The backends by name (``--backend``; the first is the default) and their modules."""
 
 
 def make_backend(config: Config, robots: int = 1) -> Backend:

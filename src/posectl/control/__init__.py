@@ -1,7 +1,7 @@
 """Pose control: the controller contract and the lecture's system, one small part per job."""
 
 from .checks import GoalChecker, ProgressChecker, goal_reached, progress_update
-from .contract import Command, Controller
+from .contract import Command, Controller, ControllerBase, KernelForm
 from .generator import (
     InverseKinematicsGenerator,
     PseudoInverseGenerator,
@@ -16,6 +16,8 @@ from .lecture import (
     PROJECTIONS,
     TOLERANCES,
     LectureController,
+    LectureGains,
+    lecture_step,
     stability_warnings,
 )
 from .normalize import normalize
@@ -27,10 +29,13 @@ __all__ = [
     "TOLERANCES",
     "Command",
     "Controller",
+    "ControllerBase",
     "GoalChecker",
     "InverseKinematicsGenerator",
+    "KernelForm",
     "LatchedTolerance",
     "LectureController",
+    "LectureGains",
     "PoseControlLaw",
     "ProgressChecker",
     "PseudoInverseGenerator",
@@ -39,6 +44,7 @@ __all__ = [
     "ik_wheels",
     "jacobian_pinv",
     "latched_inside",
+    "lecture_step",
     "normalize",
     "pinv_wheels",
     "pose_control",

@@ -1,6 +1,6 @@
-"""What the controllers beyond the lecture law share: their setup, their gains' schema,
-and the elementwise kernels of a differential drive (twist and wheels, one common
-normalization factor, stopping within a distance, acceleration limits, the goal check).
+"""What the controllers share: their setup, their gains' schema, and the elementwise
+kernels of a differential drive (twist and wheels, one common normalization factor,
+stopping within a distance, acceleration limits).
 
 Every kernel here follows :mod:`posectl.kernels`: NumPy ufuncs and :func:`select`, no
 Python ``if`` on values, so that it runs on arrays of N robots and, compiled by numba,
@@ -32,7 +32,6 @@ __all__ = [
     "drifted",
     "gain",
     "gains_of",
-    "goal_reached",
     "rate_limit",
     "twist_to_wheels",
     "validate_gains",
@@ -46,7 +45,8 @@ _TINY = 1e-12
 
 @dataclass(frozen=True, slots=True)
 class ControlSetup:
-    """What every controller takes from the run, apart from its own gains.
+    """What every controller takes from the run, apart from its own gains. For N
+    robots, e_tol_m, yaw_tol_rad and wheel_speed_max_rad_s may be arrays of shape (N,).
 
     Attributes
     ----------
@@ -83,7 +83,7 @@ class ControlSetup:
     def __post_init__(self) -> None:
         for name in ("dt_s", "e_tol_m", "yaw_tol_rad", "wheel_speed_max_rad_s"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
+            if not np.all(np.isfinite(value) & (np.asarray(value) > 0.0)):
                 raise ValueError(f"{name} = {value!r}: expected a finite number > 0")
         if not (math.isfinite(self.response_lag_s) and self.response_lag_s >= 0.0):
             raise ValueError(f"response_lag_s = {self.response_lag_s!r}: expected >= 0")
@@ -160,14 +160,16 @@ def gains_of(settings_type: type) -> dict[str, tuple[Gain, Any]]:
 
 
 def validate_gains(settings: Any) -> None:
-    """Raise ValueError (one line) for the first gain of ``settings`` out of its schema."""
+    """Raise ValueError (one line) for the first gain of ``settings`` out of its schema
+    (a gain of N robots, an array of shape (N,), value by value)."""
     for f in fields(settings):
         schema: Gain = f.metadata["gain"]
-        value = getattr(settings, f.name)
-        why = schema.problem(value)
-        if why is not None:
-            unit = f" {schema.unit}" if schema.unit else ""
-            raise ValueError(f"{f.name} = {value!r}{unit}: {why}; expected {schema.allowed()}")
+        given = getattr(settings, f.name)
+        for value in given.tolist() if isinstance(given, np.ndarray) else [given]:
+            why = schema.problem(value)
+            if why is not None:
+                unit = f" {schema.unit}" if schema.unit else ""
+                raise ValueError(f"{f.name} = {value!r}{unit}: {why}; expected {schema.allowed()}")
 
 
 # --- kernels ---------------------------------------------------------------------------------
@@ -246,12 +248,6 @@ def drifted(distance: Any, e_yaw: Any, e_tol: Any, yaw_tol: Any) -> Any:
     beyond e_tol + :data:`LATCH_BAND_M`, or beyond e_tol with the heading already met
     (``e_yaw`` within ``yaw_tol``, rad), where turning on would never end the run."""
     return (distance > e_tol + LATCH_BAND_M) | ((distance > e_tol) & (np.abs(e_yaw) <= yaw_tol))
-
-
-@jitable
-def goal_reached(distance: Any, e_yaw: Any, e_tol: Any, yaw_tol: Any) -> Any:
-    """The goal check: within ``e_tol`` m (Euclidean) and ``yaw_tol`` rad of heading."""
-    return (distance <= e_tol) & (np.abs(e_yaw) <= yaw_tol)
 
 
 def command(

@@ -14,16 +14,19 @@ The loop (:mod:`posectl.loop`) knows only this contract.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Command", "Controller", "FloatArray"]
+__all__ = ["Command", "Controller", "ControllerBase", "CsvLayout", "FloatArray", "KernelForm"]
 
 FloatArray = NDArray[np.float64]
+
+CsvLayout = tuple[tuple[str, str], ...]
+"""A trace file's layout: (CSV header, trace column) pairs in order."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,7 +49,7 @@ class Command:
         True where the controller judges the goal reached (its goal check); those
         robots are commanded zero wheel speeds. The loop ends their runs and records
         their last row with zero rates (the controller's columns zeroed, but for those
-        it names in an optional ``kept_when_stopped`` attribute).
+        it names in :attr:`Controller.kept_when_stopped`).
     time_scale : ndarray, shape (N,)
         Factor from simulated time to the law's own clock for the progress check
         (the normalization's common factor, 1 where nothing was scaled; not used
@@ -87,17 +90,24 @@ class Controller(Protocol):
         otherwise, wheels zero) among them.
     columns : tuple of str
         The names of its own trace columns, in the order they are written.
+    paused_modes : tuple of str
+        The modes in which the progress check's stall clock pauses (turning on the
+        spot makes no progress in distance).
+    kept_when_stopped : tuple of str
+        The columns a robot's last row keeps (the loop zeroes the others there).
+    csv_layout : tuple of (str, str) or None
+        The trace file's layout (:data:`CsvLayout`; the backend's columns follow), or
+        None for the trace's own columns.
 
-    Two attributes are optional, read by the loop where present:
-    ``kept_when_stopped`` (tuple of str, the columns a robot's last row keeps; the
-    others are zeroed there) and ``csv_layout`` (the trace file's layout, see
-    :data:`posectl.control.lecture.LECTURE_CSV`). The stall clock of the progress check
-    pauses in the modes named ``rotate`` (``ProgressChecker.paused_modes``).
+    :class:`ControllerBase` gives the last three their defaults.
     """
 
     name: str
     modes: tuple[str, ...]
     columns: tuple[str, ...]
+    paused_modes: tuple[str, ...]
+    kept_when_stopped: tuple[str, ...]
+    csv_layout: CsvLayout | None
 
     def reset(self, goals: FloatArray) -> None:
         """Start new runs of N robots towards ``goals`` (N, 3): forget all state
@@ -107,3 +117,55 @@ class Controller(Protocol):
     def step(self, poses: FloatArray, goals: FloatArray) -> Command:
         """One control step for robots at ``poses`` (N, 3) driving to ``goals`` (N, 3)."""
         ...
+
+
+class ControllerBase:
+    """The defaults of a :class:`Controller`'s attributes, for a controller of one's own
+    to inherit: the stall clock pauses in a mode named ``rotate``, a last row keeps
+    none of the controller's columns, the trace file holds the trace's columns."""
+
+    paused_modes: tuple[str, ...] = ("rotate",)
+    kept_when_stopped: tuple[str, ...] = ()
+    csv_layout: CsvLayout | None = None
+
+
+@dataclass(frozen=True)
+class KernelForm:
+    """How an executor calls a controller's step kernel (a law's own form).
+
+    The kernel is called as ``kernel(x, y, yaw, gx, gy, gyaw, *state, *params)`` and
+    returns ``(phi_r, phi_l, mode, done, scale, *state, *extra)``: the wheel speeds
+    sent (rad/s), the regime's index, whether the goal is reached, the factor from
+    simulated time to the law's clock, the new state.
+
+    Attributes
+    ----------
+    kernel : callable
+        A :func:`~posectl.kernels.jitable` function, importable by its module and name.
+    state : tuple of float
+        Each state variable's value at the start of a run.
+    params : tuple of str
+        Names of the per-robot parameters after the state, in call order.
+    extra : int
+        Outputs after the new state (the controller's trace columns).
+    modes : tuple of str
+        The regimes' names by index; ``translate`` and ``rotate`` count for the
+        regime-switch metric.
+    paused_modes : tuple of str
+        Regimes in which the progress check does not time a stall (turning on the
+        spot): the controller's :attr:`Controller.paused_modes`.
+    stopped : str
+        The regime recorded in the last row of a run that did not reach its goal.
+    compiled : tuple of str
+        Parameters the same for every robot of a batch (choices of parts, as flags),
+        which an executor may compile in.
+    """
+
+    kernel: Callable[..., tuple[Any, ...]]
+    state: tuple[float, ...]
+    params: tuple[str, ...]
+    extra: int
+    modes: tuple[str, ...]
+    paused_modes: tuple[str, ...] = ("rotate",)
+    stopped: str = "stop"
+    compiled: tuple[str, ...] = ()

@@ -38,6 +38,7 @@ import numpy as np
 
 from ..geometry import distance_m
 from ..kernels import jitable, maximum, minimum, select
+from .checks import goal_reached
 from .common import (
     ControlSetup,
     clamp,
@@ -45,14 +46,14 @@ from .common import (
     common_scale,
     drifted,
     gain,
-    goal_reached,
     twist_to_wheels,
     validate_gains,
     wrap,
 )
-from .contract import Command, FloatArray
+from .contract import Command, ControllerBase, FloatArray, KernelForm
 
 __all__ = [
+    "GRACEFUL_FORM",
     "GRACEFUL_PARAMS",
     "GRACEFUL_START",
     "GracefulController",
@@ -182,7 +183,7 @@ def graceful_step(
     omega = select(in_place, rotate_to(spin, rot_factor, w_max, w_min_in_place), omega)
     phi_r, phi_l = twist_to_wheels(v, omega, wheel_radius, half_track)
     scale = common_scale(phi_r, phi_l, wheel_max)
-    done = goal_reached(r, e_yaw, e_tol, yaw_tol)
+    done = goal_reached(e_yaw, r <= e_tol, yaw_tol)
     mode = select(done, 3, select(phase < 0.5, 0, select(phase < 1.5, 1, 2)))  # an index
     return phi_r * scale, phi_l * scale, mode, done, scale, phase, r, kappa, phi_r, phi_l
 
@@ -205,20 +206,26 @@ def graceful_params(setup: ControlSetup, gains: GracefulGains) -> tuple[float, .
     return (
         g.k_phi, g.k_delta, g.beta, g.lambda_, g.v_linear_min, g.v_linear_max,
         g.v_angular_max, g.v_angular_min_in_place, g.slowdown_radius, g.deceleration_max,
-        float(np.radians(g.initial_rotation_tolerance_deg)), g.max_lookahead,
+        np.radians(g.initial_rotation_tolerance_deg), g.max_lookahead,
         g.rotation_scaling_factor,
         setup.robot.wheel_radius, setup.robot.half_track, setup.wheel_speed_max_rad_s,
         setup.e_tol_m, setup.yaw_tol_rad,
     )  # fmt: skip
 
 
-class GracefulController:
+GRACEFUL_FORM = KernelForm(
+    graceful_step, state=GRACEFUL_START, params=GRACEFUL_PARAMS, extra=4, modes=MODES,
+    paused_modes=("initial-rotation", "final-rotation"),
+)  # fmt: skip
+""":func:`graceful_step` as an executor calls it."""
+
+
+class GracefulController(ControllerBase):
     """Park & Kuipers' graceful law for N robots, as Nav2 runs it (module docstring)."""
 
     name: str = "graceful"
     modes: tuple[str, ...] = MODES
-    turning_modes: tuple[str, ...] = ("initial-rotation", "final-rotation")
-    """Modes that turn on the spot (the progress check's stall clock pauses in them)."""
+    paused_modes: tuple[str, ...] = GRACEFUL_FORM.paused_modes
     columns: tuple[str, ...] = ("phi_r", "phi_l", "r", "kappa")
 
     def __init__(self, setup: ControlSetup, gains: GracefulGains | None = None) -> None:

@@ -1,10 +1,15 @@
-"""The controllers by name: what ``--law NAME`` selects, its gains and its gain check.
+"""The controllers by name: what ``--law NAME`` selects, its gains, its gain check and
+its kernel's form.
 
 Each :class:`Law` builds a :class:`~posectl.control.contract.Controller` from the run's
-:class:`~posectl.control.common.ControlSetup` and its gains (a frozen, validated
-dataclass whose fields carry their unit and help, read by the configuration as the
-``[control.NAME]`` section), and says why given gains fall outside the law's safe range.
-``posectl run``, ``bench`` and ``sweep`` all look laws up here.
+:class:`~posectl.control.common.ControlSetup` and its gains (a frozen dataclass, read
+by the configuration from the law's section: ``[control]`` itself for the lecture law,
+``[control.NAME]`` for the others, whose fields carry their unit and help), says why
+given gains fall outside the law's safe range, and gives its step kernel's
+:class:`~posectl.control.contract.KernelForm` with that kernel's parameters from the
+same setup and gains (floats, or arrays of shape (N,) for N robots: the controller's
+and the compiled executor's one source). ``posectl run``, ``bench`` and ``sweep`` all
+look laws up here.
 """
 
 from __future__ import annotations
@@ -14,11 +19,24 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from .common import ControlSetup
-from .contract import Controller
-from .fastest import FastestController, FastestGains, fastest_warnings
-from .graceful import GracefulController, GracefulGains, graceful_warnings
-from .polar import PolarController, PolarGains, polar_warnings
-from .rtr import RtrController, RtrGains, rtr_warnings
+from .contract import Controller, KernelForm
+from .fastest import FastestController, FastestGains, fastest_params, fastest_warnings
+from .graceful import (
+    GRACEFUL_FORM,
+    GracefulController,
+    GracefulGains,
+    graceful_params,
+    graceful_warnings,
+)
+from .lecture import (
+    LECTURE_FORM,
+    LectureController,
+    LectureGains,
+    lecture_params,
+    lecture_warnings,
+)
+from .polar import POLAR_FORM, PolarController, PolarGains, polar_params, polar_warnings
+from .rtr import RTR_FORM, RtrController, RtrGains, rtr_params, rtr_warnings
 
 __all__ = ["LAWS", "Law", "build_law", "gains_from"]
 
@@ -39,6 +57,19 @@ class Law:
         ``build(setup, gains)`` -> a Controller for N robots.
     warnings : callable
         ``warnings(gains, setup)`` -> sentences, one per reason the gains are unsafe.
+    form : KernelForm
+        How an executor calls its step kernel.
+    params : callable
+        ``params(setup, gains)`` -> the kernel's parameters in ``form.params`` order.
+    section : str
+        The configuration section of its gains: ``control.NAME`` (the default), or
+        ``control`` for the law whose gains are the ``[control]`` settings themselves.
+    goal_region : str
+        The position tolerance that ends its runs: ``circle`` (the distance within
+        e_tol) or ``square`` (|e_x| and |e_y| within e_tol, the handout's).
+    variant : str
+        The run summary's field that tells the law's variants apart in reports
+        (``formulation``), or "" for none.
     """
 
     name: str
@@ -46,17 +77,41 @@ class Law:
     gains: type
     build: Callable[[ControlSetup, Any], Controller]
     warnings: Callable[[Any, ControlSetup], list[str]]
+    form: KernelForm
+    params: Callable[[ControlSetup, Any], tuple[Any, ...]]
+    section: str = ""
+    goal_region: str = "circle"
+    variant: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.section:
+            object.__setattr__(self, "section", f"control.{self.name}")
 
 
 LAWS: dict[str, Law] = {
     law.name: law
     for law in (
         Law(
+            "lecture",
+            "the handout's pose control system (pose error, tolerance, law, generator, "
+            "normalization)",
+            LectureGains,
+            LectureController,
+            lecture_warnings,
+            LECTURE_FORM,
+            lecture_params,
+            section="control",
+            goal_region="square",
+            variant="formulation",
+        ),
+        Law(
             "polar",
             "Astolfi / Siegwart polar law, direction chosen once, final turn on the spot",
             PolarGains,
             PolarController,
             polar_warnings,
+            POLAR_FORM,
+            polar_params,
         ),
         Law(
             "graceful",
@@ -64,6 +119,8 @@ LAWS: dict[str, Law] = {
             GracefulGains,
             GracefulController,
             graceful_warnings,
+            GRACEFUL_FORM,
+            graceful_params,
         ),
         Law(
             "rtr",
@@ -71,6 +128,8 @@ LAWS: dict[str, Law] = {
             RtrGains,
             RtrController,
             rtr_warnings,
+            RTR_FORM,
+            rtr_params,
         ),
         Law(
             "fastest",
@@ -78,10 +137,12 @@ LAWS: dict[str, Law] = {
             FastestGains,
             FastestController,
             fastest_warnings,
+            RTR_FORM,
+            fastest_params,
         ),
     )
 }
-"""The controllers beyond the lecture law, by name."""
+"""Every controller by name; the first (the lecture's law) is the default."""
 
 
 def gains_from(name: str, values: Mapping[str, Any] | None = None) -> Any:

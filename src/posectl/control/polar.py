@@ -40,6 +40,7 @@ import numpy as np
 
 from ..geometry import distance_m
 from ..kernels import jitable, select
+from .checks import goal_reached
 from .common import (
     PI,
     ControlSetup,
@@ -47,14 +48,14 @@ from .common import (
     common_scale,
     drifted,
     gain,
-    goal_reached,
     twist_to_wheels,
     validate_gains,
     wrap,
 )
-from .contract import Command, FloatArray
+from .contract import Command, ControllerBase, FloatArray, KernelForm
 
 __all__ = [
+    "POLAR_FORM",
     "POLAR_PARAMS",
     "POLAR_START",
     "PolarController",
@@ -156,7 +157,7 @@ def polar_step(
     omega = select(turn, k_yaw * e_yaw, k_alpha * alpha + k_beta * beta)
     phi_r, phi_l = twist_to_wheels(v, omega, wheel_radius, half_track)
     scale = common_scale(phi_r, phi_l, wheel_max)
-    done = goal_reached(rho, e_yaw, e_tol, yaw_tol)
+    done = goal_reached(e_yaw, rho <= e_tol, yaw_tol)
     mode = select(done, 2, select(turn, 1, 0))
     return (
         phi_r * scale, phi_l * scale, mode, done, scale, direction, turning, rho, alpha, beta,
@@ -184,13 +185,19 @@ def polar_params(setup: ControlSetup, gains: PolarGains) -> tuple[float, ...]:
     )  # fmt: skip
 
 
-class PolarController:
+POLAR_FORM = KernelForm(
+    polar_step, state=POLAR_START, params=POLAR_PARAMS, extra=5, modes=MODES,
+    paused_modes=("turn",),
+)  # fmt: skip
+""":func:`polar_step` as an executor calls it."""
+
+
+class PolarController(ControllerBase):
     """The polar law for N robots (see the module's docstring)."""
 
     name: str = "polar"
     modes: tuple[str, ...] = MODES
-    turning_modes: tuple[str, ...] = ("turn",)
-    """Modes that turn on the spot (the progress check's stall clock pauses in them)."""
+    paused_modes: tuple[str, ...] = POLAR_FORM.paused_modes
     columns: tuple[str, ...] = ("phi_r", "phi_l", "rho", "alpha", "beta", "direction")
 
     def __init__(self, setup: ControlSetup, gains: PolarGains | None = None) -> None:

@@ -38,6 +38,7 @@ import numpy as np
 
 from ..geometry import distance_m
 from ..kernels import jitable, maximum, minimum, select
+from .checks import goal_reached
 from .common import (
     PI,
     ControlSetup,
@@ -46,15 +47,15 @@ from .common import (
     command,
     drifted,
     gain,
-    goal_reached,
     rate_limit,
     validate_gains,
     wrap,
 )
-from .contract import Command, FloatArray
+from .contract import Command, ControllerBase, FloatArray, KernelForm
 
 __all__ = [
     "MODES",
+    "RTR_FORM",
     "RTR_PARAMS",
     "RTR_START",
     "RtrController",
@@ -241,7 +242,7 @@ def rtr_step(
     room = maximum(wheel_max - np.abs(spin), 0.0)
     drive = clamp(drive, -room, room)
     phi_r, phi_l = drive + spin, drive - spin
-    done = goal_reached(rho, e_yaw, e_tol, yaw_tol) & can_stop
+    done = goal_reached(e_yaw, rho <= e_tol, yaw_tol) & can_stop
     mode = select(done, 3, select(phase < 1.5, 0, select(phase < 2.5, 1, 2)))  # phase - 1
     phi_r, phi_l = select(done, 0.0, phi_r), select(done, 0.0, phi_l)
     return (
@@ -278,13 +279,20 @@ def rtr_params(setup: ControlSetup, gains: RtrGains) -> tuple[float, ...]:
             *plant_params(setup))  # fmt: skip
 
 
-class RtrController:
+RTR_FORM = KernelForm(
+    rtr_step, state=RTR_START, params=RTR_PARAMS, extra=4, modes=MODES,
+    paused_modes=("rotate", "final-rotate"),
+)  # fmt: skip
+""":func:`rtr_step` as an executor calls it (rtr's and fastest's: fastest differs in
+its parameters only)."""
+
+
+class RtrController(ControllerBase):
     """Rotate-translate-rotate for N robots with trapezoidal wheel profiles (module doc)."""
 
     name: str = "rtr"
     modes: tuple[str, ...] = MODES
-    turning_modes: tuple[str, ...] = ("rotate", "final-rotate")
-    """Modes that turn on the spot (the progress check's stall clock pauses in them)."""
+    paused_modes: tuple[str, ...] = RTR_FORM.paused_modes
     columns: tuple[str, ...] = ("phi_r", "phi_l", "rho", "turn_error", "direction")
 
     def __init__(self, setup: ControlSetup, gains: RtrGains | None = None) -> None:

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from ..errors import ConfigError, PosectlError
+from ..version import __version__
 
 __all__ = [
     "LOCK",
@@ -349,8 +350,6 @@ class OutputFolder(ResultFiles):
         self.release()
 
     def _changed(self) -> None:
-        from .. import __version__  # here: the record sits below the package's top
-
         content = {
             "kind": self.kind,
             "version": __version__,

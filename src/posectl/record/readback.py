@@ -17,9 +17,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..control.lecture import LECTURE_CSV, LECTURE_MODES
 from ..errors import ConfigError
-from .trace import CORE_COLUMNS
+from .trace import CLASSIC_CSV, CLASSIC_MODES, CORE_COLUMNS
 
 __all__ = ["check_trace_csv", "read_summary"]
 
@@ -95,10 +94,10 @@ def read_summary(path: Path) -> dict[str, Any]:
     return _check_summary(content, path)
 
 
-def check_trace_csv(path: Path, modes: Sequence[str] = LECTURE_MODES) -> None:
+def check_trace_csv(path: Path, modes: Sequence[str] = CLASSIC_MODES) -> None:
     """Check ``trace.csv`` row by row (nothing is kept: a long trace costs no memory
     here), before the trace is read; ``modes`` are the names the ``mode`` column of the
-    lecture's layout may hold (another controller's trace names its own)."""
+    classic layout may hold (another controller's trace names its own)."""
     try:
         with path.open(newline="", encoding="utf-8-sig") as stream:
             _check_rows(csv.reader(stream), path, tuple(modes))
@@ -117,12 +116,12 @@ def _check_rows(reader: Any, path: Path, modes: tuple[str, ...]) -> None:
     header = next(reader, None)
     if header is None:
         raise ConfigError(f"{_where(path)}: empty; expected a header and one row per step")
-    lecture = [name for name, _ in LECTURE_CSV]
-    if header[: len(lecture)] != lecture:
+    classic = [name for name, _ in CLASSIC_CSV]
+    if header[: len(classic)] != classic:
         if not all(name in header for name in CORE_COLUMNS):
             raise ConfigError(
                 f"{_where(path, 1)}: not a posectl trace (unexpected header; expected "
-                + ", ".join(lecture[:4])
+                + ", ".join(classic[:4])
                 + ", …)"
             )
         modes = ()  # another controller's trace: its own mode names

@@ -121,12 +121,6 @@ class RunSummary:
         control = self.config.get("control", {})
         return str(control.get("law", "lecture")) if isinstance(control, dict) else "lecture"
 
-    @property
-    def controller_label(self) -> str:
-        """How reports name the controller: the lecture law by its formulation, any
-        other by its law."""
-        return f"formulation {self.formulation}" if self.law == "lecture" else f"law {self.law}"
-
     def to_dict(self) -> dict[str, Any]:
         """The ``summary.json`` content (today's fields, in today's order)."""
         robot = self.robot

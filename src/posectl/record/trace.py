@@ -8,9 +8,11 @@ Every trace has the :data:`CORE_COLUMNS`; the controller's own columns
 (``Controller.columns``) and the backend's (``Backend.extras``) follow. ``mode`` is
 kept as a small int and named by the controller's ``modes``.
 
-The CSV file's columns are the trace's, unless a layout says otherwise: the lecture
-controller's ``trace.csv`` keeps the layout it always had (its
-:data:`~posectl.control.lecture.LECTURE_CSV`), and reading such a file maps it back.
+The CSV file's columns are the trace's, unless a layout says otherwise: the
+controller gives its layout (``Controller.csv_layout``); the lecture controller's
+``trace.csv`` keeps the layout it always had, :data:`CLASSIC_CSV`, which reading a file
+recognizes and maps back (every ``trace.csv`` posectl has written is in it or in a
+trace's own columns).
 """
 
 from __future__ import annotations
@@ -23,13 +25,14 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.lecture import LECTURE_CSV, LECTURE_MODES
 from ..geometry import wrap_angles
 from ..robot import DiffDriveRobot
 from .spool import CHUNK as SPOOL_CHUNK
 from .spool import TraceSpool
 
 __all__ = [
+    "CLASSIC_CSV",
+    "CLASSIC_MODES",
     "CORE_COLUMNS",
     "BatchTrace",
     "Trace",
@@ -48,6 +51,24 @@ CORE_COLUMNS = (
     "mode",  # the controller's regime (an index into its modes)
 )  # fmt: skip
 """The columns every trace has, in order."""
+
+CLASSIC_MODES = ("translate", "rotate", "reached", "stop")
+"""The mode names of a :data:`CLASSIC_CSV` file (the lecture controller's regimes,
+``posectl.control.lecture.LECTURE_MODES``)."""
+
+CLASSIC_CSV: tuple[tuple[str, str], ...] = (
+    ("t", "t"), ("x", "x"), ("y", "y"), ("yaw", "yaw"),
+    ("e_x", "e_x"), ("e_y", "e_y"), ("e_yaw", "e_yaw"), ("theta", "theta"),
+    ("xc_dot", "xc_dot"), ("yc_dot", "yc_dot"), ("yawc_dot", "yawc_dot"),
+    ("v", "v_gen"), ("omega", "omega_gen"),  # the generator's v, omega (before normalization)
+    ("phi_r", "phi_r"), ("phi_l", "phi_l"), ("phi_r_n", "phi_r_n"), ("phi_l_n", "phi_l_n"),
+    ("mode", "mode"),
+)  # fmt: skip
+"""The classic ``trace.csv`` layout, (CSV header, trace column) in order, as posectl has
+always written it for the lecture controller (``LectureController.csv_layout``); the
+backend's columns follow. Its ``v``/``omega`` are the velocity generator's (the
+trace's ``v_gen``/``omega_gen``), not the sent ones: those are the forward kinematics
+of ``phi_r_n``/``phi_l_n`` (:meth:`Trace.sent_velocity`)."""
 
 
 class Trace:
@@ -68,7 +89,7 @@ class Trace:
         self,
         extra_columns: Sequence[str] = (),
         *,
-        modes: Sequence[str] = LECTURE_MODES,
+        modes: Sequence[str] = CLASSIC_MODES,
         csv_layout: Sequence[tuple[str, str]] | None = None,
     ) -> None:
         self.columns: tuple[str, ...] = CORE_COLUMNS + tuple(
@@ -95,7 +116,7 @@ class Trace:
         cls,
         data: Mapping[str, NDArray[np.float64] | NDArray[np.int8]],
         *,
-        modes: Sequence[str] = LECTURE_MODES,
+        modes: Sequence[str] = CLASSIC_MODES,
         csv_layout: Sequence[tuple[str, str]] | None = None,
     ) -> Trace:
         """A trace holding the given columns (1-D arrays of one length; the core ones
@@ -173,20 +194,20 @@ class Trace:
                 writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
 
     @classmethod
-    def read_csv(cls, path: Path, *, modes: Sequence[str] = LECTURE_MODES) -> Trace:
-        """Read a trace written by :meth:`write_csv`: the lecture's layout (every
-        ``trace.csv`` posectl has written) or a trace's own columns. A lecture file
+    def read_csv(cls, path: Path, *, modes: Sequence[str] = CLASSIC_MODES) -> Trace:
+        """Read a trace written by :meth:`write_csv`: the classic layout (every lecture
+        ``trace.csv`` posectl has written) or a trace's own columns. A classic file
         holds no sent ``v``/``omega``: those columns read as NaN (use
         :meth:`sent_velocity`)."""
         with path.open(newline="") as stream:
             reader = csv.reader(stream)
             header = next(reader)
             rows = list(reader)
-        lecture = [h for h, _ in LECTURE_CSV]
+        classic = [h for h, _ in CLASSIC_CSV]
         layout: Sequence[tuple[str, str]] | None
-        if header[: len(lecture)] == lecture:
-            layout = LECTURE_CSV
-            names = [column for _, column in LECTURE_CSV] + header[len(lecture) :]
+        if header[: len(classic)] == classic:
+            layout = CLASSIC_CSV
+            names = [column for _, column in CLASSIC_CSV] + header[len(classic) :]
         elif all(name in header for name in CORE_COLUMNS):
             layout, names = None, header
         else:
@@ -284,7 +305,7 @@ class BatchTrace:
         goals: Array,
         extra_columns: Sequence[str] = (),
         *,
-        modes: Sequence[str] = LECTURE_MODES,
+        modes: Sequence[str] = CLASSIC_MODES,
         csv_layout: Sequence[tuple[str, str]] | None = None,
         stream_to: Path | None = None,
     ) -> None:

@@ -13,23 +13,32 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..cases import Case
 from ..config import Config
+from ..control.laws import LAWS
 from .axes import point_config
 from .plan import Chunk
 
 __all__ = ["CONTROLLER_ARRAYS", "Batch", "batches", "poses_of"]
 
 CONTROLLER_ARRAYS = (
-    ("control", "k1"), ("control", "k2"), ("control", "k3"), ("control", "e_tol"),
-    ("control", "yaw_tol"), ("control", "phi_norm"), ("control", "hysteresis"),
+    ("control", "e_tol"), ("control", "yaw_tol"), ("control", "phi_norm"),
+    *(
+        (law.section, f.name)
+        for law in LAWS.values()
+        for f in fields(law.gains)
+        if isinstance(f.default, float) and f.name != "phi_norm"
+    ),
 )  # fmt: skip
-"""The settings a lecture controller takes per robot (arrays of shape (N,))."""
+"""The settings a controller takes per robot (arrays of shape (N,),
+:func:`posectl.jobs.control_parts`): the goal check and wheel limit of every law and
+each law's numeric gains (the lecture law's in ``[control]``, the others' in
+``[control.NAME]``)."""
 
 
 @dataclass(frozen=True)

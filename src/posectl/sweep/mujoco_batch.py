@@ -3,8 +3,9 @@
 The runs of a chunk that share their settings but for the controller's per-robot
 values (:mod:`posectl.sweep.groups`) go as one batch through the one loop
 (:func:`posectl.loop.drive_batch`) on :class:`~posectl.backends.mujoco.batch.MujocoBatchBackend`,
-with one lecture controller whose gains are arrays; each run's metrics are then taken
-from its trace as the bench takes them (:func:`posectl.bench.metrics.measure`).
+with one controller whose gains are arrays (:func:`posectl.jobs.make_controller`); each
+run's metrics are then taken from its trace as the bench takes them
+(:func:`posectl.bench.metrics.measure`).
 """
 
 from __future__ import annotations
@@ -19,37 +20,17 @@ from numpy.typing import NDArray
 
 from ..backends.mujoco import batch_from_config
 from ..bench.metrics import measure
-from ..control.lecture import LectureController
 from ..geometry import Pose
 from ..jobs import make_controller, make_progress
 from ..loop import drive_batch
 from .columns import METRIC_COLUMNS, empty_columns
-from .groups import CONTROLLER_ARRAYS, Batch, batches
+from .groups import CONTROLLER_ARRAYS, batches
 from .plan import Chunk
-from .vector import lecture_law
 
-__all__ = ["BATCH_ROBOTS", "batch_controller", "mujoco_batch_engine"]
+__all__ = ["BATCH_ROBOTS", "mujoco_batch_engine"]
 
 BATCH_ROBOTS = 128
 """Robots stepped together at most (a chunk's runs in batches of this many)."""
-
-
-def batch_controller(batch: Batch, robot: object) -> LectureController:
-    """One lecture controller for every run of ``batch``, its gains as arrays."""
-    c = batch.config.control
-    return LectureController.from_settings(
-        robot,  # type: ignore[arg-type]
-        k1=batch.values("control", "k1"),
-        k2=batch.values("control", "k2"),
-        k3=batch.values("control", "k3"),
-        e_tol=batch.values("control", "e_tol"),
-        yaw_tol=np.radians(batch.values("control", "yaw_tol")),
-        phi_norm=batch.values("control", "phi_norm"),
-        formulation=c.formulation,
-        projection=c.projection,
-        tolerance=c.tolerance,
-        hysteresis=batch.values("control", "hysteresis"),
-    )
 
 
 def _threads() -> int | None:
@@ -63,14 +44,12 @@ def _threads() -> int | None:
 def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     """Run a chunk's runs in MuJoCo batches; the metric columns.
 
-    The lecture law's runs that differ only in its per-robot settings
+    Runs that differ only in the controller's per-robot settings
     (:data:`~posectl.sweep.groups.CONTROLLER_ARRAYS`) share a batch, with one controller
-    whose gains are arrays; another law's runs share a batch when all their settings
-    agree (one controller of that law for all).
+    whose gains are arrays.
     """
     columns = empty_columns(chunk.runs)
-    lecture = lecture_law(chunk.base)
-    for batch in batches(chunk, CONTROLLER_ARRAYS if lecture else (), BATCH_ROBOTS):
+    for batch in batches(chunk, CONTROLLER_ARRAYS, BATCH_ROBOTS):
         config = batch.config
         # The poses as a single run's configuration makes them (Config.start: headings
         # wrapped), so that every run is that run's.
@@ -79,10 +58,7 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
         began = time.perf_counter()
         backend = batch_from_config(config, len(batch.cases), threads=_threads())
         try:
-            controller = (
-                batch_controller(batch, backend.robot) if lecture
-                else make_controller(config, backend.robot, backend)
-            )  # fmt: skip
+            controller = make_controller(batch.configs, backend.robot, backend)
             result = drive_batch(
                 backend, controller, goals, starts=starts, time_limit=config.run.time_limit,
                 progress=make_progress(config, controller), record=True,

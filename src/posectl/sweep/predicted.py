@@ -20,6 +20,7 @@ import math
 from collections.abc import Sequence
 
 from ..config import Config
+from ..control.lecture import LectureGains
 from .sink import PointAggregate
 
 __all__ = [
@@ -46,10 +47,8 @@ REGIMES: dict[str, str] = {
 def lecture_k(config: Config) -> float | None:
     """K = max(K1, K2) where the literal law's stability analysis applies (the lecture
     law with the bearing projection), else None."""
-    c = config.control
-    if c.law != "lecture" or c.projection != "bearing":
-        return None
-    return max(c.k1, c.k2)
+    gains = config.gains()
+    return gains.bearing_k if isinstance(gains, LectureGains) else None
 
 
 def predicted_regime(config: Config, warnings: Sequence[str]) -> str:

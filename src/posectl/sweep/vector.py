@@ -184,14 +184,14 @@ def _fingerprint(form: KernelForm, constants: dict[str, float]) -> str:
             digest.update(function.__qualname__.encode())
     digest.update(_source(form, constants).encode())  # the template too
     digest.update(repr((form.kernel.__module__, form.kernel.__qualname__, form.state,
-                        form.params, form.extra, form.modes, form.resting, form.stopped,
+                        form.params, form.extra, form.modes, form.paused_modes, form.stopped,
                         sorted(constants.items()), sys.version_info[:2])).encode())  # fmt: skip
     return digest.hexdigest()[:16]
 
 
 def _source(form: KernelForm, constants: dict[str, float]) -> str:
     codes = [{"translate": 1.0, "rotate": 2.0}.get(mode, 0.0) for mode in form.modes]
-    resting = [mode in form.resting for mode in form.modes]
+    resting = [mode in form.paused_modes for mode in form.modes]
     text = _HEADER.format(
         module=form.kernel.__module__,
         name=form.kernel.__name__,
@@ -317,27 +317,13 @@ DIVERGE_MARGIN_M = 1.0
 """The progress check's margin (:class:`posectl.control.checks.ProgressChecker`'s default)."""
 
 
-def lecture_law(config: Config) -> bool:
-    """True when ``config`` drives the lecture controller (whose gains the MuJoCo batch
-    engine gives per robot)."""
-    return str(getattr(config.control, "law", "lecture")) == "lecture"
-
-
 def vector_ready(config: Config) -> bool:
-    """True when the engine can run ``config``: a law with a form
-    (:data:`~posectl.sweep.law_forms.LAW_FORMS`: lecture, polar, graceful, rtr, fastest)
-    on the kinematic backend without localization noise (the loop simulates the
-    kinematic plant, its wheel acceleration limit included; runs with noise go one by
-    one through ``posectl run``)."""
-    from .law_forms import LAW_FORMS, law_name
-
+    """True when the engine can run ``config``: any law (each has its kernel's form,
+    :attr:`posectl.control.laws.Law.form`) on the kinematic backend without
+    localization noise (the loop simulates the kinematic plant, its wheel acceleration
+    limit included; runs with noise go one by one through ``posectl run``)."""
     k = config.kinematic
-    return (
-        law_name(config) in LAW_FORMS
-        and config.run.backend == "kinematic"
-        and k.noise_xy == 0.0
-        and k.noise_yaw == 0.0
-    )
+    return config.run.backend == "kinematic" and k.noise_xy == 0.0 and k.noise_yaw == 0.0
 
 
 def _bounds(
@@ -393,19 +379,18 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     import time
 
     from ..geometry import end_errors
+    from ..jobs import kernel_params
     from .columns import METRIC_COLUMNS, empty_columns, run_single
     from .groups import CONTROLLER_ARRAYS, batches, poses_of
-    from .law_forms import LAW_ARRAYS, LAW_FORMS, law_name
 
     columns = empty_columns(chunk.runs)
-    for batch in batches(chunk, (*CONTROLLER_ARRAYS, *LAW_ARRAYS, *LOOP_ARRAYS)):
+    for batch in batches(chunk, (*CONTROLLER_ARRAYS, *LOOP_ARRAYS)):
         config = batch.config
         if not vector_ready(config):
             for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
                 run_single(columns, int(offset), batch.cases[i], batch.configs[i])
             continue
-        law = LAW_FORMS[law_name(config)]
-        params, constants = law.columns(batch)
+        law, params, constants = kernel_params(batch.configs)
         n = len(batch.cases)
         settings = loop_settings(batch)
         starts, goals = poses_of(batch.cases)

@@ -33,11 +33,11 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from ..errors import ConfigError
-from ..record.outcome import GoalCheck, millimetres
 from ..record.outdir import commit, os_cause, temp_path
 from ..record.summary import RunSummary
 from ..record.trace import Trace
 from .gif import GifStream, Palette, gif_durations_ms
+from .outcome import GoalCheck, millimetres
 from .scene import FIGSIZE_IN, FrameState, RunScene, SceneSpec, pose_label, world_extent
 
 __all__ = [

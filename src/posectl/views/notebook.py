@@ -20,9 +20,9 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import Pose
-from ..record.outcome import GoalCheck
 from ..record.summary import RunSummary
 from ..record.trace import Trace
+from .outcome import GoalCheck
 from .scene import pose_label
 
 __all__ = [

@@ -31,11 +31,11 @@ from matplotlib.ticker import SymmetricalLogLocator
 from numpy.typing import NDArray
 
 from ..geometry import Pose
-from ..record.outcome import GoalCheck, millimetres
 from ..record.summary import RunSummary
 from ..record.trace import Trace
 from ..robot import DiffDriveRobot
 from .drawing import REGIME_COLORS, draw_robot, regime_spans, tolerance_square
+from .outcome import GoalCheck, controller_label, millimetres
 from .scene import fit_aspect, pose_label, world_extent
 
 __all__ = ["PANELS", "make_figure", "outline_indices", "plot_run", "robot_of"]
@@ -362,7 +362,7 @@ def _title(summary: RunSummary) -> str:
 
     check = GoalCheck.of(summary)
     return (
-        f"posectl · {summary.backend} · {summary.controller_label}"
+        f"posectl · {summary.backend} · {controller_label(summary)}"
         f" · {pose(summary.start)} → {pose(summary.goal)} · {summary.reason} in "
         f"{_number(summary.time_s):.2f} s · position error "
         f"{millimetres(_number(summary.position_error_m))} "

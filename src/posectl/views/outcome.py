@@ -1,7 +1,9 @@
-"""How a run's goal was judged, in words: what the summary, the figure and the
-animation say next to the errors, so that a reached run never reads as a failure.
+"""How a run's goal was judged and which controller ran, in words: what the summary,
+the figure and the animation say next to the errors, so that a reached run never
+reads as a failure.
 
-The lecture law's goal check is the handout's square and a heading tolerance: reached
+Each law says which goal check it has (:attr:`posectl.control.laws.Law.goal_region`).
+The lecture law's is the handout's square and a heading tolerance: reached
 when |e_x| <= e_tol and |e_y| <= e_tol and |e_gamma| <= yaw_tol (the other laws',
 docs/controllers.md, is a circle: the distance within e_tol). A square admits more
 than e_tol of Euclidean distance: up to sqrt(2) e_tol at its corner, and with the
@@ -17,9 +19,20 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..config import ControlSettings
-from .summary import RunSummary
+from ..control.laws import LAWS
+from ..record.summary import RunSummary
 
-__all__ = ["GoalCheck", "millimetres"]
+__all__ = ["GoalCheck", "controller_label", "millimetres"]
+
+
+def controller_label(summary: RunSummary) -> str:
+    """How reports name the controller of a run: a law with variants by the summary's
+    field that tells them apart (the lecture law by its formulation), any other by
+    its law (:attr:`posectl.control.laws.Law.variant`)."""
+    law = LAWS.get(summary.law)
+    if law is not None and law.variant:
+        return f"{law.variant} {summary.to_dict().get(law.variant, '?')}"
+    return f"law {summary.law}"
 
 
 def millimetres(metres: float) -> str:
@@ -42,20 +55,23 @@ class GoalCheck:
     hysteresis_m : float
         Band past e_tol that a latched square holds once inside, metres.
     law : str
-        The controller (``[control] law``): ``lecture`` is judged by the square, every
-        other law by the circle of radius e_tol.
+        The controller (``[control] law``): judged by its law's goal region, the
+        square (the lecture's) or the circle of radius e_tol (a law not known here:
+        the circle).
     """
 
     e_tol_m: float
     yaw_tol_deg: float
     tolerance: str
     hysteresis_m: float
-    law: str = "lecture"
+    law: str = ControlSettings.law
 
     @property
     def circle(self) -> bool:
-        """True where the run was judged by the distance (a law other than the lecture's)."""
-        return self.law != "lecture"
+        """True where the run was judged by the distance (a law whose goal region is
+        the circle)."""
+        law = LAWS.get(self.law)
+        return law is None or law.goal_region == "circle"
 
     @classmethod
     def of(cls, summary: RunSummary | Mapping[str, Any]) -> GoalCheck:
@@ -78,7 +94,7 @@ class GoalCheck:
             yaw_tol_deg=number("yaw_tol"),
             tolerance=tolerance if tolerance in ("square", "latched") else defaults.tolerance,
             hysteresis_m=number("hysteresis"),
-            law=str(control.get("law", "lecture")),
+            law=str(control.get("law", defaults.law)),
         )
 
     @property
