@@ -310,3 +310,83 @@ def test_reports_judge_the_other_laws_by_the_circle() -> None:
     assert lecture.position_bound_m == pytest.approx(math.sqrt(2.0) * 0.03)
     assert polar.position_bound_m == pytest.approx(0.02)
     assert "distance ≤ 20 mm" in polar.rule() and "the circle" in polar.position_text(0.01, True)
+
+
+# -- one builder for N robots, every law from the registry ---------------------------------
+
+
+VARIED = {
+    "lecture": [
+        {"k1": k1, "e_tol": e_tol} for k1, e_tol in ((0.3, 0.01), (0.5, 0.02), (0.9, 0.05))
+    ],
+    "polar": [{"yaw_tol": yaw, "polar": {"k_rho": k}} for yaw, k in ((1, 1.0), (2, 2.0), (3, 3.0))],
+    "rtr": [{"rtr": {"k_heading": k}} for k in (1.0, 2.0, 4.0)],
+}
+"""Three robots' [control] values per law (a law's gains in its own table)."""
+
+
+@pytest.mark.parametrize("name", list(VARIED))
+def test_one_controller_of_n_configurations_steps_as_their_single_controllers(name: str) -> None:
+    from posectl.jobs import make_controller
+
+    configs = [
+        load_config(overrides={"run": {"backend": "kinematic"}, "control": {"law": name, **v}})
+        for v in VARIED[name]
+    ]
+    rng = np.random.default_rng(5)
+    poses = np.column_stack([rng.uniform(-1, 1, (3, 2)), rng.uniform(-3, 3, 3)])
+    goals = np.zeros((3, 3))
+    together = make_controller(configs, P3DX)
+    together.reset(goals)
+    singles = [make_controller(config, P3DX) for config in configs]
+    for single, goal in zip(singles, goals, strict=True):
+        single.reset(goal[None, :])
+    for _ in range(3):
+        command = together.step(poses, goals)
+        for i, single in enumerate(singles):
+            alone = single.step(poses[i : i + 1], goals[i : i + 1])
+            assert np.array_equal(alone.wheels[0], command.wheels[i])
+            assert alone.mode[0] == command.mode[i]
+        poses = poses + 0.01
+
+
+def test_a_controller_of_ones_own_inherits_the_contracts_defaults() -> None:
+    from posectl.backends.kinematic import KinematicBackend
+    from posectl.control.common import command
+    from posectl.control.contract import Command, Controller, ControllerBase
+    from posectl.loop import drive_batch
+
+    class Stop(ControllerBase):
+        """Reached at once, wherever it is."""
+
+        name = "stop-at-once"
+        modes = ("reached", "stop")
+        columns = ()
+
+        def reset(self, goals: np.ndarray) -> None:
+            pass
+
+        def step(self, poses: np.ndarray, goals: np.ndarray) -> Command:
+            n = len(poses)
+            return command(np.zeros(n), np.zeros(n), P3DX, 0, np.ones(n, bool), 1.0, {})
+
+    assert isinstance(Stop(), Controller)
+    batch = drive_batch(KinematicBackend(P3DX), Stop(), np.zeros((2, 3)),
+                        starts=np.ones((2, 3)), time_limit=1.0, record=True)  # fmt: skip
+    assert list(batch.reason) == ["reached", "reached"]
+
+
+def test_the_record_imports_nothing_above_it() -> None:
+    import ast
+    from pathlib import Path
+
+    import posectl.record
+
+    for path in Path(posectl.record.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 2:
+                assert node.module in ("errors", "geometry", "robot", "version"), (
+                    path,
+                    node.module,
+                )
+            assert not (isinstance(node, ast.ImportFrom) and node.level == 2 and not node.module)
