@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
+from posectl.control.contract import KernelForm
 from posectl.geometry import wrap_angles as wrap_kernel
 from posectl.kernels import jitable, select
-from posectl.sweep.form import KernelForm
 
 MODES = ("translate", "rotate", "reached", "stop")
 

@@ -2,7 +2,7 @@
 
 The second executor of the one composition that :func:`posectl.loop.drive_batch` runs
 on arrays (any backend): each control step is the controller's kernel (its
-:class:`~posectl.sweep.form.KernelForm`), the end decision
+:class:`~posectl.control.contract.KernelForm`), the end decision
 (:func:`~posectl.control.checks.run_end`, after
 :func:`~posectl.control.checks.progress_start`), the metric row
 (:func:`~posectl.record.metric_row.metrics_row`) and the plant's step
@@ -34,7 +34,7 @@ from .control.checks import END_CODES
 from .record.metric_row import METRIC_NAMES, mode_codes
 
 if TYPE_CHECKING:
-    from .sweep.form import KernelForm
+    from .control.contract import KernelForm
 
 __all__ = ["OUTPUTS", "REASONS", "SETTINGS", "numba_ready", "run_robots"]
 
@@ -104,13 +104,13 @@ def run_robots(
         if name in constants:
             params[:, k] = constants[name]
     free, folded = _split(form, constants)
-    key = (form.kernel, form.state, free, folded, form.modes, form.resting, form.stopped)
+    key = (form.kernel, form.state, free, folded, form.modes, form.paused_modes, form.stopped)
     if key not in _EXECUTORS:
         from ._executor import executor
 
         _EXECUTORS[key] = executor(
             form.kernel, tuple(float(v) for v in form.state), free, folded,
-            mode_codes(form.modes), tuple(m in form.resting for m in form.modes),
+            mode_codes(form.modes), tuple(m in form.paused_modes for m in form.modes),
             form.modes.index(form.stopped),
         )  # fmt: skip
     out = np.zeros((n, len(OUTPUTS)))

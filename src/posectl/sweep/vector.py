@@ -22,7 +22,7 @@ from ..cases import Case, case_poses
 from ..compiled import OUTPUTS, REASONS, numba_ready, run_robots
 from ..config import Config
 from ..control.checks import DIVERGE_MARGIN_M, ProgressChecker
-from .form import KernelForm
+from ..control.contract import KernelForm
 from .plan import Chunk
 
 if TYPE_CHECKING:
@@ -47,24 +47,15 @@ LOOP_ARRAYS = (
 """Settings the engine's loop takes per robot (beside the controller's)."""
 
 
-def lecture_law(config: Config) -> bool:
-    """True when ``config`` drives the lecture controller (whose gains the MuJoCo batch
-    engine gives per robot)."""
-    return str(getattr(config.control, "law", "lecture")) == "lecture"
-
-
 def vector_ready(config: Config) -> bool:
     """True when the engine can run ``config``: numba installed (the ``fast`` extra),
-    a law with a form (:data:`~posectl.sweep.law_forms.LAW_FORMS`: lecture, polar,
-    graceful, rtr, fastest) on the kinematic backend without localization noise (the
-    executor simulates the kinematic plant, its wheel acceleration limit included;
-    other runs go one by one through ``posectl run``)."""
-    from .law_forms import LAW_FORMS, law_name
-
+    any law (each has its kernel's form, :attr:`posectl.control.laws.Law.form`) on the
+    kinematic backend without localization noise (the executor simulates the kinematic
+    plant, its wheel acceleration limit included; other runs go one by one through
+    ``posectl run``)."""
     k = config.kinematic
     return (
         numba_ready()
-        and law_name(config) in LAW_FORMS
         and config.run.backend == "kinematic"
         and k.noise_xy == 0.0
         and k.noise_yaw == 0.0
@@ -122,19 +113,18 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     formulas; tests/test_sweep_engine.py checks every column against single runs.
     """
     from ..geometry import end_errors
+    from ..jobs import kernel_params
     from .columns import METRIC_COLUMNS, empty_columns, run_single
     from .groups import CONTROLLER_ARRAYS, batches
-    from .law_forms import LAW_ARRAYS, LAW_FORMS, law_name
 
     columns = empty_columns(chunk.runs)
-    for batch in batches(chunk, (*CONTROLLER_ARRAYS, *LAW_ARRAYS, *LOOP_ARRAYS)):
+    for batch in batches(chunk, (*CONTROLLER_ARRAYS, *LOOP_ARRAYS)):
         config = batch.config
         if not vector_ready(config):
             for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
                 run_single(columns, int(offset), batch.cases[i], batch.configs[i])
             continue
-        law = LAW_FORMS[law_name(config)]
-        params, constants = law.columns(batch)
+        law, params, constants = kernel_params(batch.configs)
         n = len(batch.cases)
         settings = loop_settings(batch)
         starts, goals = case_poses(batch.cases)
@@ -185,9 +175,9 @@ def run_batch_compiled(
     (:func:`vector_ready`)."""
     from ..backends.kinematic import from_config
     from ..geometry import distance_m, end_errors
+    from ..jobs import kernel_params
     from ..loop import BatchResult
     from .groups import Batch
-    from .law_forms import LAW_FORMS, law_name
 
     if not vector_ready(config) or config.run.realtime:
         return None
@@ -195,8 +185,7 @@ def run_batch_compiled(
     n = len(starts)
     # every robot has the configuration's columns: worked out once, repeated
     one = Batch(np.arange(1), [config], [Case("", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))])
-    law = LAW_FORMS[law_name(config)]
-    params, constants = law.columns(one)
+    law, params, constants = kernel_params([config])
     settings = np.repeat(loop_settings(one), n, axis=0)
     out = columns_of(OUTPUTS, run_robots(law.form, starts, goals, np.repeat(params, n, axis=0),
                                          settings, constants))  # fmt: skip
