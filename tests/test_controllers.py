@@ -385,7 +385,9 @@ def test_the_record_imports_nothing_above_it() -> None:
     for path in Path(posectl.record.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.level == 2:
-                assert node.module in ("errors", "geometry", "robot", "version"), (
+                # the floors below the record (kernels: the elementwise rules that the
+                # metric row, record/metric_row.py, is written in)
+                assert node.module in ("errors", "geometry", "kernels", "robot", "version"), (
                     path,
                     node.module,
                 )

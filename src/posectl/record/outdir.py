@@ -22,6 +22,7 @@ import contextlib
 import errno
 import fcntl
 import json
+import logging
 import os
 from collections.abc import Callable, Iterator
 from datetime import UTC, datetime
@@ -555,9 +556,7 @@ def _check_contents(folder: Path, manifest: dict[str, Any], overwrite: bool, fla
 def _remove_stale_temps(folder: Path) -> None:
     """Remove the temporary files a killed command left in ``folder`` (while this one
     holds the folder's lock no other command writes there, so every one is stale), and
-    say so in one note."""
-    from .. import console
-
+    say so in one note (the ``posectl`` logger's: a command prints it on stderr)."""
     stale: list[str] = []
     for root, _dirs, files in os.walk(folder):
         for name in files:
@@ -567,11 +566,11 @@ def _remove_stale_temps(folder: Path) -> None:
                     path.unlink()
                     stale.append(path.relative_to(folder).as_posix())
     if stale:
-        console.note(
-            f"{str(folder)!r}: removed {len(stale)} temporary file"
-            f"{'s' if len(stale) > 1 else ''} left by a command that was killed "
-            f"({_names(sorted(stale))})"
-        )
+        logging.getLogger(__name__).warning(
+            "posectl: note: %r: removed %d temporary file%s left by a command that was "
+            "killed (%s)", str(folder), len(stale), "s" if len(stale) > 1 else "",
+            _names(sorted(stale)),
+        )  # fmt: skip
 
 
 def _remove_listed(folder: Path, manifest: dict[str, Any], flag: str) -> None:
