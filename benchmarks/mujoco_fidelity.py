@@ -26,6 +26,8 @@ import argparse
 import math
 from collections.abc import Callable
 
+import numpy as np
+
 from posectl.backends.mujoco import MujocoBackend, model_xml
 from posectl.cases import REFERENCE_CASES, Case
 from posectl.config import Config, load_config
@@ -111,13 +113,13 @@ class Bench:
         """Largest axle-centre displacement (m) in one open-loop revolution at
         +-``wheel_speed`` rad/s, from rest."""
         backend = MujocoBackend(xml=self.xml)
-        start = backend.reset_pose(Pose(0.0, 0.0, 0.0))
-        backend.command_wheels(wheel_speed, -wheel_speed)
+        start = Pose.from_row(backend.reset(Pose(0.0, 0.0, 0.0).as_row())[0])
+        backend.command(np.array([[wheel_speed, -wheel_speed]]))
         yaw_rate = backend.robot.forward(wheel_speed, -wheel_speed)[1]
         worst = 0.0
         for _ in range(round(2.0 * math.pi / yaw_rate / backend.dt) + 10):
             backend.step()
-            worst = max(worst, backend.ground_truth_pose().distance_to(start))
+            worst = max(worst, Pose.from_row(backend.ground_truth()[0]).distance_to(start))
         return worst
 
 

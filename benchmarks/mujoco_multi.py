@@ -1,6 +1,6 @@
 """N P3DX robots in ONE MuJoCo model: what it costs and whether it gives the single runs' results.
 
-The research behind ``MujocoBatchBackend`` (``backends/mujoco/batch.py``), which packs
+The research behind ``MujocoBackend`` (``backends/mujoco/backend.py``), which packs
 its robots 16 to a model (``backends/mujoco/packed.py``): instead of one ``MjData`` per
 robot, one ``MjModel`` with N copies of the robot's bodies (``mujoco.MjSpec``: each copy
 of the shipped P3DX's ``chassis`` subtree, its free joint and its two motors attached
@@ -27,12 +27,12 @@ It prints, in one run:
    replayed open loop into (a) the single robot's model (a check: it must give the
    trace's poses bit for bit) and (b) one robot each of a combined model (the 14 cases,
    each case 9 times for N = 126), every robot reset exactly as the single run's
-   (``MujocoBackend.reset_pose``: placed, settled, put back at its start; its positions,
+   (``settle``: placed, settled, put back at its start; its positions,
    velocities, warm start and controls copied into its rows of the combined MjData), or
    settled in the combined model itself. For each variant: how many robots end bit for
    bit on the trace's final pose, the largest final-pose and all-run pose differences
    (x, y metres; yaw radians).
-3. **Closed loop**: ``MujocoBatchBackend`` at 1, 4, 8, 16, 32 and all robots to a model
+3. **Closed loop**: ``MujocoBackend`` at 1, 4, 8, 16, 32 and all robots to a model
    behind posectl's loop (``drive_batch``), ``random:128:1`` and the reference cases:
    control steps per CPU second against the single loop, final poses against
    ``posectl run``'s.
@@ -62,8 +62,9 @@ from numpy.typing import NDArray
 
 from posectl import load_config
 from posectl.backends.mujoco.backend import (
-    MujocoBackend,
+    load_model,
     model_xml,
+    settle,
     shift_free_joint,
     yaw_sine_cosine,
 )
@@ -91,7 +92,7 @@ def configure(model: mujoco.MjModel, jacobian: str, islands: bool) -> mujoco.MjM
 
 def single_model(jacobian: str = "auto", islands: bool = True) -> mujoco.MjModel:
     """The shipped P3DX model, as ``posectl run`` compiles it (physics step 5 ms)."""
-    return configure(MujocoBackend().model, jacobian, islands)
+    return configure(load_model(0.005), jacobian, islands)
 
 
 def multi_model(n: int, jacobian: str = "auto", islands: bool = True,
@@ -172,18 +173,19 @@ def posectl_run(case: Case, folder: Path) -> Reference:
     return Reference(case, wheels[:-1], poses)
 
 
-def reset_single(case: Case) -> MujocoBackend:
-    """A single-run backend reset to the case's start, as ``posectl run`` resets it."""
-    backend = MujocoBackend()
-    backend.reset_pose(case.start_pose)
-    return backend
+def reset_single(case: Case) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The single model and a state settled at the case's start, as ``posectl run``
+    settles it."""
+    model = load_model(0.005)
+    data = mujoco.MjData(model)
+    settle(model, data, case.start_pose)
+    return model, data
 
 
 def replay_single(ref: Reference, jacobian: str, islands: bool) -> FloatArray:
     """The single robot's model driven open loop by the trace's wheel targets: poses per step."""
-    backend = reset_single(ref.case)
-    configure(backend.model, jacobian, islands)
-    model, data = backend.model, backend.data
+    model, data = reset_single(ref.case)
+    configure(model, jacobian, islands)
     poses = [poses_of(data.qpos, 1)[0]]
     for phi in ref.wheels:
         data.ctrl[:] = phi
@@ -196,7 +198,7 @@ def load_rows(model: mujoco.MjModel, data: mujoco.MjData, refs: list[Reference])
     """Each robot k of a combined model reset as ``refs[k]``'s single run: the single
     backend's settled state copied into its block of the combined MjData."""
     for k, ref in enumerate(refs):
-        single = reset_single(ref.case).data
+        _, single = reset_single(ref.case)
         data.qpos[k * NQ : (k + 1) * NQ] = single.qpos
         data.qvel[k * NV : (k + 1) * NV] = single.qvel
         data.qacc_warmstart[k * NV : (k + 1) * NV] = single.qacc_warmstart
@@ -250,13 +252,13 @@ class Variant:
                 f"{f'{self.threads} threads' if self.threads > 1 else '1 thread '}")  # fmt: skip
 
 
-def replay_multi(refs: list[Reference], variant: Variant, settle: bool) -> list[FloatArray]:
+def replay_multi(refs: list[Reference], variant: Variant, together: bool) -> list[FloatArray]:
     """All references at once in one combined model, each robot its own trace's targets
     (zero once its run has ended); each robot's poses per step of its run."""
     n = len(refs)
     model = variant.model(n)
     data = variant.data(model)
-    (settle_rows if settle else load_rows)(model, data, refs)
+    (settle_rows if together else load_rows)(model, data, refs)
     steps = max(len(ref.wheels) for ref in refs)
     targets = np.zeros((steps, n, NU))
     for k, ref in enumerate(refs):
@@ -300,9 +302,9 @@ def equality(refs: list[Reference], copies: int) -> None:
     for n_copies in (1, copies):
         many = refs * n_copies
         for variant in (*EQUALITY_VARIANTS, Variant(threads=len(os.sched_getaffinity(0)))):
-            for settle in (False, True) if variant == Variant() else (False,):
-                got = replay_multi(many, variant, settle)
-                how = "settled together" if settle else "reset as single"
+            for together in (False, True) if variant == Variant() else (False,):
+                got = replay_multi(many, variant, together)
+                how = "settled together" if together else "reset as single"
                 label = f"N={len(many):3d} one model, {variant} {how}"
                 print(f"  {label:66s} vs trace: {differences(got, trace * n_copies)}")
                 # the sparse single model (N >= 6 robots make auto sparse), same islands
@@ -389,19 +391,18 @@ def cost(refs: list[Reference], sizes: tuple[int, ...], steps: int, repeats: int
 
 
 def closed_loop(loop_us: float, n: int, repeats: int) -> None:
-    """posectl's batch backend (``MujocoBatchBackend``, the packed models of
+    """posectl's MuJoCo backend (``MujocoBackend``, the packed models of
     ``backends/mujoco/packed.py``) behind the one loop (``drive_batch``) for n robots of
     ``random:n:1`` (the sweep's suite) and for the reference cases, at several robots to
     a model (1: one MjData per robot): control steps per CPU second against the single
     loop, final poses against ``posectl run``'s of the same cases."""
-    from posectl.backends.mujoco import from_config
-    from posectl.backends.mujoco.batch import MujocoBatchBackend, clear_settled
+    from posectl.backends.mujoco import MujocoBackend, clear_settled, from_config
     from posectl.bench.execute import case_config
     from posectl.jobs import run, run_batch
 
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
 
-    def drive(backend: MujocoBatchBackend, configs: list[Config]) -> tuple[int, FloatArray]:
+    def drive(backend: MujocoBackend, configs: list[Config]) -> tuple[int, FloatArray]:
         starts = np.vstack([c.start.as_row() for c in configs])
         goals = np.vstack([c.goal.as_row() for c in configs])
         try:
@@ -422,7 +423,7 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
             best, final = 0.0, singles
             for _ in range(repeats):  # models compiled in the first
                 clear_settled()  # every start settled anew, as a single run settles it
-                backend = MujocoBatchBackend(len(configs), from_config(base), group=group)
+                backend = from_config(base, group=group)
                 cpu = time.process_time()
                 steps, final = drive(backend, configs)
                 best = max(best, steps / (time.process_time() - cpu))

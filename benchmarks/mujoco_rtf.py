@@ -34,6 +34,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from posectl.config import Config, load_config
 from posectl.geometry import Pose
 
@@ -89,12 +91,12 @@ def plant_only(sim_time: float) -> Callable[[], float]:
     steps = round(sim_time / backend.dt)
 
     def job() -> float:
-        backend.reset_pose(Pose(0.0, 0.0, 0.0))
-        backend.command_wheels(8.0, 6.0)
+        backend.reset(Pose(0.0, 0.0, 0.0).as_row())
+        backend.command(np.array([[8.0, 6.0]]))
         for _ in range(steps):
             backend.step()
-            backend.localize_pose()
-            backend.extra_values()
+            backend.localize()
+            backend.extras()
         return backend.time
 
     return job

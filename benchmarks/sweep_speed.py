@@ -168,8 +168,7 @@ def _worker_batch(robots: int, seed: int) -> tuple[int, float]:
     """What one of a sweep's worker processes does with a MuJoCo chunk: a batch of
     ``robots`` (``random:ROBOTS:SEED``) on one thread, every start settled anew; its
     control steps and the CPU seconds it took."""
-    from posectl.backends.mujoco import batch_from_config
-    from posectl.backends.mujoco.batch import clear_settled
+    from posectl.backends.mujoco import clear_settled, from_config
     from posectl.bench.execute import case_config
     from posectl.jobs import run_batch
 
@@ -179,7 +178,7 @@ def _worker_batch(robots: int, seed: int) -> tuple[int, float]:
     goals = np.vstack([config.goal.as_row() for config in configs])
     clear_settled()
     cpu = time.process_time()
-    backend = batch_from_config(base, robots, threads=1)
+    backend = from_config(base, threads=1)
     try:
         result = run_batch(base, starts, goals, traces=True, backend=backend)
     finally:
@@ -193,14 +192,13 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
     the physics alone (the ten ``mj_step`` of a control step of the single model: the
     most a batch of one model per robot can reach per core), and batches of each size
     through the same loop on every core, the sweep's batch size among them: robots
-    packed 32 to a MuJoCo model (``MujocoBatchBackend``'s default); for the sweep's size
+    packed 32 to a MuJoCo model (``MujocoBackend``'s default); for the sweep's size
     also on one thread (as each of a sweep's worker processes runs its batches) and
     with one robot to a model. Best of ``repeats``, taken in turn; MuJoCo's models are
     compiled in the first."""
     import mujoco
 
-    from posectl.backends.mujoco import from_config
-    from posectl.backends.mujoco.batch import GROUP_ROBOTS, MujocoBatchBackend, clear_settled
+    from posectl.backends.mujoco import GROUP_ROBOTS, clear_settled, from_config, settle
     from posectl.bench.execute import case_config
     from posectl.geometry import Pose
     from posectl.jobs import run, run_batch
@@ -213,12 +211,13 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
         return sum(run(case_config(base, case)).steps for case in single_cases)
 
     plant = from_config(base)
+    state = mujoco.MjData(plant.model)
 
     def physics() -> int:  # one robot, driving: the ten mj_step of each control step
-        plant.reset_pose(Pose(0.0, 0.0, 0.0))
-        plant.command_wheels(8.0, 6.0)
+        settle(plant.model, state, Pose(0.0, 0.0, 0.0))
+        state.ctrl[:] = (8.0, 6.0)
         for _ in range(2000):
-            mujoco.mj_step(plant.model, plant.data, nstep=plant.substeps)
+            mujoco.mj_step(plant.model, state, nstep=plant.substeps)
         return 2000
 
     def batch(n: int, group: int = GROUP_ROBOTS, cores: int | None = None) -> Callable[[], int]:
@@ -228,10 +227,10 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
 
         def job() -> int:
             clear_settled()  # every start settled anew, as a single run settles it
-            backend = MujocoBatchBackend(n, from_config(base), threads=cores, group=group)
-            threads[n, group, cores] = backend.threads
+            backend = from_config(base, threads=cores, group=group)
             try:
                 result = run_batch(base, starts, goals, traces=True, backend=backend)
+                threads[n, group, cores] = backend.info()["threads"]
             finally:
                 backend.close()
             return int(result.steps.sum())

@@ -37,6 +37,11 @@ def test_the_mujoco_backend_keeps_the_contract(localization: str) -> None:
     config = load_config(overrides={"run": {"backend": "mujoco"},
                                     "mujoco": {"localization": localization}})  # fmt: skip
     check_backend(make_backend(config))
+    # N robots at once, in groups of 1 to 4 on two threads (9 = 4 + 4 + 1).
+    from posectl.backends.mujoco import from_config
+
+    starts = np.column_stack([np.arange(9.0), np.linspace(-1.0, 1.0, 9), np.linspace(-3, 3, 9)])
+    check_backend(from_config(config, threads=2, group=4), starts=starts)
 
 
 @pytest.mark.parametrize("place_robot", [False, True])

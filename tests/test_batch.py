@@ -98,9 +98,9 @@ def test_a_mujoco_batch_runs_its_robots_together_as_single_runs_go() -> None:
         single = run(alone)
         assert batch.reason[i] == single.reason and batch.steps[i] == single.steps
         assert np.abs(batch.final[i] - single.final.as_row()[0]).max() < 1e-9
-    single_plant = from_config(config)  # a single-run backend given for a batch
-    with pytest.raises(ConfigError) as refused:
-        run_batch(config, starts, goals, backend=single_plant)
-    single_plant.close()
-    message = str(refused.value)
-    assert "mujoco backend simulates 1 robot" in message and "\n" not in message
+    plant = from_config(config)  # the backend of a single run drives the batch too
+    try:
+        given = run_batch(config, starts, goals, backend=plant)
+    finally:
+        plant.close()
+    assert np.array_equal(given.steps, batch.steps) and np.array_equal(given.final, batch.final)

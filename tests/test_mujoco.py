@@ -117,16 +117,27 @@ def test_identical_configs_give_identical_runs() -> None:
     assert first.final == second.final
 
 
+def extra_values(backend: MujocoBackend) -> dict[str, float]:
+    """The one robot's extra trace columns, as floats."""
+    return {name: float(values[0]) for name, values in backend.extras().items()}
+
+
+def reset_one(backend: MujocoBackend, start: Pose | None) -> Pose:
+    """Reset ``backend`` to one robot at ``start`` (None: where it stands); its pose."""
+    return Pose.from_row(backend.reset(None if start is None else start.as_row())[0])
+
+
 def test_one_backend_reset_twice_repeats_itself() -> None:
     backend = from_config(Config())
     traces = []
     for _ in range(2):
-        backend.reset_pose(Pose(1.0, -2.0, 0.3))
-        backend.command_wheels(6.0, 2.0)
+        reset_one(backend, Pose(1.0, -2.0, 0.3))
+        backend.command(np.array([[6.0, 2.0]]))
         rows = []
         for _ in range(40):
             backend.step()
-            rows.append((backend.ground_truth_pose(), tuple(backend.extra_values().values())))
+            truth = Pose.from_row(backend.ground_truth()[0])
+            rows.append((truth, tuple(extra_values(backend).values())))
         traces.append(rows)
     assert traces[0] == traces[1]
 
@@ -156,17 +167,17 @@ def test_odometry_localization_reaches_and_drifts() -> None:
 
 def test_measured_wheel_speeds_follow_the_commands() -> None:
     backend = from_config(Config())
-    backend.reset_pose(Pose(0.0, 0.0, 0.0))
-    backend.command_wheels(8.0, 4.0)
+    reset_one(backend, Pose(0.0, 0.0, 0.0))
+    backend.command(np.array([[8.0, 4.0]]))
     backend.step()
-    early = backend.extra_values()
+    early = extra_values(backend)
     # The motors are torque-limited (1.2 N m): after one 50 ms period they are still
     # speeding up.
     assert 0.0 < early["phi_r_meas"] < 8.0
     assert early["tau_r"] == pytest.approx(1.2)
     for _ in range(40):
         backend.step()
-    steady = backend.extra_values()
+    steady = extra_values(backend)
     assert steady["phi_r_meas"] == pytest.approx(8.0, rel=0.01)
     assert steady["phi_l_meas"] == pytest.approx(4.0, rel=0.01)
     v, omega = backend.robot.forward(8.0, 4.0)
@@ -181,13 +192,13 @@ def test_model_facts_and_info() -> None:
     assert facts.half_track == pytest.approx(L)
     assert backend.robot.wheel_radius == facts.wheel_radius
     assert backend.robot.half_track == facts.half_track
-    start = backend.reset_pose(Pose(3.0, 4.0, 1.0))
+    start = reset_one(backend, Pose(3.0, 4.0, 1.0))
     # The chassis frame is the axle midpoint: localization starts exactly at the start,
     # at wheel height.
     assert start.x == pytest.approx(3.0, abs=1e-12)
     assert start.y == pytest.approx(4.0, abs=1e-12)
     assert start.yaw == pytest.approx(1.0, abs=1e-12)
-    assert backend.extra_values()["z"] == pytest.approx(R, abs=0.001)
+    assert extra_values(backend)["z"] == pytest.approx(R, abs=0.001)
     info = backend.info()
     assert info["dt_s"] == 0.05 and info["physics_dt_s"] == 0.005 and info["substeps"] == 10
     assert info["model"]["mass_kg"] == pytest.approx(9.0)
@@ -199,11 +210,11 @@ def test_periods_are_configurable() -> None:
     config = load_config(overrides={"mujoco": {"dt": 0.1, "physics_dt": 0.0025}})
     backend = from_config(config)
     assert backend.substeps == 40
-    backend.reset_pose(Pose(0.0, 0.0, 0.0))
+    reset_one(backend, Pose(0.0, 0.0, 0.0))
     for _ in range(3):
         backend.step()
     assert backend.time == pytest.approx(0.3)
-    assert backend.data.time == pytest.approx(0.3)
+    assert backend.groups[0].data.time == pytest.approx(0.3)
     result = run(case_config(CASES["lateral"], mujoco={"dt": 0.1, "physics_dt": 0.0025}))
     assert result.reached and result.steps < 200
 
@@ -229,19 +240,19 @@ def test_settings_the_model_cannot_honour_are_refused(
 def test_motor_speed_limit_follows_the_robot_settings() -> None:
     backend = from_config(load_config(overrides={"robot": {"max_wheel_speed": 5.0}}))
     assert backend.robot.max_wheel_speed == 5.0
-    backend.reset_pose(Pose(0.0, 0.0, 0.0))
-    backend.command_wheels(10.0, 10.0)
+    reset_one(backend, Pose(0.0, 0.0, 0.0))
+    backend.command(np.array([[10.0, 10.0]]))
     for _ in range(40):
         backend.step()
-    assert backend.extra_values()["phi_r_meas"] == pytest.approx(5.0, rel=0.01)
+    assert extra_values(backend)["phi_r_meas"] == pytest.approx(5.0, rel=0.01)
 
 
 def test_stop_and_close_are_safe() -> None:
     backend = from_config(Config())
-    backend.reset_pose(None)
-    backend.command_wheels(5.0, 5.0)
+    reset_one(backend, None)
+    backend.command(np.array([[5.0, 5.0]]))
     backend.stop()
-    assert list(backend.data.ctrl) == [0.0, 0.0]
+    assert list(backend.groups[0].data.ctrl) == [0.0, 0.0]
     backend.close()
     backend.close()
     backend.stop()

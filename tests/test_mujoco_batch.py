@@ -1,6 +1,7 @@
 """MuJoCo in batches: robots packed into MuJoCo models and stepped together, closed by
-the one loop, end as they end alone: on the reference cases the same reasons and steps,
-the same final poses (1e-6 m asked; about 1e-14 m measured), the same traces."""
+the one loop, end as they end alone (a batch of one): on the reference cases the same
+reasons and steps, the same final poses (1e-6 m asked; about 1e-14 m measured), the same
+traces."""
 
 from __future__ import annotations
 
@@ -12,9 +13,7 @@ import numpy as np
 import pytest
 
 from posectl import load_config
-from posectl.backends.mujoco import from_config
-from posectl.backends.mujoco.backend import MujocoBackend
-from posectl.backends.mujoco.batch import MujocoBatchBackend
+from posectl.backends.mujoco import MujocoBackend, from_config, settle
 from posectl.bench import resolve_suite
 from posectl.bench.execute import case_config
 from posectl.errors import BackendError
@@ -47,7 +46,7 @@ def test_a_batch_ends_every_case_as_a_single_run_does(
     # The poses a single run drives between (the configuration's, headings wrapped).
     starts = np.vstack([config.start.as_row() for config in configs])
     goals = np.vstack([config.goal.as_row() for config in configs])
-    backend = MujocoBatchBackend(len(configs), from_config(base), threads=threads, group=group)
+    backend = from_config(base, threads=threads, group=group)
     try:
         batch = drive_batch(backend, make_controller(base, backend.robot), goals, starts=starts,
                             time_limit=base.run.time_limit, progress=make_progress(base),
@@ -95,7 +94,7 @@ def _mirrored(batch: np.ndarray, single: np.ndarray, config: Any) -> bool:
 @pytest.mark.parametrize("group", [16, 2, 1])
 def test_retired_robots_stand_still_while_the_others_go_on(group: int) -> None:
     base = load_config(overrides={"run": {"backend": "mujoco"}})
-    backend = MujocoBatchBackend(3, from_config(base), threads=2, group=group)
+    backend = from_config(base, threads=2, group=group)
     try:
         backend.reset(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]))
         backend.command(np.full((3, 2), 5.0))
@@ -159,7 +158,7 @@ def test_the_threads_do_not_change_a_batchs_results() -> None:
     goals = np.vstack([config.goal.as_row() for config in configs])
     results = []
     for threads in (1, 2):
-        backend = MujocoBatchBackend(len(configs), from_config(base), threads=threads, group=5)
+        backend = from_config(base, threads=threads, group=5)
         assert backend.threads == threads
         try:
             results.append(drive_batch(backend, make_controller(base, backend.robot), goals,
@@ -240,15 +239,16 @@ def _assert_packed_contacts_are_single(
     robot at rest on the floor in each: the same parameters on every contact."""
     import mujoco
 
-    single.reset_pose(None)
+    rest = mujoco.MjData(single.model)
+    settle(single.model, rest, Pose(0.0, 0.0, 0.0))
     one = single.model if alone_model is None else alone_model
     alone = mujoco.MjData(one)
-    alone.qpos[:] = single.data.qpos
+    alone.qpos[:] = rest.qpos
     mujoco.mj_forward(one, alone)
     data = mujoco.MjData(model)
     nq = one.nq
     for k in range(robots):
-        data.qpos[k * nq : (k + 1) * nq] = single.data.qpos
+        data.qpos[k * nq : (k + 1) * nq] = rest.qpos
     mujoco.mj_forward(model, data)
     geoms = sorted(alone.contact.geom2.tolist())  # the floor is geom 0 in both
     assert alone.ncon == 3 and data.ncon == 3 * robots
@@ -270,7 +270,7 @@ def test_a_batch_stops_stepping_in_every_thread_before_an_interrupt_leaves_step(
 ) -> None:
     import threading
 
-    from posectl.backends.mujoco import batch as batch_module
+    from posectl.backends.mujoco import backend as batch_module
 
     real, started, finished = batch_module._step_groups, threading.Event(), []
 
@@ -283,7 +283,7 @@ def test_a_batch_stops_stepping_in_every_thread_before_an_interrupt_leaves_step(
         finished.append(True)
 
     base = load_config(overrides={"run": {"backend": "mujoco"}})
-    backend = MujocoBatchBackend(64, from_config(base), threads=2, group=16)
+    backend = from_config(base, threads=2, group=16)
     try:
         backend.reset(np.column_stack([np.arange(64.0), np.zeros(64), np.zeros(64)]))
         monkeypatch.setattr(batch_module, "_step_groups", step_groups)
@@ -300,7 +300,7 @@ def test_a_group_gone_unstable_ends_the_batch_in_one_line_and_resets_where_robot
     monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to ./MUJOCO_LOG.TXT
     base = load_config(overrides={"run": {"backend": "mujoco"},
                                   "mujoco": {"localization": "odometry"}})  # fmt: skip
-    backend = MujocoBatchBackend(3, from_config(base), threads=1)
+    backend = from_config(base, threads=1)
     try:
         backend.reset(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [2.0, 0.0, -1.0]]))
         backend.command(np.array([[6.0, 5.0], [5.0, 6.0], [4.0, 4.0]]))
@@ -313,7 +313,7 @@ def test_a_group_gone_unstable_ends_the_batch_in_one_line_and_resets_where_robot
         assert np.array_equal(backend.localize(), backend.ground_truth())
         with pytest.raises(ValueError, match=r"shape \(2, 2\): expected \(3, 2\)"):
             backend.command(np.zeros((2, 2)))
-        backend._groups[0].data.qvel[10 + 6] = 1e30  # robot 1's right wheel: not finite soon
+        backend.groups[0].data.qvel[10 + 6] = 1e30  # robot 1's right wheel: not finite soon
         with pytest.raises(BackendError, match="unstable") as failed:
             for _ in range(5):
                 backend.step()
@@ -323,26 +323,42 @@ def test_a_group_gone_unstable_ends_the_batch_in_one_line_and_resets_where_robot
 
 
 def test_a_reset_is_the_single_runs_whether_its_start_was_settled_before_or_not() -> None:
-    from posectl.backends.mujoco.batch import clear_settled
+    import mujoco
+
+    from posectl.backends.mujoco import clear_settled
 
     base = load_config(overrides={"run": {"backend": "mujoco"}})
     starts = np.array([[0.3, -0.2, 2.1], [5.0, 4.0, -0.7], [0.3, -0.2, 2.1]])
     single = from_config(base)
+    data = mujoco.MjData(single.model)
     wanted = []
-    for row in starts:  # as posectl run resets
-        single.reset_pose(Pose.from_row(row))
-        wanted.append(np.concatenate([single.data.qpos, single.data.qvel,
-                                      single.data.qacc_warmstart]))  # fmt: skip
+    for row in starts:  # settled afresh in the single model
+        settle(single.model, data, Pose.from_row(row))
+        wanted.append(np.concatenate([data.qpos, data.qvel, data.qacc_warmstart]))
     single.close()
     clear_settled()
     for _ in range(2):  # settled anew, then kept
-        backend = MujocoBatchBackend(3, from_config(base), threads=1)
+        backend = from_config(base, threads=1)
         try:
             backend.reset(starts)
-            (group,) = backend._groups
+            (group,) = backend.groups
             qpos, qvel, _, warm, _ = group.blocks
             for k in range(3):
                 got = np.concatenate([qpos[k], qvel[k], warm[k]])
                 assert np.array_equal(got, wanted[k]), k
         finally:
             backend.close()
+
+
+def test_a_robots_measured_row_does_not_depend_on_how_many_are_measured() -> None:
+    from posectl.backends.mujoco.backend import _ARRAY_ROBOTS, _measured_rows
+
+    rng = np.random.default_rng(20)
+    k = 2 * _ARRAY_ROBOTS  # measured on arrays; one by one, on floats
+    chassis = rng.normal(size=(k, 7))
+    chassis[:, 3:] /= np.linalg.norm(chassis[:, 3:], axis=1)[:, None]
+    wheels, torques = rng.normal(size=(k, 2)), rng.normal(size=(k, 2))
+    together = _measured_rows(chassis, wheels, torques)
+    for i in range(k):
+        alone = _measured_rows(chassis[i : i + 1], wheels[i : i + 1], torques[i : i + 1])
+        assert np.array_equal(alone[0], together[i]), i

@@ -208,7 +208,7 @@ def run_batch(
     ``final`` (N, 3), ``position_error_m``, ``heading_error_rad``; with ``traces``
     each robot's trace (``BatchResult.run(i).trace``). Robot i's run is the run
     :func:`run` makes from ``starts[i]`` to ``goals[i]`` (the same code, N = 1; on
-    MuJoCo the robots are stepped together, :mod:`posectl.backends.mujoco.batch`, and
+    MuJoCo the robots are stepped together, :mod:`posectl.backends.mujoco.backend`, and
     agree with single runs to about 1e-14 m). CoppeliaSim drives one robot.
     """
     start_poses, goal_poses = as_poses(starts, "starts"), as_poses(goals, "goals")
@@ -217,7 +217,7 @@ def run_batch(
             f"starts and goals: {len(start_poses)} starts but {len(goal_poses)} goals"
         )
     owned = backend is None
-    plant = make_backend(config, len(start_poses)) if backend is None else backend
+    plant = make_backend(config) if backend is None else backend
     try:
         if plant.max_robots is not None and len(start_poses) > plant.max_robots:
             raise ConfigError(

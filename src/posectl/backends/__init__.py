@@ -1,9 +1,9 @@
 """The simulators behind one contract (:class:`Backend`), by name.
 
-Each backend module provides ``from_config(config) -> Backend``, and a backend that
-simulates several robots together in its own way also ``batch_from_config(config,
-robots) -> Backend`` (MuJoCo); modules are imported only when their backend is asked
-for, so that a missing optional engine does not cost the others anything.
+Each backend module provides ``from_config(config) -> Backend``, a backend for as many
+robots as it simulates (its ``max_robots``); modules are imported only when their
+backend is asked for, so that a missing optional engine does not cost the others
+anything.
 """
 
 from __future__ import annotations
@@ -33,18 +33,15 @@ BACKEND_MODULES = {
 }
 
 
-def make_backend(config: Config, robots: int = 1) -> Backend:
-    """The backend ``config.run.backend`` names, built from its settings, for ``robots``
-    robots (more than one: the module's batch backend where it has one)."""
+def make_backend(config: Config) -> Backend:
+    """The backend ``config.run.backend`` names, built from its settings (the number of
+    robots is its :meth:`Backend.reset`'s)."""
     name = config.run.backend
     if name not in BACKEND_MODULES:
         raise ConfigError(
             f"backend {name!r}: unknown; expected one of {', '.join(BACKEND_MODULES)}"
         )
     module = importlib.import_module(BACKEND_MODULES[name])
-    if robots > 1 and hasattr(module, "batch_from_config"):
-        batch: Backend = module.batch_from_config(config, robots)
-        return batch
     backend: Backend = module.from_config(config)
     return backend
 

@@ -2,7 +2,7 @@
 
 The runs of a chunk that share their settings but for the controller's per-robot
 values (:mod:`posectl.sweep.groups`) go as one batch through the one loop
-(:func:`posectl.loop.drive_batch`) on :class:`~posectl.backends.mujoco.batch.MujocoBatchBackend`,
+(:func:`posectl.loop.drive_batch`) on :class:`~posectl.backends.mujoco.MujocoBackend`,
 with one lecture controller whose gains are arrays; each run's metrics are then taken
 from its trace as the bench takes them (:func:`posectl.bench.metrics.measure`).
 """
@@ -17,7 +17,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from ..backends.mujoco import batch_from_config
+from ..backends.mujoco import from_config
 from ..bench.metrics import measure
 from ..control.lecture import LectureController
 from ..geometry import Pose
@@ -77,7 +77,7 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
         starts = np.vstack([Pose.from_deg(*case.start).as_row() for case in batch.cases])
         goals = np.vstack([Pose.from_deg(*case.goal).as_row() for case in batch.cases])
         began = time.perf_counter()
-        backend = batch_from_config(config, len(batch.cases), threads=_threads())
+        backend = from_config(config, threads=_threads())
         try:
             controller = (
                 batch_controller(batch, backend.robot) if lecture

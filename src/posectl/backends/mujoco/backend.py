@@ -1,16 +1,46 @@
-"""The MuJoCo backend: the P3DX model stepped by MuJoCo's physics.
+"""The MuJoCo backend: P3DX models stepped by MuJoCo's physics, for N robots.
 
-The model (``p3dx.xml``, shipped with the package) holds what never changes in a
-run; one ``MjData`` holds the state. A control step sets the two wheel servos'
-target speeds and advances the physics by ``dt / physics_dt`` steps of
-``physics_dt`` each, so that control runs once per simulation step, as in
-CoppeliaSim, paced by the stepping and never by the wall clock.
+The model (``p3dx.xml``, shipped with the package) holds what never changes in a run;
+the state is the robots' ``MjData``. A control step sets the wheel servos' target
+speeds and advances the physics by ``dt / physics_dt`` steps of ``physics_dt`` each,
+so that control runs once per simulation step, as in CoppeliaSim, paced by the
+stepping and never by the wall clock.
+
+One class, :class:`MujocoBackend`, simulates any number of robots; a single run is a
+batch of one.
+
+- **Reset**: each robot is settled in the single model by :func:`settle` (placed level,
+  stood still, put back at its start) and its integration state (positions,
+  velocities, activations, the solver's warm start, the controls) copied into its slot;
+  the settled states are kept per start pose, so that a sweep's grid points, which
+  share their cases, settle each start once.
+- **Groups**: the robots are stepped in groups of up to :data:`GROUP_ROBOTS`, each group
+  one MjData of a model holding that many copies of the robot
+  (:func:`~posectl.backends.mujoco.packed.packed_model`; a group of one is a packed
+  model of one robot): one ``mj_step`` advances the whole group, and MuJoCo's fixed cost
+  per call is shared (docs/mujoco.md).
+- **Step**: a control step writes the wheel targets into the slots and advances every
+  group by the control decimation, the groups shared out among ``threads`` threads
+  (MuJoCo releases the GIL).
+- **Retire**: when robots' runs end, the robots still running are packed afresh (their
+  states moved with them): full groups, then the rest in groups of 16, 8, 4, 2 and 1,
+  so that ended robots are not simulated and only six models are compiled (each once
+  per process; each size's MjData made once per backend).
+
+The robots of a group share the solver's iterations, so a robot agrees with its run
+alone to about 1e-14 m, not bit for bit (tests/test_mujoco_batch.py); a run alone
+agrees with the single model's physics (the backend before packing) as closely
+(docs/mujoco.md).
 """
 
 from __future__ import annotations
 
 import math
+import os
+import threading
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from importlib import resources
 from typing import Any
@@ -19,21 +49,27 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from ...errors import ConfigError
+from ...errors import BackendError, ConfigError
 from ...geometry import Pose
-from ...robot import DiffDriveRobot
-from ..base import SingleRobotBackend
-from ..kinematic import integrate_arc
+from ...robot import DiffDriveRobot, arc_step
+from ..base import Backend, as_poses
+from .packed import ROBOT_BODY, RobotBlock, packed_model
 
 __all__ = [
+    "EXTRAS",
+    "GROUP_ROBOTS",
     "LOCALIZATIONS",
     "MODEL_FILE",
+    "Group",
     "ModelFacts",
     "MujocoBackend",
+    "attitude",
     "check_robot",
+    "clear_settled",
     "control_substeps",
     "load_model",
     "model_xml",
+    "settle",
     "shift_free_joint",
 ]
 
@@ -44,9 +80,20 @@ LOCALIZATIONS = ("truth", "odometry")
 """``truth``: the chassis body's pose; ``odometry``: dead reckoning from the wheel
 joint angles, started at the true start pose."""
 
+GROUP_ROBOTS = 32
+"""Robots in one MuJoCo model at most (above 16 a robot's physics costs no less, but
+fewer groups cost less Python; docs/mujoco.md)."""
+
+EXTRAS = ("phi_r_meas", "phi_l_meas", "tau_r", "tau_l", "z", "roll", "pitch")
+"""The trace columns the backend measures: the wheels' joint speeds (rad/s), the
+motors' torques (N m), the chassis' height (m), roll and pitch (rad); with odometry the
+true pose follows (``x_true``, ``y_true``, ``yaw_true``)."""
+
 _SETTLE_TIME = 0.25
 """Seconds the robot stands still after a reset so that its contacts find their
 equilibrium (the tyres sink a fraction of a millimetre) before time 0."""
+
+FloatArray = NDArray[np.float64]
 
 
 def control_substeps(dt: float, physics_dt: float) -> int:
@@ -159,22 +206,165 @@ def shift_free_joint(qpos: NDArray[np.float64], dx: float, dy: float, dyaw: floa
     qpos[3:7] = turned
 
 
-def _attitude(quat: Sequence[float]) -> tuple[float, float, float]:
-    """Yaw, pitch and roll (rad, Z-Y-X Euler angles) of a unit quaternion (w, x, y, z).
+def attitude(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Yaw, pitch and roll (rad, Z-Y-X Euler angles) of the unit quaternion (w, x, y, z).
 
-    Yaw is the heading of the body's x axis projected on the floor, so a few
-    degrees of roll or pitch do not disturb it.
+    Yaw is the heading of the body's x axis projected on the floor, so a few degrees of
+    roll or pitch do not disturb it.
     """
-    w, x, y, z = (float(q) for q in quat)
     yaw = math.atan2(*yaw_sine_cosine(w, x, y, z))
     pitch = math.asin(max(-1.0, min(1.0, pitch_sine(w, x, y, z))))
     roll = math.atan2(*roll_sine_cosine(w, x, y, z))
     return yaw, pitch, roll
 
 
-class MujocoBackend(SingleRobotBackend):
-    """A Pioneer P3DX simulated by MuJoCo: motors with torque limits, a swivel caster,
-    friction, a robot that takes time to speed up and to turn.
+def _free_joint_pose(qpos: Sequence[float]) -> Pose:
+    """The floor pose of a free joint's 7 coordinates (x, y, z, quaternion)."""
+    x, y, _, w, qx, qy, qz = (float(q) for q in qpos[:7])
+    return Pose(x, y, attitude(w, qx, qy, qz)[0])
+
+
+def settle(model: mujoco.MjModel, data: mujoco.MjData, start: Pose) -> None:
+    """Put the robot of the single model ``model`` at rest at ``start`` in ``data``.
+
+    Placed level at wheel height, it stands still for 0.25 s so that its contacts find
+    their equilibrium (the tyres sink a fraction of a millimetre); settling moves it a
+    fraction of a millimetre, so it is put back at ``start``, keeping the height and
+    tilt it settled to. No speed, no command, time 0, ``data`` forwarded.
+    """
+    free = int(model.joint(ROBOT_BODY).qposadr[0])
+    mujoco.mj_resetData(model, data)
+    qpos = data.qpos[free : free + 7]
+    qpos[:3] = (start.x, start.y, float(model.geom("right_tyre").size[0]))
+    qpos[3:7] = (math.cos(start.yaw / 2.0), 0.0, 0.0, math.sin(start.yaw / 2.0))
+    mujoco.mj_forward(model, data)
+    mujoco.mj_step(model, data, nstep=max(1, round(_SETTLE_TIME / model.opt.timestep)))
+    settled = _free_joint_pose(qpos)
+    shift_free_joint(qpos, start.x - settled.x, start.y - settled.y, start.yaw - settled.yaw)
+    data.qvel[:] = 0.0
+    data.ctrl[:] = 0.0
+    data.time = 0.0
+    mujoco.mj_forward(model, data)
+
+
+_FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "ctrl")  # a robot's integration state
+_SETTLED: OrderedDict[tuple[object, ...], tuple[FloatArray, ...]] = OrderedDict()
+_SETTLED_MOST = 8192  # settled states kept (about 350 bytes each)
+_SETTLED_LOCK = threading.Lock()
+
+
+def _settled(
+    model: mujoco.MjModel, data: mujoco.MjData, key: tuple[object, ...], start: Pose
+) -> tuple[FloatArray, ...]:
+    """The integration state (_FIELDS) :func:`settle` leaves at ``start`` in the single
+    model ``model`` (``data`` its scratch state), kept for later resets of this process
+    under ``key`` (the model's MJCF, physics step and control ranges) and the start."""
+    key = (*key, start.x, start.y, start.yaw)
+    with _SETTLED_LOCK:
+        state = _SETTLED.get(key)
+        if state is not None:
+            _SETTLED.move_to_end(key)
+            return state
+    settle(model, data, start)
+    state = tuple(getattr(data, field).copy() for field in _FIELDS)
+    with _SETTLED_LOCK:
+        _SETTLED[key] = state
+        while len(_SETTLED) > _SETTLED_MOST:
+            _SETTLED.popitem(last=False)
+    return state
+
+
+def clear_settled() -> None:
+    """Forget the settled states kept for later resets (benchmarks: every start new)."""
+    with _SETTLED_LOCK:
+        _SETTLED.clear()
+
+
+_UNSTABLE = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
+"""MuJoCo's warnings of a simulation gone unstable (bad qpos, qvel, qacc: consecutive),
+after which ``mj_step`` resets the whole MjData: every robot of the group."""
+
+
+class Group:
+    """Robots stepped as one: an MjData of the packed model of ``size`` robots.
+
+    Attributes
+    ----------
+    model : mujoco.MjModel
+        The packed model (shared by every group of its size: do not change it).
+    data : mujoco.MjData
+        The group's state.
+    blocks : tuple of ndarray
+        Views (size, width) of each robot's block of ``qpos``, ``qvel``, ``act``,
+        ``qacc_warmstart`` and ``ctrl``.
+    force : ndarray
+        View (size, nu) of the motors' torques, N m (after a step).
+    robots : ndarray of int
+        The robot (its index in the backend) in each slot.
+    """
+
+    __slots__ = ("blocks", "data", "force", "model", "robots", "unstable")
+
+    def __init__(self, model: mujoco.MjModel, block: RobotBlock) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        size = model.nu // block.nu
+        widths = (block.nq, block.nv, block.na, block.nv, block.nu)
+        self.blocks = tuple(
+            getattr(self.data, f).reshape(size, w) for f, w in zip(_FIELDS, widths, strict=True)
+        )
+        self.force = self.data.actuator_force.reshape(size, block.nu)
+        self.unstable = self.data.warning.number[_UNSTABLE]  # counts, live
+        self.robots: NDArray[np.intp] = np.empty(0, dtype=np.intp)
+
+
+def _step_groups(groups: list[Group], nstep: int) -> None:
+    for group in groups:
+        mujoco.mj_step(group.model, group.data, nstep=nstep)
+        if np.count_nonzero(group.unstable):
+            raise BackendError(
+                "MuJoCo's physics went unstable (a robot's state not finite or too large) "
+                "and reset the robots stepped with it; the run cannot go on"
+            )
+
+
+_ARRAY_ROBOTS = 16
+"""Robots from which :func:`_measured_rows` computes on arrays rather than floats (the
+same operations, the same bits: below, NumPy's cost per call is more than its gain)."""
+
+
+def _measured_rows(chassis: FloatArray, wheels: FloatArray, torques: FloatArray) -> FloatArray:
+    """Per robot, from its chassis' free joint (k, 7), wheel speeds (k, 2) and motor
+    torques (k, 2): x, y, yaw, then :data:`EXTRAS`; a new array (k, 3 + len(EXTRAS)).
+
+    The angles are ``math``'s (NumPy's vectorized arctan2 may differ in the last bit);
+    their arguments are the same operations on floats or on arrays
+    (:func:`yaw_sine_cosine`), so a robot's row does not depend on how many are measured.
+    """
+    k = len(chassis)
+    if k < _ARRAY_ROBOTS:
+        values = [(x, y, yaw, right, left, tau_r, tau_l, z, roll, pitch)
+                  for (x, y, z, *quat), (right, left), (tau_r, tau_l)
+                  in zip(chassis.tolist(), wheels.tolist(), torques.tolist(), strict=True)
+                  for yaw, pitch, roll in (attitude(*quat),)]  # fmt: skip
+        return np.array(values).reshape(k, 3 + len(EXTRAS))
+    w, x, y, z = chassis[:, 3], chassis[:, 4], chassis[:, 5], chassis[:, 6]
+    sine, cosine = yaw_sine_cosine(w, x, y, z)
+    roll_sine, roll_cosine = roll_sine_cosine(w, x, y, z)
+    pitches = np.clip(pitch_sine(w, x, y, z), -1.0, 1.0)
+    rows = np.empty((k, 3 + len(EXTRAS)))
+    rows[:, :2] = chassis[:, :2]
+    rows[:, 2] = list(map(math.atan2, sine.tolist(), cosine.tolist()))
+    rows[:, 3:5], rows[:, 5:7], rows[:, 7] = wheels, torques, chassis[:, 2]
+    rows[:, 8] = list(map(math.atan2, roll_sine.tolist(), roll_cosine.tolist()))
+    rows[:, 9] = list(map(math.asin, pitches.tolist()))
+    return rows
+
+
+class MujocoBackend(Backend):
+    """Pioneer P3DX robots simulated by MuJoCo: motors with torque limits, a swivel
+    caster, friction, robots that take time to speed up and to turn. Any number of
+    robots (set by :meth:`reset`); they never touch one another.
 
     Parameters
     ----------
@@ -191,17 +381,29 @@ class MujocoBackend(SingleRobotBackend):
     xml : str or None
         MJCF text of a variant of the model to simulate instead of the shipped one
         (it must keep the shipped model's names: ``chassis``, ``right_wheel``,
-        ``left_wheel``, ``right_tyre``, ``right_motor``, ``left_motor``).
+        ``left_wheel``, ``right_tyre``, ``right_motor``, ``left_motor``, and its world
+        hold only static geoms, :mod:`.packed`).
+    threads : int or None
+        Threads that step the groups, the caller's included; None for one per CPU this
+        process may use (used from two full groups on).
+    group : int
+        Robots in one MuJoCo model at most.
 
     Attributes
     ----------
     facts : ModelFacts
         The model's mass, R, L and motor limits, measured from it.
+    model : mujoco.MjModel
+        The single model (one robot): the robots' description, where they settle.
     xml : str
         The MJCF text of the model simulated.
+    threads : int
+        Threads that step the groups at most.
     """
 
     name = "mujoco"
+    in_process = True
+    max_robots = None
 
     def __init__(
         self,
@@ -210,9 +412,13 @@ class MujocoBackend(SingleRobotBackend):
         localization: str = "truth",
         max_wheel_speed: float | None = None,
         xml: str | None = None,
+        threads: int | None = None,
+        group: int = GROUP_ROBOTS,
     ) -> None:
         if localization not in LOCALIZATIONS:
             raise ValueError(f"localization {localization!r}: expected one of {LOCALIZATIONS}")
+        if group < 1:
+            raise ValueError(f"group = {group}: a group holds at least one robot")
         self.dt = dt
         self.physics_dt = physics_dt
         self.substeps = control_substeps(dt, physics_dt)
@@ -232,152 +438,227 @@ class MujocoBackend(SingleRobotBackend):
             self.facts.half_track,
             self.facts.max_wheel_speed,
         )
-        self.data = mujoco.MjData(self.model)
-        self._free_qpos = int(self.model.joint("chassis").qposadr[0])
+        self._block = RobotBlock.of(self.model)
         self._wheel_qpos = tuple(
             int(self.model.joint(name).qposadr[0]) for name in ("right_wheel", "left_wheel")
         )
         self._wheel_dof = tuple(
             int(self.model.joint(name).dofadr[0]) for name in ("right_wheel", "left_wheel")
         )
+        self._settling = mujoco.MjData(self.model)  # scratch state of the settles
+        self._settled_key = (self.xml, physics_dt, tuple(self.model.actuator_ctrlrange.ravel()))
+        self._group_most = group
+        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+        self.threads = max(1, threads or cpus)
+        self._pool: ThreadPoolExecutor | None = None  # made when first needed
+        self._spare: dict[int, list[Group]] = {}  # MjData of each size, not in use
+        self._groups: list[Group] = []
+        self._shares: list[list[Group]] = []  # the groups of each thread
+        self._full = 1  # robots in a full group
+        self._order: NDArray[np.intp] = np.empty(0, dtype=np.intp)  # robot of each slot
+        self._views: tuple[list[FloatArray], list[FloatArray], list[FloatArray]] = ([], [], [])
         self._steps = 0
-        self._odometry = Pose(0.0, 0.0, 0.0)
-        self._last_angles = (0.0, 0.0)
         self._closed = False
-        self._extra_names = tuple(self.extra_values())
+        # Before the first reset: one robot where the model puts it, not settled.
+        self._count = 1
+        state = mujoco.MjData(self.model)
+        self._pack(np.arange(1), [getattr(state, f)[None, :] for f in _FIELDS], 0.0)
+        self._measured = np.zeros((1, 3 + len(EXTRAS)))
+        self._odometry = np.zeros((1, 3))  # dead-reckoned poses (odometry)
+        self._angles = np.zeros((1, 2))  # wheel angles at the last step, rad
         self._measure()
 
-    def reset_pose(self, start: Pose | None) -> Pose:
-        where = self.ground_truth_pose() if start is None else start
-        data, model = self.data, self.model
-        mujoco.mj_resetData(model, data)
-        self._place(where.x, where.y, self.facts.wheel_radius, where.yaw)
-        mujoco.mj_forward(model, data)
-        mujoco.mj_step(model, data, nstep=max(1, round(_SETTLE_TIME / self.physics_dt)))
-        # Settling moves the robot a fraction of a millimetre; put it back so the run
-        # starts exactly at ``start``, keeping the height and tilt it settled to.
-        settled = self.ground_truth_pose()
-        shift_free_joint(data.qpos[self._free_qpos : self._free_qpos + 7],
-                         where.x - settled.x, where.y - settled.y,
-                         where.yaw - settled.yaw)  # fmt: skip
-        data.qvel[:] = 0.0
-        data.ctrl[:] = 0.0
-        data.time = 0.0
-        mujoco.mj_forward(model, data)
-        self._steps = 0
-        self._odometry = self.ground_truth_pose()
-        self._last_angles = self._wheel_angles()
-        self._measure()
-        return self.localize_pose()
+    @property
+    def n(self) -> int:
+        return self._count
 
-    def _place(self, x: float, y: float, z: float, yaw: float) -> None:
-        """Put the chassis at (x, y, z) m, level, heading ``yaw`` rad."""
-        qpos = self.data.qpos[self._free_qpos : self._free_qpos + 7]
-        qpos[:3] = (x, y, z)
-        qpos[3:7] = (math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0))
+    @property
+    def groups(self) -> tuple[Group, ...]:
+        """The groups the running robots are stepped in, in layout order."""
+        return tuple(self._groups)
 
-    def _wheel_angles(self) -> tuple[float, float]:
-        right, left = self._wheel_qpos
-        return float(self.data.qpos[right]), float(self.data.qpos[left])
-
-    def localize_pose(self) -> Pose:
-        return self._odometry if self.localization == "odometry" else self.ground_truth_pose()
-
-    def ground_truth_pose(self) -> Pose:
-        # The free joint's coordinates, not xpos/xmat: after mj_step those still
-        # describe the state before the last integration, one physics step stale.
-        qpos = self.data.qpos[self._free_qpos : self._free_qpos + 7]
-        yaw, _, _ = _attitude(qpos[3:7])
-        return Pose(float(qpos[0]), float(qpos[1]), yaw)
-
-    def command_wheels(self, phi_r: float, phi_l: float) -> None:
+    def reset(self, starts: FloatArray | None) -> FloatArray:
+        """Put the robots at rest at ``starts`` (N, 3) (None: where they truly stand),
+        each settled by :func:`settle` (kept per start: a start settled before in this
+        process is not settled again, with the same result)."""
         if self._closed:
-            return
-        # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
-        self.data.ctrl[:] = (phi_r, phi_l)
-
-    def step(self) -> None:
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
-        self._steps += 1
-        if self.localization == "odometry":
-            self._dead_reckon()
+            raise BackendError("the MuJoCo backend is closed")
+        poses = self._measured[:, :3].copy() if starts is None else as_poses(starts)
+        n, block = len(poses), self._block
+        states = [np.empty((n, w)) for w in (block.nq, block.nv, block.na, block.nv, block.nu)]
+        for i, row in enumerate(poses):
+            settled = _settled(self.model, self._settling, self._settled_key, Pose.from_row(row))
+            for state, values in zip(states, settled, strict=True):
+                state[i] = values
+        if n != self._count:
+            self._count = n
+            self._measured = np.zeros((n, 3 + len(EXTRAS)))
+            self._odometry, self._angles = np.zeros((n, 3)), np.zeros((n, 2))
+        self._full = min(self._group_most, n)
+        self._steps = 0
+        self._pack(np.arange(n), states, 0.0)
+        for group in self._groups:  # the torques at rest
+            mujoco.mj_forward(group.model, group.data)
         self._measure()
+        if self.localization == "odometry":  # from the true start
+            self._odometry = self._measured[:, :3].copy()
+            self._angles = self._wheel_angles()
+        return self.localize()
+
+    def _pack(self, robots: NDArray[np.intp], states: Sequence[FloatArray], time: float) -> None:
+        """Lay ``robots`` (their ``states``, one array per field of _FIELDS, a row each)
+        out in groups, in order: full ones, then the rest in groups of powers of two
+        (few sizes of model to compile: 32, 16, 8, 4, 2, 1; each size's MjData are
+        made once). The threads do not change the layout, so neither the results. The
+        simulation's ``time``, s."""
+        for group in self._groups:
+            self._spare.setdefault(len(group.blocks[0]), []).append(group)
+        k, full = len(robots), self._full
+        rest = k % full  # in groups of the powers of two it is made of: 13 = 8 + 4 + 1
+        sizes = [full] * (k // full) + [1 << b for b in reversed(range(rest.bit_length()))
+                                         if rest >> b & 1]  # fmt: skip
+        groups, start = [], 0
+        for size in sizes:
+            group = self._take(size)
+            rows = slice(start, start + size)
+            for view, state in zip(group.blocks, states, strict=True):
+                view[:] = state[rows]
+            group.data.time = time
+            group.unstable[:] = 0  # a group taken again starts without a warning
+            group.robots = robots[rows]
+            groups.append(group)
+            start += size
+        self._groups = groups
+        self._order = robots
+        # what _measure reads of each group: chassis free joints, wheel speeds, torques
+        free, (right, left) = self._block.free_qpos, self._wheel_dof
+        wheels = slice(right, right + 2) if left == right + 1 else [right, left]
+        self._views = (
+            [group.blocks[0][:, free : free + 7] for group in groups],
+            [group.blocks[1][:, wheels] for group in groups],
+            [group.force[:, :2] for group in groups],
+        )
+        self._shares = [groups[t :: self.threads] for t in range(min(self.threads, len(groups)))]
+
+    def _take(self, size: int) -> Group:
+        spare = self._spare.get(size)
+        if spare:
+            return spare.pop()
+        return Group(packed_model(self.model, self.xml, size), self._block)
 
     def _measure(self) -> None:
-        """Read the step's pose and extras once, as the arrays the loop asks for (the
-        control loop reads each of them once per step; the pose-valued methods read
-        the simulator afresh)."""
-        data = self.data
-        # One read of each MjData array (each access builds a view).
-        x, y, z, *quat = data.qpos[self._free_qpos : self._free_qpos + 7].tolist()
-        yaw, pitch, roll = _attitude(quat)
-        qvel, force = data.qvel, data.actuator_force
-        right, left = self._wheel_dof
-        values = [x, y, yaw, qvel[right], qvel[left], force[0], force[1], z, roll, pitch]
-        if self.localization == "odometry":
-            self._seen_row = self._odometry.as_row()
-            values += [x, y, yaw]
-        block = np.array(values)
-        self._truth_row = block[None, :3]  # (1, 3)
-        if self.localization == "truth":
-            self._seen_row = self._truth_row
-        column = block[3:, None]
-        self._extras = {name: column[index] for index, name in enumerate(self._extra_names)}
+        """The poses and extras after a reset or a step: a new array each time (the loop
+        and the trace keep the arrays they are given); an ended robot's stay where its
+        run ended."""
+        chassis, wheels, torques = self._views
+        if len(chassis) == 1:
+            rows = _measured_rows(chassis[0], wheels[0], torques[0])
+        elif chassis:
+            rows = _measured_rows(np.concatenate(chassis), np.concatenate(wheels),
+                                  np.concatenate(torques))  # fmt: skip
+        else:
+            rows = self._measured[:0]
+        if len(rows) == self._count:  # every robot runs, in order
+            measured = rows
+        else:
+            measured = self._measured.copy()
+            measured[self._order] = rows
+        self._measured = measured
+        truth = measured[:, :3]
+        self._extras = {name: measured[:, 3 + i] for i, name in enumerate(EXTRAS)}
+        if self.localization == "odometry":  # the true pose follows
+            self._extras.update(x_true=truth[:, 0], y_true=truth[:, 1], yaw_true=truth[:, 2])
 
-    def localize(self) -> NDArray[np.float64]:
-        return self._seen_row
-
-    def ground_truth(self) -> NDArray[np.float64]:
-        return self._truth_row
-
-    def extras(self) -> Mapping[str, NDArray[np.float64]]:
-        return self._extras
-
-    def command(self, wheels: NDArray[np.float64]) -> None:
-        if wheels.shape != (1, 2):
-            super().command(wheels)  # the one-robot check and its error
-        elif not self._closed:
-            # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
-            self.data.ctrl[:] = wheels[0]
+    def _wheel_angles(self) -> FloatArray:
+        """The running robots' wheel joint angles (k, 2): right, left, rad."""
+        right, left = self._wheel_qpos
+        angles = [group.blocks[0][:, [right, left]] for group in self._groups]
+        return angles[0] if len(angles) == 1 else np.concatenate(angles)
 
     def _dead_reckon(self) -> None:
-        """Advance the odometry pose by the wheel rotations of the last control period.
+        """Advance the running robots' odometry by the wheel rotations of the last
+        control period.
 
         As a robot's encoders would be read once per control step: the wheel angle
         increments are taken as constant speeds over the period, an exact arc.
         """
-        (right, left), (right_before, left_before) = self._wheel_angles(), self._last_angles
-        self._last_angles = (right, left)
-        turned_r, turned_l = right - right_before, left - left_before
-        v, omega = self.robot.forward(turned_r / self.dt, turned_l / self.dt)
-        self._odometry = integrate_arc(self._odometry, v, omega, self.dt)
+        order, everyone = self._order, len(self._order) == self._count
+        angles = self._wheel_angles()
+        turned = angles - (self._angles if everyone else self._angles[order])
+        v, omega = self.robot.forward(turned[:, 0] / self.dt, turned[:, 1] / self.dt)
+        x, y, yaw = (self._odometry if everyone else self._odometry[order]).T
+        moved = np.column_stack(arc_step(x, y, yaw, v, omega, self.dt))
+        if everyone:
+            self._odometry, self._angles = moved, angles
+        else:
+            self._odometry = self._odometry.copy()
+            self._odometry[order] = moved
+            self._angles[order] = angles
+
+    def localize(self) -> FloatArray:
+        """Each robot's pose (N, 3) as it localizes: x m, y m, yaw rad."""
+        return self._odometry if self.localization == "odometry" else self._measured[:, :3]
+
+    def ground_truth(self) -> FloatArray:
+        """Each robot's true pose (N, 3), from its chassis' free joint (not ``xpos``,
+        which after ``mj_step`` still describes the state one physics step before)."""
+        return self._measured[:, :3]
+
+    def extras(self) -> Mapping[str, FloatArray]:
+        """Per robot: :data:`EXTRAS`, and with odometry the true pose."""
+        return self._extras
+
+    def command(self, wheels: FloatArray) -> None:
+        if np.shape(wheels) != (self._count, 2):
+            raise ValueError(f"wheels of shape {np.shape(wheels)}: expected ({self._count}, 2)")
+        if self._closed:  # a command after the close goes nowhere
+            return
+        # MuJoCo clips the targets to the actuators' ctrlrange (the motors' limit).
+        if len(self._groups) == 1 and len(self._order) == self._count:
+            self._groups[0].blocks[4][:] = wheels
+        else:
+            for group in self._groups:
+                group.blocks[4][:] = wheels[group.robots]
+
+    def retire(self, ended: NDArray[np.bool_]) -> None:
+        ended = np.asarray(ended, dtype=bool)
+        keep = ~ended[self._order]
+        if keep.all():
+            return
+        states = [np.concatenate([group.blocks[f] for group in self._groups])[keep]
+                  for f in range(len(_FIELDS))]  # fmt: skip
+        self._pack(self._order[keep], states, self._groups[0].data.time)
+
+    def step(self) -> None:
+        if self._closed:
+            raise BackendError("the MuJoCo backend is closed")
+        shares, nstep = self._shares, self.substeps
+        # Threads for two full groups and more (below, the hand-over costs more CPU
+        # than the second core saves).
+        if len(shares) > 1 and len(self._order) >= 2 * self._full:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(self.threads - 1)
+            pending = [self._pool.submit(_step_groups, share, nstep) for share in shares[1:]]
+            try:
+                _step_groups(shares[0], nstep)
+            finally:  # Ctrl-C or an error here: no thread may still be stepping after
+                wait(pending)
+            for future in pending:
+                future.result()
+        else:
+            _step_groups(self._groups, nstep)
+        self._steps += 1
+        self._measure()
+        if self.localization == "odometry" and self._groups:
+            self._dead_reckon()
 
     @property
     def time(self) -> float:
         return self._steps * self.dt
 
-    def extra_values(self) -> Mapping[str, float]:
-        data = self.data
-        right, left = self._wheel_dof
-        chassis = data.qpos[self._free_qpos : self._free_qpos + 7]
-        _, pitch, roll = _attitude(chassis[3:7])
-        columns = {
-            "phi_r_meas": float(data.qvel[right]),
-            "phi_l_meas": float(data.qvel[left]),
-            "tau_r": float(data.actuator_force[0]),
-            "tau_l": float(data.actuator_force[1]),
-            "z": float(chassis[2]),
-            "roll": roll,
-            "pitch": pitch,
-        }
-        if self.localization == "odometry":
-            truth = self.ground_truth_pose()
-            columns.update(x_true=truth.x, y_true=truth.y, yaw_true=truth.yaw)
-        return columns
-
     def info(self) -> dict[str, Any]:
         facts = self.facts
-        return {
+        info: dict[str, Any] = {
             "dt_s": self.dt,
             "physics_dt_s": self.physics_dt,
             "substeps": self.substeps,
@@ -393,10 +674,19 @@ class MujocoBackend(SingleRobotBackend):
             },
             "mujoco_version": mujoco.__version__,
         }
+        if self._count > 1:
+            threads = max(1, min(self.threads, math.ceil(self._count / self._full)))
+            info.update(batch=self._count, group=self._full, threads=threads)
+        return info
 
     def close(self) -> None:
         self.stop()
         self._closed = True
+        self._groups, self._shares, self._spare = [], [], {}
+        self._order = np.empty(0, dtype=np.intp)
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
 
 
 def check_robot(backend: MujocoBackend, wheel_radius: float, half_track: float) -> None:
