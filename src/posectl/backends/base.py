@@ -3,9 +3,9 @@
 A backend is the plant of the closed loop: the loop resets it to N start poses, and
 then, once per control period, reads the robots' poses (localization, shape (N, 3):
 metres, metres, radians), commands their wheel speeds (shape (N, 2): [phi_r, phi_l]
-rad/s) and advances it one step. The kinematic simulator runs any N at once; the
-MuJoCo model and CoppeliaSim run one robot (:class:`SingleRobotBackend`) and refuse
-more with a clear error. The loop never knows which one runs.
+rad/s) and advances it one step. The kinematic and MuJoCo simulators run any N at
+once; CoppeliaSim runs one robot (:class:`SingleRobotBackend`) and refuses more with a
+clear error. The loop never knows which one runs.
 
 Each backend owns its policies:
 

@@ -20,7 +20,6 @@ from numpy.typing import NDArray
 from ..backends.mujoco import from_config
 from ..bench.metrics import measure
 from ..control.lecture import LectureController
-from ..geometry import Pose
 from ..jobs import make_controller, make_progress
 from ..loop import drive_batch
 from .columns import METRIC_COLUMNS, empty_columns
@@ -72,10 +71,10 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     lecture = lecture_law(chunk.base)
     for batch in batches(chunk, CONTROLLER_ARRAYS if lecture else (), BATCH_ROBOTS):
         config = batch.config
-        # The poses as a single run's configuration makes them (Config.start: headings
-        # wrapped), so that every run is that run's.
-        starts = np.vstack([Pose.from_deg(*case.start).as_row() for case in batch.cases])
-        goals = np.vstack([Pose.from_deg(*case.goal).as_row() for case in batch.cases])
+        # The poses as a single run's configuration makes them (headings wrapped), so
+        # that every run is that run's.
+        starts = np.vstack([case.start_pose.as_row() for case in batch.cases])
+        goals = np.vstack([case.goal_pose.as_row() for case in batch.cases])
         began = time.perf_counter()
         backend = from_config(config, threads=_threads())
         try:
