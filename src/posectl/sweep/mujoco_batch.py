@@ -2,7 +2,7 @@
 
 The runs of a chunk that share their settings but for the controller's per-robot
 values (:mod:`posectl.sweep.groups`) go as one batch through the one loop
-(:func:`posectl.loop.drive_batch`) on :class:`~posectl.backends.mujoco.batch.MujocoBatchBackend`,
+(:func:`posectl.loop.drive_batch`) on :class:`~posectl.backends.mujoco.MujocoBackend`,
 with one controller whose gains are arrays (:func:`posectl.jobs.make_controller`); each
 run's metrics are then taken from its trace as the bench takes them
 (:func:`posectl.bench.metrics.measure`).
@@ -18,10 +18,9 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from ..backends.mujoco import batch_from_config
+from ..backends.mujoco import from_config
 from ..bench.metrics import measure
 from ..crash import raise_internal
-from ..geometry import Pose
 from ..jobs import make_controller, make_progress
 from ..loop import drive_batch
 from .columns import METRIC_COLUMNS, empty_columns
@@ -52,12 +51,12 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     columns = empty_columns(chunk.runs)
     for batch in batches(chunk, CONTROLLER_ARRAYS, BATCH_ROBOTS):
         config = batch.config
-        # The poses as a single run's configuration makes them (Config.start: headings
-        # wrapped), so that every run is that run's.
-        starts = np.vstack([Pose.from_deg(*case.start).as_row() for case in batch.cases])
-        goals = np.vstack([Pose.from_deg(*case.goal).as_row() for case in batch.cases])
+        # The poses as a single run's configuration makes them (headings wrapped), so
+        # that every run is that run's.
+        starts = np.vstack([case.start_pose.as_row() for case in batch.cases])
+        goals = np.vstack([case.goal_pose.as_row() for case in batch.cases])
         began = time.perf_counter()
-        backend = batch_from_config(config, len(batch.cases), threads=_threads())
+        backend = from_config(config, threads=_threads())
         try:
             controller = make_controller(batch.configs, backend.robot, backend)
             result = drive_batch(
