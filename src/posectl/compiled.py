@@ -31,12 +31,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .control.checks import END_CODES
-from .record.metric_row import METRIC_NAMES, mode_codes
+from .record.metric_row import (
+    METRIC_NAMES,
+    metrics_result,
+    metrics_row,
+    metrics_start,
+    mode_codes,
+)
 
 if TYPE_CHECKING:
     from .control.contract import KernelForm
 
-__all__ = ["OUTPUTS", "REASONS", "SETTINGS", "numba_ready", "run_robots"]
+__all__ = ["OUTPUTS", "REASONS", "SETTINGS", "numba_ready", "run_robots", "trace_metrics"]
 
 OUTPUTS = ("steps", "reason", "end_time_s", "x", "y", "yaw", *METRIC_NAMES,
            "grew", "best_m", "since_s")  # fmt: skip
@@ -122,3 +128,41 @@ def run_robots(
         out,
     )
     return out
+
+
+def _fold(
+    t: Any, x: Any, y: Any, yaw: Any, phi_r_n: Any, phi_l_n: Any, modes: Any,
+    wheel_radius: float, half_track: float,
+) -> tuple[Any, ...]:  # fmt: skip
+    """:func:`metrics_result` after every row, in order."""
+    state = metrics_start(0.0)
+    for k in range(len(t)):
+        state = metrics_row(state, t[k], x[k], y[k], yaw[k], phi_r_n[k], phi_l_n[k],
+                            modes[k], wheel_radius, half_track)  # fmt: skip
+    return metrics_result(state)
+
+
+_compiled_fold: list[Any] = []
+
+
+def trace_metrics(
+    t: NDArray[np.float64], x: NDArray[np.float64], y: NDArray[np.float64],
+    yaw: NDArray[np.float64], phi_r_n: NDArray[np.float64], phi_l_n: NDArray[np.float64],
+    modes: NDArray[np.float64], wheel_radius: float, half_track: float,
+) -> dict[str, float]:  # fmt: skip
+    """The metrics of a recorded trace's rows (``t`` s, the ground-truth pose m, m, rad,
+    the normalized wheel speeds sent rad/s, the rows' mode codes), ``{name: value}``
+    by :data:`METRIC_NAMES`: :func:`metrics_row` folded over the rows, compiled by numba
+    where it is installed (the ``fast`` extra), else in Python."""
+    fold: Callable[..., tuple[Any, ...]] = _fold
+    if numba_ready():
+        if not _compiled_fold:
+            from ._executor import folded
+
+            _compiled_fold.append(folded(_fold))
+        fold = _compiled_fold[0]
+    columns = [
+        np.ascontiguousarray(c, dtype=float) for c in (t, x, y, yaw, phi_r_n, phi_l_n, modes)
+    ]
+    values = fold(*columns, float(wheel_radius), float(half_track))
+    return {name: float(v) for name, v in zip(METRIC_NAMES, values, strict=True)}

@@ -22,9 +22,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..cases import Case
+from ..compiled import trace_metrics
 from ..geometry import Pose, end_errors
 from ..loop import RunResult
-from ..record.metric_row import REVERSAL_SPEED_M_S, mode_codes, trace_metrics
+from ..record.metric_row import REVERSAL_SPEED_M_S, mode_codes
 from ..record.trace import Trace
 from ..robot import DiffDriveRobot
 from .bounds import rtr_time, tlb_time, wheel_bound_time

@@ -18,7 +18,7 @@ from ..bench.metrics import CaseMetrics, measure
 from ..bench.suites import resolve_suite
 from ..config import Config
 from ..control.common import command
-from ..control.contract import Command, Controller
+from ..control.contract import Command, Controller, ControllerBase
 from ..jobs import control_setup, make_controller, make_progress
 from ..loop import drive_batch
 from .task import Task, poses_of
@@ -68,7 +68,7 @@ class ControllerPolicy:
         return actions[0] if single else actions
 
 
-class PolicyController:
+class PolicyController(ControllerBase):
     """Any policy as a posectl controller (the Controller contract), so that the loop,
     ``run_batch``'s machinery and :func:`grade` drive it as they drive the lecture law.
 
@@ -158,7 +158,7 @@ def grade(
     cases = resolve_suite(suite).cases
     starts = np.concatenate([case.start_pose.as_row() for case in cases])
     goals = np.concatenate([case.goal_pose.as_row() for case in cases])
-    plant = make_backend(config, len(cases))
+    plant = make_backend(config)
     try:
         law = (
             make_controller(config, plant.robot, plant) if controller is None else controller(plant)

@@ -58,7 +58,7 @@ class Robots:
                     "wheel_accel_limit, noise_xy and noise_yaw = 0"
                 )
         self.config = config
-        self.backend: Backend = make_backend(config, n)
+        self.backend: Backend = make_backend(config)
         if self.backend.max_robots is not None and n > self.backend.max_robots:
             self.backend.close()
             raise ConfigError(
@@ -157,10 +157,9 @@ def _reset_robots(
 
     The Backend contract resets all robots at once (``Backend.reset``), which is a
     partial reset where a robot's whole state is its pose: the kinematic backend
-    without an acceleration limit or noise, the others reset where they stand. The
-    MuJoCo batch keeps velocities, contacts and the solver's warm start per robot: its
-    chosen robots are settled as its own reset settles them and put into their slots.
-    A ``Backend.reset_robots`` in the contract would make both one call (reported).
+    without an acceleration limit or noise, the others reset where they stand. MuJoCo
+    keeps velocities, contacts and the solver's warm start per robot: its
+    ``reset_robots`` settles the chosen robots as its reset does and leaves the others.
     """
     if every:
         return np.array(backend.reset(starts), dtype=float)
@@ -169,35 +168,8 @@ def _reset_robots(
     if isinstance(backend, KinematicBackend):
         where = np.where(chosen[:, None], starts, backend.ground_truth())
         return np.array(backend.reset(where), dtype=float)
-    from ..backends.mujoco.batch import MujocoBatchBackend
+    from ..backends.mujoco import MujocoBackend
 
-    if isinstance(backend, MujocoBatchBackend):
-        return _reset_mujoco_batch(backend, chosen, starts)
+    if isinstance(backend, MujocoBackend):
+        return np.array(backend.reset_robots(chosen, starts), dtype=float)
     raise ConfigError(f"the {backend.name} backend cannot restart some robots alone")
-
-
-def _reset_mujoco_batch(backend: Any, chosen: NDArray[np.bool_], starts: FloatArray) -> FloatArray:
-    """The MuJoCo batch's chosen robots settled at ``starts`` as its reset does it
-    (``MujocoBatchBackend.reset``: the single model's settled state, kept per start),
-    the others' integration states kept as they are."""
-    from ..backends.mujoco import batch as mujoco_batch
-
-    single = backend.single
-    model = (single.xml, single.physics_dt, tuple(single.model.actuator_ctrlrange.ravel()))
-    order = backend._order
-    fields = range(len(mujoco_batch._FIELDS))
-    states = [np.concatenate([group.blocks[f] for group in backend._groups]) for f in fields]
-    slot = np.empty(backend.n, dtype=np.intp)
-    slot[order] = np.arange(len(order))
-    for robot in np.flatnonzero(chosen):
-        settled = mujoco_batch._settled(single, model, tuple(starts[robot].tolist()))
-        for state, values in zip(states, settled, strict=True):
-            state[slot[robot]] = values
-    backend._pack(order, states, backend._groups[0].data.time)
-    backend._measure()
-    if backend.localization == "odometry":
-        odometry = backend._odometry.copy()
-        odometry[chosen] = backend.ground_truth()[chosen]
-        backend._odometry = odometry
-        backend._angles[order] = backend._wheel_angles()
-    return np.array(backend.localize(), dtype=float)

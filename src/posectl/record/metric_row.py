@@ -10,7 +10,8 @@ jerk of v and omega (the robot at rest one period before the first row).
 
 Both are elementwise kernels (:mod:`posectl.kernels`): the compiled executor
 (:mod:`posectl.compiled`) calls them on floats at each step and keeps no trace; the
-bench's metrics of a recorded trace (:func:`trace_metrics`) fold them over its rows.
+bench's metrics of a recorded trace (:func:`posectl.compiled.trace_metrics`) fold them over
+its rows.
 
 The state is a tuple of :data:`STATE_SIZE` values per run, starting at
 :func:`metrics_start`.
@@ -18,11 +19,9 @@ The state is a tuple of :data:`STATE_SIZE` values per run, starting at
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..geometry import distance_m, wrap_angles
 from ..kernels import jitable, maximum, select
@@ -39,7 +38,6 @@ __all__ = [
     "metrics_row",
     "metrics_start",
     "mode_codes",
-    "trace_metrics",
 ]
 
 REVERSAL_SPEED_M_S = 1e-3
@@ -155,43 +153,3 @@ def metrics_result(state: tuple[Any, ...]) -> tuple[Any, ...]:
         select(some, np.sqrt(state[16] / inner), 0.0),
         select(some, np.sqrt(state[17] / inner), 0.0),
     )
-
-
-def _fold(
-    t: Any, x: Any, y: Any, yaw: Any, phi_r_n: Any, phi_l_n: Any, modes: Any,
-    wheel_radius: float, half_track: float,
-) -> tuple[Any, ...]:  # fmt: skip
-    """:func:`metrics_result` after every row, in order."""
-    state = metrics_start(0.0)
-    for k in range(len(t)):
-        state = metrics_row(state, t[k], x[k], y[k], yaw[k], phi_r_n[k], phi_l_n[k],
-                            modes[k], wheel_radius, half_track)  # fmt: skip
-    return metrics_result(state)
-
-
-_compiled_fold: list[Any] = []
-
-
-def trace_metrics(
-    t: NDArray[np.float64], x: NDArray[np.float64], y: NDArray[np.float64],
-    yaw: NDArray[np.float64], phi_r_n: NDArray[np.float64], phi_l_n: NDArray[np.float64],
-    modes: NDArray[np.float64], wheel_radius: float, half_track: float,
-) -> dict[str, float]:  # fmt: skip
-    """The metrics of a recorded trace's rows (``t`` s, the ground-truth pose m, m, rad,
-    the normalized wheel speeds sent rad/s, the rows' mode codes), ``{name: value}``
-    by :data:`METRIC_NAMES`: :func:`metrics_row` folded over the rows, compiled by numba
-    where it is installed (the ``fast`` extra), else in Python."""
-    from ..compiled import numba_ready
-
-    fold: Callable[..., tuple[Any, ...]] = _fold
-    if numba_ready():
-        if not _compiled_fold:
-            from .._executor import folded
-
-            _compiled_fold.append(folded(_fold))
-        fold = _compiled_fold[0]
-    columns = [
-        np.ascontiguousarray(c, dtype=float) for c in (t, x, y, yaw, phi_r_n, phi_l_n, modes)
-    ]
-    values = fold(*columns, float(wheel_radius), float(half_track))
-    return {name: float(v) for name, v in zip(METRIC_NAMES, values, strict=True)}

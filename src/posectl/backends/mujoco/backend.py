@@ -505,6 +505,48 @@ class MujocoBackend(Backend):
             self._angles = self._wheel_angles()
         return self.localize()
 
+    def reset_robots(self, chosen: NDArray[np.bool_], starts: FloatArray) -> FloatArray:
+        """Put the ``chosen`` robots (a mask, shape (N,)) at rest at their rows of
+        ``starts`` (N, 3), each settled as :meth:`reset` settles it; the others go on
+        untouched (their integration states, velocities and the solver's warm start
+        kept). Every robot must be running (none retired). Returns :meth:`localize`.
+
+        Raises
+        ------
+        ConfigError
+            A mask or starts of the wrong shape.
+        BackendError
+            The backend is closed, or a robot was retired.
+        """
+        if self._closed:
+            raise BackendError("the MuJoCo backend is closed")
+        chosen = np.asarray(chosen, dtype=bool)
+        poses = as_poses(starts)
+        if chosen.shape != (self._count,) or len(poses) != self._count:
+            raise ConfigError(
+                f"reset_robots: a mask of shape {chosen.shape} and {len(poses)} starts; "
+                f"expected ({self._count},) and {self._count}"
+            )
+        if len(self._order) != self._count:
+            raise BackendError("reset_robots: some robots were retired; reset() them all")
+        states = [np.concatenate([group.blocks[f] for group in self._groups])
+                  for f in range(len(_FIELDS))]  # fmt: skip
+        slot = np.empty(self._count, dtype=np.intp)
+        slot[self._order] = np.arange(self._count)
+        for robot in np.flatnonzero(chosen):
+            start = Pose.from_row(poses[robot])
+            settled = _settled(self.model, self._settling, self._settled_key, start)
+            for state, values in zip(states, settled, strict=True):
+                state[slot[robot]] = values
+        self._pack(self._order, states, self._groups[0].data.time)
+        self._measure()
+        if self.localization == "odometry":  # the restarted robots' from their true start
+            odometry = self._odometry.copy()
+            odometry[chosen] = self._measured[chosen, :3]
+            self._odometry = odometry
+            self._angles[self._order] = self._wheel_angles()
+        return self.localize()
+
     def _pack(self, robots: NDArray[np.intp], states: Sequence[FloatArray], time: float) -> None:
         """Lay ``robots`` (their ``states``, one array per field of _FIELDS, a row each)
         out in groups, in order: full ones, then the rest in groups of powers of two
