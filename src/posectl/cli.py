@@ -23,6 +23,7 @@ from . import console
 from .cli_doctor import doctor_command
 from .config import Config, RunSettings
 from .console import ProgressLine
+from .export.names import FORMATS, require_ros
 from .errors import (
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -73,6 +74,9 @@ def cli() -> None:
 @click.option("--show", is_flag=True,
               help="Watch the run in a window as it happens (paced to the wall clock); "
               "without a display, write the animation instead.")  # fmt: skip
+@click.option("--record", "record", type=click.Choice(FORMATS), multiple=True,
+              help="Also write the run as a ROS 2 bag (rosbag2/) or an MCAP file (run.mcap) "
+              "into the results folder, after the run (docs/export.md); may be repeated.")  # fmt: skip
 def run_command(
     config_file: Path | None,
     realtime: bool | None,
@@ -82,6 +86,7 @@ def run_command(
     quiet: bool,
     animate: bool,
     show: bool,
+    record: tuple[str, ...],
     **values: Any,
 ) -> int:
     """Drive the robot to the goal; write summary.json, trace.csv and plot.png
@@ -98,6 +103,8 @@ def run_command(
     from .record.files import note_missing
     from .record.outdir import OutputFolder
 
+    if record:
+        require_ros("--record")
     watch = Watch(animate, show, quiet)
     extra = {"run": {"realtime": True}} if realtime or watch.realtime else None
     config = build_config(config_file, values, extra)
@@ -131,7 +138,8 @@ def run_command(
         # The folder is claimed (checked, locked) before any work: nothing runs for nothing.
         with OutputFolder.claim(out_dir, kind="run", overwrite=overwrite) as folder:
             job = run_to_folder(
-                config, folder, strict=strict, notes=notes, before=before, on_step=on_step
+                config, folder, strict=strict, notes=notes, before=before, on_step=on_step,
+                record=record,
             )
             result, summary, out = job.result, job.summary, job.folder
             if not quiet:
@@ -274,11 +282,35 @@ def config_command(config_file: Path | None, **values: Any) -> int:
 def plot_command(run_dir: Path, output: Path | None) -> int:
     """Redraw the figure of a saved run folder (path, errors, wheel speeds, v and ω).
 
+    RUN_DIR may also be a ROS 2 bag folder or an .mcap file holding /odom (or /tf) and
+    /goal_pose, a real robot's for instance (docs/export.md); its figure goes into the
+    bag folder, or beside the .mcap file, named after it.
+
     -o may be an image file (its suffix names the format: .png, .pdf, .svg, ...) or an
     existing folder (plot.png inside)."""
     from .cli_viz import plot_saved_run
 
     target = plot_saved_run(run_dir, output)
+    console.out.print(f"posectl: wrote {target}", markup=False)
+    return EXIT_OK
+
+
+@cli.command("export")
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(FORMATS), default="rosbag2", show_default=True,
+              help="rosbag2: a ROS 2 bag folder (metadata.yaml and its .mcap); mcap: one "
+              ".mcap file.")  # fmt: skip
+@click.option("--output", "-o", type=click.Path(path_type=Path), default=None,
+              help="Where to write: a bag folder (replaced if it is an earlier bag) or a "
+              ".mcap file. Default: RUN_DIR/rosbag2 or RUN_DIR/run.mcap.")  # fmt: skip
+def export_command(run_dir: Path, fmt: str, output: Path | None) -> int:
+    """Write a saved run as a ROS 2 bag (MCAP storage, CDR messages) or an MCAP file,
+    for ros2 bag, Foxglove, PlotJuggler and Rerun (docs/export.md): /tf, /odom,
+    /cmd_vel, /joint_states, /goal_pose, /plan, the errors and /robot_description."""
+    require_ros("posectl export")
+    from .export import export_run
+
+    target = export_run(run_dir, output, fmt=fmt)
     console.out.print(f"posectl: wrote {target}", markup=False)
     return EXIT_OK
 

@@ -19,13 +19,21 @@ if TYPE_CHECKING:
     from .backends.base import Backend
     from .config import Config
     from .loop import LoopStep
+    from .record.files import RunFiles
     from .record.outdir import ResultFiles
     from .record.summary import RunSummary
     from .record.trace import Trace
     from .views.animate import AnimationResult
     from .views.live import LiveView
 
-__all__ = ["Watch", "animate_command", "image_target", "plot_saved_run", "write_animation_files"]
+__all__ = [
+    "Watch",
+    "animate_command",
+    "image_target",
+    "load_saved",
+    "plot_saved_run",
+    "write_animation_files",
+]
 
 
 def write_animation_files(
@@ -79,18 +87,44 @@ def image_target(output: Path | None, run_dir: Path) -> Path:
     return output
 
 
-def plot_saved_run(run_dir: Path, output: Path | None) -> Path:
-    """Redraw a saved run's figure (``posectl plot``): the folder and ``-o`` are checked
-    first, the image is written atomically; returns the file written."""
-    from .record.files import load_run
+def load_saved(path: Path) -> tuple[RunFiles, Path, Path]:
+    """A saved run for the views: a run folder, or a ROS 2 bag folder or ``.mcap`` file
+    (:mod:`posectl.export`); with the folder its views go into and its figure's default
+    path (a lone ``.mcap``: beside it, named after it)."""
+    from .record.files import PLOT, load_run
+
+    if path.is_file() and path.suffix == ".mcap" or (path / "metadata.yaml").is_file():
+        from .export import load_recording
+
+        saved = load_recording(path)
+        if path.is_file():
+            return saved, path.parent, path.with_suffix(".png")
+        return saved, path, path / PLOT
+    saved = load_run(path)
+    return saved, path, path / PLOT
+
+
+def _hold(folder: Path, run_dir: Path) -> ResultFiles:
+    """The files of ``folder``: a posectl results folder (the run folder, or one with a
+    manifest) is held and its manifest kept; another (a bag's) only written into."""
     from .record.outdir import MANIFEST, OutputFolder, ResultFiles
+
+    ours = (folder / MANIFEST).exists() or (
+        folder.resolve() == run_dir.resolve() and not (folder / "metadata.yaml").is_file()
+    )
+    return OutputFolder.update(folder) if ours else ResultFiles(folder)
+
+
+def plot_saved_run(run_dir: Path, output: Path | None) -> Path:
+    """Redraw a saved run's figure (``posectl plot``; a run folder, a ROS 2 bag or an
+    MCAP file): the input and ``-o`` are checked first, the image is written
+    atomically; returns the file written."""
+    from .record.outdir import OutputFolder
     from .views.plot import plot_run
 
-    saved = load_run(run_dir)
-    target = image_target(output, run_dir)
-    # Into a posectl results folder: hold it and list the image in its manifest.
-    ours = target.parent.resolve() == run_dir.resolve() or (target.parent / MANIFEST).exists()
-    files = OutputFolder.update(target.parent) if ours else ResultFiles(target.parent)
+    saved, _, default = load_saved(run_dir)
+    target = default if output is None else image_target(output, run_dir)
+    files = _hold(target.parent, run_dir)
     try:
         files.attempt(target.name, lambda temp: plot_run(saved.trace, saved.summary, temp))
         files.check()
@@ -115,16 +149,22 @@ def animate_command(run_dir: Path, speed: float, fps: int, fmt: str) -> int:
     scale, its trail, the goal and the tolerance square, and a readout of time,
     errors, regime and wheel speeds.
 
+    RUN_DIR may also be a ROS 2 bag folder (the animation goes inside) or an .mcap
+    file (beside it) holding /odom (or /tf) and /goal_pose (docs/export.md).
+
     At most 400 frames: a run longer than that at --speed and --fps plays faster
     (the readout shows the speed used).
     """
-    from .record.files import load_run
     from .record.outdir import OutputFolder
 
-    saved = load_run(run_dir)
-    with OutputFolder.update(run_dir) as folder:
+    saved, into, _ = load_saved(run_dir)
+    folder = _hold(into, run_dir)
+    try:
         write_animation_files(saved.trace, saved.summary, folder, speed=speed, fps=fps, fmt=fmt)
         folder.check()
+    finally:
+        if isinstance(folder, OutputFolder):
+            folder.release()
     return 0
 
 

@@ -17,7 +17,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -304,6 +304,7 @@ def run_to_folder(
     before: Callable[[Backend, list[str]], None] | None = None,
     on_step: StepCallback | None = None,
     plot: bool = True,
+    record: Sequence[str] = (),
 ) -> FolderRun:
     """Do what ``posectl run`` does: claim the results folder, connect the backend, check
     the gains against its control period, run (SIGTERM ends it like Ctrl-C), write
@@ -330,6 +331,9 @@ def run_to_folder(
         The loop's progress callback.
     plot : bool
         Draw ``plot.png``.
+    record : sequence of str
+        Also export the run in these formats (:data:`posectl.export.FORMATS`) into
+        the folder, after the run (an interrupted one too).
 
     A file that cannot be written is recorded in ``FolderRun.missing`` and the
     summary's ``missing_files``; :attr:`FolderRun.exit_status` is then 2.
@@ -337,7 +341,7 @@ def run_to_folder(
     if not isinstance(out, OutputFolder):
         with OutputFolder.claim(out, kind="run", overwrite=overwrite) as folder:
             return run_to_folder(config, folder, strict=strict, notes=notes, before=before,
-                                 on_step=on_step, plot=plot)  # fmt: skip
+                                 on_step=on_step, plot=plot, record=record)  # fmt: skip
     folder = out
     backend = make_backend(config)  # connects: a simulator that is not there fails here
     try:
@@ -361,5 +365,10 @@ def run_to_folder(
         from .views.plot import plot_run
 
         if not folder.attempt(PLOT, lambda temp: plot_run(result.trace, summary, temp)):
+            note_missing(folder, summary)
+    for fmt in record:
+        from .export import DEFAULT_NAMES, export_into
+
+        if not export_into(folder, folder.folder, folder.folder / DEFAULT_NAMES[fmt], fmt):
             note_missing(folder, summary)
     return FolderRun(result, summary, folder.folder, list(folder.written), folder.missing_names())

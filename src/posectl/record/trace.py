@@ -16,7 +16,8 @@ controller's ``trace.csv`` keeps the layout it always had (its
 from __future__ import annotations
 
 import csv
-from collections.abc import Iterable, Mapping, Sequence
+import itertools
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -182,31 +183,20 @@ class Trace:
         with path.open(newline="") as stream:
             reader = csv.reader(stream)
             header = next(reader)
-            rows = list(reader)
-        lecture = [h for h, _ in LECTURE_CSV]
-        layout: Sequence[tuple[str, str]] | None
-        if header[: len(lecture)] == lecture:
-            layout = LECTURE_CSV
-            names = [column for _, column in LECTURE_CSV] + header[len(lecture) :]
-        elif all(name in header for name in CORE_COLUMNS):
-            layout, names = None, header
-        else:
-            # The caller names the file: this says only what is wrong in it.
-            raise ValueError(f"unexpected header; expected {', '.join(CORE_COLUMNS[:4])}, …")
-        mode_index = header.index("mode")
-        mode_names = list(modes)
-        data: dict[str, NDArray[np.float64] | NDArray[np.int8]] = {}
-        for index, name in enumerate(names):
-            if index == mode_index:
-                for row in rows:
-                    if row[index] not in mode_names:
-                        mode_names.append(row[index])
-                data[name] = np.array([mode_names.index(row[index]) for row in rows], np.int8)
-            else:
-                data[name] = np.array([float(row[index]) for row in rows], dtype=float)
-        for name in CORE_COLUMNS:
-            data.setdefault(name, np.full(len(rows), np.nan))
-        return cls.from_columns(data, modes=mode_names, csv_layout=layout)
+            return _CsvColumns(header, modes).trace(list(reader))
+
+    @classmethod
+    def read_csv_chunks(
+        cls, path: Path, *, rows: int = SPOOL_CHUNK, modes: Sequence[str] = LECTURE_MODES
+    ) -> Iterator[Trace]:
+        """The trace in ``path`` (as :meth:`read_csv` reads it) as consecutive traces of
+        at most ``rows`` rows each, read while they are used: a long trace costs the
+        memory of one chunk."""
+        with path.open(newline="") as stream:
+            reader = csv.reader(stream)
+            columns = _CsvColumns(next(reader), modes)
+            while chunk := list(itertools.islice(reader, rows)):
+                yield columns.trace(chunk)
 
     def true_pose(self) -> tuple[Array, Array, Array]:
         """Ground-truth x (m), y (m) and yaw (rad) columns: ``x_true``/``y_true``/
@@ -240,6 +230,41 @@ class Trace:
         if not len(self):
             return 0.0
         return float(max(np.max(np.abs(self["phi_r_n"])), np.max(np.abs(self["phi_l_n"]))))
+
+
+class _CsvColumns:
+    """How a ``trace.csv`` header maps to trace columns; builds traces from its rows
+    (the mode names seen so far kept, so that chunks of one file agree)."""
+
+    def __init__(self, header: list[str], modes: Sequence[str]) -> None:
+        lecture = [h for h, _ in LECTURE_CSV]
+        self.layout: Sequence[tuple[str, str]] | None
+        if header[: len(lecture)] == lecture:
+            self.layout = LECTURE_CSV
+            self.names = [column for _, column in LECTURE_CSV] + header[len(lecture) :]
+        elif all(name in header for name in CORE_COLUMNS):
+            self.layout, self.names = None, header
+        else:
+            # The caller names the file: this says only what is wrong in it.
+            raise ValueError(f"unexpected header; expected {', '.join(CORE_COLUMNS[:4])}, …")
+        self.mode_index = header.index("mode")
+        self.mode_names = list(modes)
+
+    def trace(self, rows: list[list[str]]) -> Trace:
+        """The trace of ``rows`` (lists of the file's texts)."""
+        data: dict[str, NDArray[np.float64] | NDArray[np.int8]] = {}
+        mode_names = self.mode_names
+        for index, name in enumerate(self.names):
+            if index == self.mode_index:
+                for row in rows:
+                    if row[index] not in mode_names:
+                        mode_names.append(row[index])
+                data[name] = np.array([mode_names.index(row[index]) for row in rows], np.int8)
+            else:
+                data[name] = np.array([float(row[index]) for row in rows], dtype=float)
+        for name in CORE_COLUMNS:
+            data.setdefault(name, np.full(len(rows), np.nan))
+        return Trace.from_columns(data, modes=list(mode_names), csv_layout=self.layout)
 
 
 class StepCommand(Protocol):

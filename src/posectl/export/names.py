@@ -1,0 +1,26 @@
+"""The export formats by name, and the check that the ``ros`` extra is installed (light:
+the command line imports this without importing rosbags)."""
+
+from __future__ import annotations
+
+import importlib.util
+
+from ..errors import ConfigError
+
+__all__ = ["DEFAULT_NAMES", "FORMATS", "require_ros"]
+
+FORMATS = ("rosbag2", "mcap")
+"""``rosbag2``: a bag folder (``metadata.yaml`` and its ``.mcap``); ``mcap``: one file."""
+
+DEFAULT_NAMES = {"rosbag2": "rosbag2", "mcap": "run.mcap"}
+"""Where each format goes in the run folder by default."""
+
+
+def require_ros(what: str) -> None:
+    """Raise a one-line ConfigError naming ``what`` when the ``ros`` extra is missing."""
+    missing = [name for name in ("rosbags", "mcap") if importlib.util.find_spec(name) is None]
+    if missing:
+        raise ConfigError(
+            f"{what} needs the ros extra ({', '.join(missing)} not installed): "
+            "pip install 'posectl[ros]'"
+        )
