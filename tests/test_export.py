@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-from _viz_fixtures import SavedRun, saved_run
+from _viz_fixtures import SavedRun
 
 from posectl.cli import main
 from posectl.config import load_config
-from posectl.export import export_run, load_recording
+from posectl.export import load_recording
 from posectl.export.bag import PLAN_POSES, write_bag
 from posectl.export.topics import PER_ROW, TOPICS
 from posectl.export.urdf import WHEEL_JOINTS, p3dx_urdf, wheels_of_urdf
@@ -118,7 +118,9 @@ def _check_against_trace(found: dict[str, list[tuple[int, Any]]], run: SavedRun)
     joints = [m for _, m in found["/joint_states"]]
     assert all(list(m.name) == list(WHEEL_JOINTS) for m in joints)
     measured = np.array([list(m.velocity) for m in joints])
-    assert np.abs(measured - np.column_stack([trace["phi_r_meas"], trace["phi_l_meas"]])).max() < 1e-9
+    assert (
+        np.abs(measured - np.column_stack([trace["phi_r_meas"], trace["phi_l_meas"]])).max() < 1e-9
+    )
     for topic, column in (("/error/x", "e_x"), ("/error/y", "e_y"), ("/error/yaw", "e_yaw")):
         values = np.array([m.data for _, m in found[topic]])
         assert np.abs(values - trace[column]).max() < 1e-9, topic
@@ -191,9 +193,10 @@ def test_plot_and_animate_read_a_bag(
     mcap = tmp_path / "copy.mcap"
     shutil.copy(noisy_run.folder / "run.mcap", mcap)
     back = load_recording(mcap)
-    assert back.summary.to_dict() == RunSummary.from_json(
-        (noisy_run.folder / "summary.json").read_text()
-    ).to_dict()
+    assert (
+        back.summary.to_dict()
+        == RunSummary.from_json((noisy_run.folder / "summary.json").read_text()).to_dict()
+    )
     trace = noisy_run.trace
     assert len(back.trace) == len(trace)
     for name in ("t", "x", "y", "e_x", "e_y", "phi_r_n", "phi_l_n", "phi_r_meas"):

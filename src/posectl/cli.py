@@ -23,7 +23,6 @@ from . import console
 from .cli_doctor import doctor_command
 from .config import Config, RunSettings
 from .console import ProgressLine
-from .export.names import FORMATS, require_ros
 from .errors import (
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -33,6 +32,7 @@ from .errors import (
     PosectlError,
     Terminated,
 )
+from .export.names import FORMATS, require_ros
 from .geometry import wrap_angle
 from .options import SCENE_OPTIONS, build_config, config_options, options_of
 from .version import __version__
@@ -75,8 +75,9 @@ def cli() -> None:
               help="Watch the run in a window as it happens (paced to the wall clock); "
               "without a display, write the animation instead.")  # fmt: skip
 @click.option("--record", "record", type=click.Choice(FORMATS), multiple=True,
-              help="Also write the run as a ROS 2 bag (rosbag2/) or an MCAP file (run.mcap) "
-              "into the results folder, after the run (docs/export.md); may be repeated.")  # fmt: skip
+              help="Also write the run as a ROS 2 bag (rosbag2/) or an MCAP file "
+              "(run.mcap) into the results folder, after the run (docs/export.md); may "
+              "be repeated.")  # fmt: skip
 def run_command(
     config_file: Path | None,
     realtime: bool | None,
@@ -138,7 +139,12 @@ def run_command(
         # The folder is claimed (checked, locked) before any work: nothing runs for nothing.
         with OutputFolder.claim(out_dir, kind="run", overwrite=overwrite) as folder:
             job = run_to_folder(
-                config, folder, strict=strict, notes=notes, before=before, on_step=on_step,
+                config,
+                folder,
+                strict=strict,
+                notes=notes,
+                before=before,
+                on_step=on_step,
                 record=record,
             )
             result, summary, out = job.result, job.summary, job.folder

@@ -93,7 +93,7 @@ def load_saved(path: Path) -> tuple[RunFiles, Path, Path]:
     path (a lone ``.mcap``: beside it, named after it)."""
     from .record.files import PLOT, load_run
 
-    if path.is_file() and path.suffix == ".mcap" or (path / "metadata.yaml").is_file():
+    if (path.is_file() and path.suffix == ".mcap") or (path / "metadata.yaml").is_file():
         from .export import load_recording
 
         saved = load_recording(path)

@@ -84,7 +84,7 @@ def _read(path: Path) -> tuple[dict[str, _Series], dict[str, str], str | None]:
         custom = _custom_data(reader, path)
         wanted = [c for c in reader.connections if c.topic in _TOPICS]
         for connection, log_ns, raw in reader.messages(connections=wanted):
-            message = reader.deserialize(raw, connection.msgtype)
+            message: Any = reader.deserialize(raw, connection.msgtype)
             kind = _TOPICS[connection.topic]
             if kind == "urdf":
                 urdf = str(message.data)
@@ -187,7 +187,9 @@ def _summary_of(trace: Trace, custom: dict[str, str], robot: DiffDriveRobot,
             data["config"] = json.loads(custom.get(CONFIG_KEY, "{}"))
             return RunSummary.from_dict(data, trace)
         except (ValueError, TypeError, AttributeError) as exc:
-            raise ConfigError(f"{str(path)!r}: {SUMMARY_KEY} is not a posectl summary ({exc})")
+            raise ConfigError(
+                f"{str(path)!r}: {SUMMARY_KEY} is not a posectl summary ({exc})"
+            ) from None
     x, y, yaw = (float(column[-1]) for column in trace.true_pose())
     final, target = Pose(x, y, yaw), Pose(float(goal[0]), float(goal[1]), float(goal[2]))
     position, heading = end_errors(final.as_row(), target.as_row())
@@ -218,7 +220,9 @@ def load_recording(path: Path) -> RunFiles:
         raise
     except Exception as exc:  # rosbags and its storages raise many kinds
         cause = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ConfigError(f"{str(path)!r}: not a readable ROS 2 bag or MCAP file ({cause})") from None
+        raise ConfigError(
+            f"{str(path)!r}: not a readable ROS 2 bag or MCAP file ({cause})"
+        ) from None
     wheels = wheels_of_urdf(urdf) if urdf is not None else None
     robot = P3DX
     if wheels is not None:

@@ -10,6 +10,7 @@ y, positive driving the robot forward. A caster keeps the body level; it is fixe
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 
 from ..robot import DiffDriveRobot
@@ -59,7 +60,8 @@ def p3dx_urdf(robot: DiffDriveRobot) -> str:
     for name, side in zip(WHEEL_JOINTS, (-1.0, 1.0), strict=True):
         link = name.removesuffix("_joint")
         # the cylinder's axis is its z: turned onto y
-        _link(root, link, ("cylinder", cylinder), (0.0, 0.0, 0.0), "0.1 0.1 0.1 1", "1.5707963267948966 0 0")  # fmt: skip
+        _link(root, link, ("cylinder", cylinder), (0.0, 0.0, 0.0), "0.1 0.1 0.1 1",
+              f"{math.pi / 2!r} 0 0")  # fmt: skip
         joint = ET.SubElement(root, "joint", name=name, type="continuous")
         ET.SubElement(joint, "parent", link=BASE_FRAME)
         ET.SubElement(joint, "child", link=link)

@@ -116,7 +116,7 @@ class Trace:
         """Append one row (every column by name; ``mode`` an index into the modes)."""
         if self._length == len(self._data["t"]):
             for name, column in self._data.items():
-                grown = np.zeros(2 * len(column), dtype=column.dtype)
+                grown: NDArray[Any] = np.zeros(2 * len(column), dtype=column.dtype)
                 grown[: self._length] = column
                 self._data[name] = grown
         for name in self.columns:
