@@ -22,7 +22,7 @@ from _viz_fixtures import SavedRun
 from posectl.cli import main
 from posectl.config import load_config
 from posectl.export import load_recording
-from posectl.export.bag import PLAN_POSES, write_bag
+from posectl.export.bag import PLAN_POSES, _Thinned, write_bag
 from posectl.export.topics import PER_ROW, TOPICS
 from posectl.export.urdf import WHEEL_JOINTS, p3dx_urdf, wheels_of_urdf
 from posectl.jobs import run_to_folder
@@ -109,6 +109,19 @@ def _check_against_trace(found: dict[str, list[tuple[int, Any]]], run: SavedRun)
     tf = [m.transforms[0] for _, m in found["/tf"]]
     assert {(f.header.frame_id, f.child_frame_id) for f in tf} == {("odom", "base_link")}
     assert np.abs(np.array([f.transform.translation.y for f in tf]) - trace["y"]).max() < 1e-9
+    wheels = [list(m.transforms[1:]) for _, m in found["/tf"]]
+    assert {(w.header.frame_id, w.child_frame_id) for pair in wheels for w in pair} == {
+        ("base_link", "right_wheel"), ("base_link", "left_wheel")
+    }  # fmt: skip
+    turned = np.array([[2 * math.atan2(w.transform.rotation.y, w.transform.rotation.w)
+                        for w in pair] for pair in wheels])  # fmt: skip
+    angles = np.array([list(m.position) for _, m in found["/joint_states"]])
+    assert np.abs(np.angle(np.exp(1j * (turned - angles)))).max() < 1e-9
+    # each wheel turned at its speed of the row before (zero-order hold, as sent)
+    dt = np.diff(trace["t"])
+    held = np.cumsum(trace["phi_r_meas"][:-1] * dt)
+    assert np.abs(angles[1:, 0] - held).max() < 1e-6
+    assert wheels[0][0].transform.translation.y == -robot.half_track  # the right wheel at -L
     v, omega = trace.sent_velocity(robot)
     cmd = [m for _, m in found["/cmd_vel"]]
     assert np.abs(np.array([m.linear.x for m in cmd]) - v).max() < 1e-9
@@ -314,9 +327,9 @@ def test_the_writer_consumes_the_trace_as_a_stream(noisy_run: SavedRun, tmp_path
     seen: list[int] = []
     original = bag_module.Messages.tf
 
-    def spy(ns: int, x: float, y: float, yaw: float) -> bytes:
+    def spy(ns: int, *args: Any) -> bytes:
         seen.append(len(taken))  # how many chunks had been read when this row was written
-        return original(ns, x, y, yaw)
+        return original(ns, *args)
 
     bag_module.Messages.tf = staticmethod(spy)  # type: ignore[method-assign]
     try:
@@ -326,13 +339,20 @@ def test_the_writer_consumes_the_trace_as_a_stream(noisy_run: SavedRun, tmp_path
     assert rows == len(trace)
     assert seen == [row // 16 + 1 for row in range(len(trace))]
     streamed = Trace.read_csv_chunks(noisy_run.folder / "trace.csv", rows=50)
-    assert next(streamed).__len__() == 50  # a generator: read as it is used
-    assert PLAN_POSES <= 4096
+    assert len(next(streamed)) == 50  # a generator: read as it is used
+    plan = _Thinned()
+    for row in range(100_003):
+        plan.take(row, (float(row), 0.0, 0.0))
+    kept = [ns for ns, _ in plan.poses()]
+    assert PLAN_POSES // 2 <= len(kept) <= PLAN_POSES + 1
+    assert kept[0] == 0 and kept[-1] == 100_002 and kept == sorted(set(kept))
+    assert len({b - a for a, b in zip(kept[:-2], kept[1:-1], strict=True)}) == 1  # every k-th
 
 
 def test_rerun_opens_the_mcap(noisy_run: SavedRun, tmp_path: Path) -> None:
-    """Rerun reads the MCAP itself: its converter turns /tf into transforms (one per
-    row), /goal_pose into poses and /robot_description into the robot's geometry."""
+    """Rerun reads the MCAP itself: its converter turns /tf into transforms (three a
+    row: the robot and its wheels), /goal_pose into a pose and /robot_description into
+    the robot's geometry."""
     rerun = shutil.which("rerun", path=str(Path(sys.executable).parent))
     if rerun is None:
         pytest.skip("rerun-sdk not installed (the dev extra has it)")
@@ -348,6 +368,25 @@ def test_rerun_opens_the_mcap(noisy_run: SavedRun, tmp_path: Path) -> None:
         found = re.search(r"with (\d+) rows .* - (/\S+) - data columns: \[(.*)\]", line)
         if found:
             rows[f"{found[2]} {found[3].split(':')[0]}"] += int(found[1])
-    assert rows["/tf Transform3D"] == len(noisy_run.trace)
+    assert rows["/tf Transform3D"] == 3 * len(noisy_run.trace)  # base_link and two wheels
     assert rows["/goal_pose CoordinateFrame"] == 1
     assert any("/visual_geometries/right_wheel/" in key and "Cylinders3D" in key for key in rows)
+
+
+def test_run_record_writes_the_bag_of_an_interrupted_run(tmp_path: Path) -> None:
+    """Ctrl-C in the middle of ``posectl run --record rosbag2``: the wheels stop, and
+    the bag is written beside the trace with every row the run recorded."""
+    config = load_config(overrides={"run": {"backend": "kinematic", "goal": [3.0, 2.0, 0.0]}})
+
+    def interrupt(step: Any) -> None:
+        if step.t >= 1.0:
+            raise KeyboardInterrupt
+
+    job = run_to_folder(config, tmp_path / "run", on_step=interrupt, record=("rosbag2",))
+    assert job.result.reason == "interrupted" and not job.missing
+    trace = load_run(tmp_path / "run").trace
+    found = _rosbags_messages(tmp_path / "run" / "rosbag2")
+    assert len(found["/odom"]) == len(trace) > 10
+    assert "/ground_truth" not in found  # the kinematic backend without noise: no truth
+    manifest = json.loads((tmp_path / "run" / ".posectl-manifest.json").read_text())
+    assert {"rosbag2/metadata.yaml", "rosbag2/rosbag2.mcap"} <= set(manifest["files"])

@@ -167,7 +167,7 @@ def _write_rows(
                 angles[0] += last[1] * dt
                 angles[1] += last[2] * dt
             last = (ns, meas_r[i], meas_l[i])
-            write(tf, ns, Messages.tf(ns, x[i], y[i], yaw[i]))
+            write(tf, ns, Messages.tf(ns, (x[i], y[i], yaw[i]), (angles[0], angles[1]), robot))
             write(odom, ns, Messages.odometry(ns, x[i], y[i], yaw[i], v_meas[i], w_meas[i]))
             if ground is not None:
                 write(ground, ns, Messages.odometry(ns, tx[i], ty[i], tyaw[i], v_meas[i],

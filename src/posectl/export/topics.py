@@ -17,7 +17,8 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.interfaces import QosTime as _QosTime
 from rosbags.typesys import Stores, get_typestore
 
-from .urdf import BASE_FRAME, WHEEL_JOINTS
+from ..robot import DiffDriveRobot
+from .urdf import BASE_FRAME, WHEEL_JOINTS, wheel_link
 
 __all__ = [
     "LATCHED",
@@ -61,7 +62,8 @@ TOPICS: tuple[Topic, ...] = (
           "the URDF of the P3DX with the run's R and L", latched=True),
     Topic("/goal_pose", "geometry_msgs/msg/PoseStamped", "once, at the start",
           "the goal (frame odom)", latched=True),
-    Topic("/tf", "tf2_msgs/msg/TFMessage", "each row", "odom → base_link: the pose x, y, yaw"),
+    Topic("/tf", "tf2_msgs/msg/TFMessage", "each row",
+          "odom → base_link: the pose x, y, yaw; base_link → each wheel, turned by its angle"),
     Topic("/odom", "nav_msgs/msg/Odometry", "each row",
           "pose x, y, yaw; twist v, ω of the wheels' speeds (measured where measured)"),
     Topic("/ground_truth", "nav_msgs/msg/Odometry", "each row, where the backend dead-reckons",
@@ -130,12 +132,22 @@ class Messages:
         return bytes(_serialize(message, "geometry_msgs/msg/PoseStamped"))
 
     @staticmethod
-    def tf(ns: int, x: float, y: float, yaw: float) -> bytes:
-        """``tf2_msgs/TFMessage``: odom → base_link."""
-        rotation = _Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
-        transform = _Transform(_Vector3(x, y, 0.0), rotation)
-        message = _TFMessage([_TransformStamped(_header(ns, ODOM_FRAME), BASE_FRAME, transform)])
-        return bytes(_serialize(message, "tf2_msgs/msg/TFMessage"))
+    def tf(ns: int, pose: tuple[float, float, float], wheels: tuple[float, float],
+           robot: DiffDriveRobot) -> bytes:  # fmt: skip
+        """``tf2_msgs/TFMessage``: odom → base_link (x m, y m, yaw rad), and base_link →
+        each wheel turned by its angle (rad; right, left) about y at its joint, as
+        robot_state_publisher sends from ``/joint_states``."""
+        x, y, yaw = pose
+        header = _header(ns, ODOM_FRAME)
+        transforms = [_TransformStamped(header, BASE_FRAME, _Transform(
+            _Vector3(x, y, 0.0), _Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+        ))]  # fmt: skip
+        base = _header(ns, BASE_FRAME)
+        for name, side, angle in zip(WHEEL_JOINTS, (-1.0, 1.0), wheels, strict=True):
+            turn = _Quaternion(0.0, math.sin(angle / 2), 0.0, math.cos(angle / 2))
+            at = _Vector3(0.0, side * robot.half_track, robot.wheel_radius)
+            transforms.append(_TransformStamped(base, wheel_link(name), _Transform(at, turn)))
+        return bytes(_serialize(_TFMessage(transforms), "tf2_msgs/msg/TFMessage"))
 
     @staticmethod
     def odometry(ns: int, x: float, y: float, yaw: float, v: float, omega: float) -> bytes:

@@ -15,13 +15,19 @@ import xml.etree.ElementTree as ET
 
 from ..robot import DiffDriveRobot
 
-__all__ = ["BASE_FRAME", "WHEEL_JOINTS", "p3dx_urdf", "wheels_of_urdf"]
+__all__ = ["BASE_FRAME", "WHEEL_JOINTS", "p3dx_urdf", "wheel_link", "wheels_of_urdf"]
 
 BASE_FRAME = "base_link"
 """The robot's frame: the midpoint of the wheel axle, x forward, z up."""
 
 WHEEL_JOINTS = ("right_wheel_joint", "left_wheel_joint")
 """The wheel joints (right, left), as named in ``/joint_states``."""
+
+
+def wheel_link(joint: str) -> str:
+    """The link a wheel joint moves (``right_wheel_joint`` → ``right_wheel``)."""
+    return joint.removesuffix("_joint")
+
 
 _BODY_HEIGHT_M = 0.217  # the P3DX's body: 485 x 381 x 217 mm
 _WHEEL_WIDTH_M = 0.047
@@ -58,7 +64,7 @@ def p3dx_urdf(robot: DiffDriveRobot) -> str:
     _origin(joint, (0.0, 0.0, body_z))
     cylinder = {"radius": repr(r), "length": repr(_WHEEL_WIDTH_M)}
     for name, side in zip(WHEEL_JOINTS, (-1.0, 1.0), strict=True):
-        link = name.removesuffix("_joint")
+        link = wheel_link(name)
         # the cylinder's axis is its z: turned onto y
         _link(root, link, ("cylinder", cylinder), (0.0, 0.0, 0.0), "0.1 0.1 0.1 1",
               f"{math.pi / 2!r} 0 0")  # fmt: skip
@@ -87,7 +93,7 @@ def wheels_of_urdf(text: str) -> tuple[float, float] | None:
         return None
     right, _ = WHEEL_JOINTS
     joint = root.find(f"joint[@name='{right}']")
-    link = root.find(f"link[@name='{right.removesuffix('_joint')}']")
+    link = root.find(f"link[@name='{wheel_link(right)}']")
     if joint is None or link is None:
         return None
     origin, cylinder = joint.find("origin"), link.find("visual/geometry/cylinder")
