@@ -346,7 +346,7 @@ def test_the_writer_consumes_the_trace_as_a_stream(noisy_run: SavedRun, tmp_path
     kept = [ns for ns, _ in plan.poses()]
     assert PLAN_POSES // 2 <= len(kept) <= PLAN_POSES + 1
     assert kept[0] == 0 and kept[-1] == 100_002 and kept == sorted(set(kept))
-    assert len({b - a for a, b in zip(kept[:-2], kept[1:-1], strict=True)}) == 1  # every k-th
+    assert len(set(np.diff(kept[:-1]).tolist())) == 1  # every k-th row, then the last
 
 
 def test_rerun_opens_the_mcap(noisy_run: SavedRun, tmp_path: Path) -> None:

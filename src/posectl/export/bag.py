@@ -30,7 +30,7 @@ from ..record.summary import RunSummary
 from ..record.trace import Trace
 from ..robot import DiffDriveRobot
 from .names import DEFAULT_NAMES, FORMATS
-from .topics import LATCHED, TOPICS, TYPESTORE, Messages, stamp_ns
+from .topics import LATCHED, PER_ROW, TOPICS, TYPESTORE, Messages, stamp_ns
 from .urdf import p3dx_urdf
 
 __all__ = [
@@ -87,8 +87,8 @@ def write_bag(
     bag: Path, chunks: Iterable[Trace], summary: RunSummary, columns: Iterable[str]
 ) -> int:
     """Write the bag folder ``bag`` (new) from the trace ``chunks`` (consumed one at a
-    time) and the run's ``summary``; ``columns`` are the trace's; returns the number of trace
-    rows written."""
+    time) and the run's ``summary``; ``columns`` are the trace's; returns the number of
+    trace rows written."""
     robot = summary.robot
     writer = Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP)
     content = json.loads(summary.to_json())  # NaN as null, as in summary.json
@@ -97,18 +97,15 @@ def write_bag(
     writer.set_custom_data(CONFIG_KEY, json.dumps(config, separators=(",", ":")))
     writer.set_custom_data(COLUMNS_KEY, ",".join(columns))
     with writer:
-        connections: dict[str, Connection] = {}
 
         def connect(name: str) -> Connection:
             topic = next(t for t in TOPICS if t.name == name)
             qos = [LATCHED] if topic.latched else []
-            connections[name] = writer.add_connection(
+            return writer.add_connection(
                 name, topic.msgtype, typestore=TYPESTORE, offered_qos_profiles=qos
             )
-            return connections[name]
 
-        rows = _write_rows(writer, connect, chunks, summary, robot)
-    return rows
+        return _write_rows(writer, connect, chunks, summary, robot)
 
 
 def _write_rows(
@@ -133,9 +130,7 @@ def _write_rows(
             write(add("/robot_description"), ns0, Messages.text(p3dx_urdf(robot)))
             write(add("/goal_pose"), ns0, Messages.pose_stamped(ns0, goal.x, goal.y, goal.yaw))
             truth = chunk.has("x_true")
-            for name in ("/tf", "/odom", "/ground_truth", "/cmd_vel", "/joint_states",
-                         "/joint_commands", "/error/x", "/error/y", "/error/yaw",
-                         "/error/distance"):  # fmt: skip
+            for name in PER_ROW:
                 if name != "/ground_truth" or truth:
                     per_row[name] = add(name)
             first = False
