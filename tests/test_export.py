@@ -390,3 +390,30 @@ def test_run_record_writes_the_bag_of_an_interrupted_run(tmp_path: Path) -> None
     assert "/ground_truth" not in found  # the kinematic backend without noise: no truth
     manifest = json.loads((tmp_path / "run" / ".posectl-manifest.json").read_text())
     assert {"rosbag2/metadata.yaml", "rosbag2/rosbag2.mcap"} <= set(manifest["files"])
+
+
+def test_a_bag_that_cannot_be_written_is_missing_and_the_run_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A full disk while the bag is written: no half bag, no temporary folder left,
+    the run's own files kept, the bag named missing with its cause (exit status 2)."""
+    import errno
+
+    from posectl.export import bag as bag_module
+
+    real = bag_module.write_bag
+
+    def full_disk(bag: Path, *args: Any) -> int:
+        real(bag, *args)  # the bag is all there in the temporary folder...
+        raise OSError(errno.ENOSPC, "No space left on device")  # ...when the disk fills
+
+    monkeypatch.setattr(bag_module, "write_bag", full_disk)
+    config = load_config(overrides={"run": {"backend": "kinematic", "goal": [0.5, 0.2, 0.0]}})
+    job = run_to_folder(config, tmp_path / "run", plot=False, record=("rosbag2",))
+    assert job.missing == {"rosbag2": "disk full (no space left on device)"}
+    assert job.exit_status == 2
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [
+        ".posectl-manifest.json", "summary.json", "trace.csv"
+    ]  # fmt: skip
+    written = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert written["missing_files"] == job.missing
