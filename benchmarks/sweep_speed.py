@@ -137,10 +137,9 @@ def python_reference(config: Config, cases: tuple[Case, ...], repeats: int) -> f
 def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, reference: float) -> None:
     """Robot-steps per second of the vectorized engine on this core, both formulations."""
     from posectl.cases import case_poses
-    from posectl.compiled import run_robots
+    from posectl.compiled import loop_settings, run_robots
     from posectl.jobs import kernel_params
     from posectl.sweep.groups import Batch
-    from posectl.sweep.vector import loop_settings
 
     copies = max(1, 10_000 // len(cases))
     robots = list(cases) * copies
@@ -151,7 +150,7 @@ def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, referenc
         batch = Batch(np.arange(n), [config.updated({"control": {"formulation": formulation}})] * n,
                       robots)  # fmt: skip
         lecture, params, flags = kernel_params(batch.configs)
-        settings = loop_settings(batch)
+        settings = loop_settings(batch.configs)
         run_robots(lecture.form, starts[:4], goals[:4], params[:4], settings[:4], flags)
         best = math.inf
         steps = 0.0

@@ -143,7 +143,7 @@ def test_run_batch_is_one_composition_on_both_executors(
     })  # fmt: skip
     starts, goals = _pairs(120, seed=7)
     compiled = run_batch(config, starts, goals)
-    monkeypatch.setattr("posectl.sweep.vector.numba_ready", lambda: False)
+    monkeypatch.setattr("posectl.compiled.numba_ready", lambda: False)
     numpy = run_batch(config, starts, goals)
     assert compiled.n == numpy.n == 120
     assert list(compiled.reason) == list(numpy.reason)

@@ -20,12 +20,12 @@ from posectl.bench import resolve_suite
 from posectl.bench.execute import case_config
 from posectl.cases import case_poses
 from posectl.cli import main
-from posectl.compiled import OUTPUTS, REASONS, run_robots
+from posectl.compiled import OUTPUTS, REASONS, loop_settings, run_robots
 from posectl.config import Config
 from posectl.jobs import kernel_params, run
 from posectl.sweep import plan_sweep, run_sweep
 from posectl.sweep.groups import Batch
-from posectl.sweep.vector import loop_settings, vector_ready
+from posectl.sweep.vector import vector_ready
 
 GRIDS = {  # one value of the last axis fails (runs time out or diverge)
     "polar": ["k_rho=1:3:2", "k_alpha=1:8:2"],
@@ -76,7 +76,7 @@ def test_the_final_poses_equal_single_runs(law: str) -> None:
     batch = Batch(np.arange(len(cases)), configs, cases)
     law_form, params, constants = kernel_params(batch.configs)
     starts, goals = case_poses(cases)
-    settings = loop_settings(batch)  # the time limit is _base's 20 s
+    settings = loop_settings(batch.configs)  # the time limit is _base's 20 s
     out = run_robots(law_form.form, starts, goals, params, settings, constants)
     for i, case in enumerate(cases):
         single = run(case_config(config, case))

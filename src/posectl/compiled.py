@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import functools
 import importlib.util
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .control.checks import END_CODES
+from .config import Config
+from .control.checks import DIVERGE_MARGIN_M, END_CODES
 from .record.metric_row import (
     METRIC_NAMES,
     metrics_result,
@@ -42,7 +43,16 @@ from .record.metric_row import (
 if TYPE_CHECKING:
     from .control.contract import KernelForm
 
-__all__ = ["OUTPUTS", "REASONS", "SETTINGS", "numba_ready", "run_robots", "trace_metrics"]
+__all__ = [
+    "OUTPUTS",
+    "REASONS",
+    "SETTINGS",
+    "executor_ready",
+    "loop_settings",
+    "numba_ready",
+    "run_robots",
+    "trace_metrics",
+]
 
 OUTPUTS = ("steps", "reason", "end_time_s", "x", "y", "yaw", *METRIC_NAMES,
            "grew", "best_m", "since_s")  # fmt: skip
@@ -166,3 +176,34 @@ def trace_metrics(
     ]
     values = fold(*columns, float(wheel_radius), float(half_track))
     return {name: float(v) for name, v in zip(METRIC_NAMES, values, strict=True)}
+
+
+def executor_ready(config: Config) -> bool:
+    """True when the compiled executor can run ``config``: numba installed (the ``fast``
+    extra), any law (each has its kernel's form, :attr:`posectl.control.laws.Law.form`)
+    on the kinematic backend without localization noise (the executor simulates the
+    kinematic plant, its wheel acceleration limit included; other runs go through
+    ``drive_batch`` or one by one through ``posectl run``)."""
+    k = config.kinematic
+    return (
+        numba_ready()
+        and config.run.backend == "kinematic"
+        and k.noise_xy == 0.0
+        and k.noise_yaw == 0.0
+    )
+
+
+def loop_settings(configs: Sequence[Config]) -> NDArray[np.float64]:
+    """Each run's settings of the executor itself, shape (N, len(:data:`SETTINGS`)), in
+    :data:`SETTINGS` order, from the runs' configurations."""
+
+    def values(section: str, key: str) -> NDArray[np.float64]:
+        return np.array([getattr(getattr(c, section), key) for c in configs], dtype=float)
+
+    return np.column_stack([
+        values("kinematic", "dt"), values("run", "time_limit"),
+        values("run", "diverge_factor"), values("run", "stall_time"),
+        np.full(len(configs), DIVERGE_MARGIN_M),
+        values("robot", "wheel_radius"), values("robot", "half_track"),
+        values("kinematic", "wheel_accel_limit"),
+    ])  # fmt: skip

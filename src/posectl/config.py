@@ -18,7 +18,6 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .backends import BACKEND_MODULES
 from .control.common import gains_of
 from .control.fastest import FastestGains
 from .control.graceful import GracefulGains
@@ -32,6 +31,7 @@ from .limits import LIMIT, MAX_STEPS, pose_out_of_range
 from .robot import P3DX, DiffDriveRobot
 
 __all__ = [
+    "BACKEND_MODULES",
     "BACKEND_NAMES",
     "Config",
     "ControlSettings",
@@ -43,6 +43,14 @@ __all__ = [
     "Setting",
     "load_config",
 ]
+
+BACKEND_MODULES = {
+    "mujoco": "posectl.backends.mujoco",
+    "kinematic": "posectl.backends.kinematic",
+    "coppeliasim": "posectl.backends.coppeliasim",
+}
+"""The backends by name (``--backend``; the first is the default) and their modules
+(:func:`posectl.backends.make_backend` imports one only when it is asked for)."""
 
 BACKEND_NAMES = tuple(BACKEND_MODULES)
 """The backends ``--backend`` accepts; the first is the default."""

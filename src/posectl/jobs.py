@@ -265,9 +265,7 @@ def run_batch(
             f"starts and goals: {len(start_poses)} starts but {len(goal_poses)} goals"
         )
     if backend is None and not traces and config.run.backend == "kinematic":
-        from .sweep.vector import run_batch_compiled
-
-        compiled = run_batch_compiled(config, start_poses, goal_poses)
+        compiled = _run_batch_compiled(config, start_poses, goal_poses)
         if compiled is not None:
             return compiled
     owned = backend is None
@@ -428,3 +426,47 @@ def run_to_folder(
         if not export_into(folder, folder.folder, folder.folder / DEFAULT_NAMES[fmt], fmt):
             note_missing(folder, summary)
     return FolderRun(result, summary, folder.folder, list(folder.written), folder.missing_names())
+
+
+def _run_batch_compiled(
+    config: Config, starts: NDArray[np.float64], goals: NDArray[np.float64]
+) -> BatchResult | None:
+    """:func:`posectl.run_batch` without traces on the compiled executor: the
+    :class:`~posectl.loop.BatchResult` that ``drive_batch`` gives on the kinematic
+    backend (to rounding), or None where the executor cannot run ``config``
+    (:func:`~posectl.compiled.executor_ready`)."""
+    import time
+
+    from .backends.kinematic import from_config
+    from .compiled import OUTPUTS, REASONS, executor_ready, loop_settings, run_robots
+    from .geometry import distance_m, end_errors
+
+    if not executor_ready(config) or config.run.realtime:
+        return None
+    began = time.perf_counter()
+    n = len(starts)
+    # every robot has the configuration's columns: worked out once, repeated
+    law, params, constants = kernel_params([config])
+    settings = np.repeat(loop_settings([config]), n, axis=0)
+    table = run_robots(law.form, starts, goals, np.repeat(params, n, axis=0), settings, constants)
+    out = {name: table[:, k] for k, name in enumerate(OUTPUTS)}
+    reasons = np.array(REASONS, dtype=object)[out["reason"].astype(np.int64)]
+    final = np.column_stack([out["x"], out["y"], out["yaw"]])
+    limit = config.run.time_limit
+    detail = [""] * n
+    checker = ProgressChecker(config.run.diverge_factor, config.run.stall_time)
+    state = checker.reset(end_errors(starts, goals)[0])  # as drive_batch's
+    state.best, state.since = out["best_m"], out["since_s"]
+    distance = distance_m(goals[:, 0] - final[:, 0], goals[:, 1] - final[:, 1])
+    for i in range(n):
+        if reasons[i] == "timeout":
+            detail[i] = f"time limit {limit:g} s reached"
+        elif reasons[i] == "diverged":
+            detail[i] = checker.why(state, bool(out["grew"][i]), float(distance[i]), i)
+    plant = from_config(config)
+    return BatchResult(
+        reason=reasons.astype(str), detail=detail, time_s=out["end_time_s"],
+        steps=out["steps"].astype(np.int64), start=starts, goal=goals, final=final,
+        traces=None, backend=plant.name, backend_info=plant.info(), robot=plant.robot,
+        wall_time_s=time.perf_counter() - began,
+    )  # fmt: skip

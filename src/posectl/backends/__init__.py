@@ -9,13 +9,10 @@ anything.
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING
 
+from ..config import BACKEND_MODULES, Config
 from ..errors import ConfigError
 from .base import Backend, RunEnded, SingleRobotBackend
-
-if TYPE_CHECKING:
-    from ..config import Config
 
 __all__ = [
     "BACKEND_MODULES",
@@ -25,13 +22,6 @@ __all__ = [
     "control_period",
     "make_backend",
 ]
-
-BACKEND_MODULES = {
-    "mujoco": "posectl.backends.mujoco",
-    "kinematic": "posectl.backends.kinematic",
-    "coppeliasim": "posectl.backends.coppeliasim",
-}
-"""The backends by name (``--backend``; the first is the default) and their modules."""
 
 
 def make_backend(config: Config) -> Backend:

@@ -6,7 +6,7 @@ from its start to its end (goal, diverged, time limit) with its own gains, calli
 controller's kernel, the end decision, the metric row and the kinematic plant's step,
 each from its one source. This module builds the executor's per-robot columns from the
 runs' configurations, for ``posectl sweep`` (:func:`vector_engine`) and
-:func:`posectl.run_batch` (:func:`run_batch_compiled`).
+:func:`posectl.run_batch` (:func:`posectl.jobs.run_batch`).
 """
 
 from __future__ import annotations
@@ -18,18 +18,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..cases import Case, case_poses
-from ..compiled import OUTPUTS, REASONS, numba_ready, run_robots
+from ..cases import case_poses
+from ..compiled import OUTPUTS, REASONS, executor_ready, loop_settings, run_robots
 from ..config import Config
-from ..control.checks import DIVERGE_MARGIN_M, ProgressChecker
 from ..control.contract import KernelForm
 from .plan import Chunk
 
 if TYPE_CHECKING:
-    from ..loop import BatchResult
-    from .groups import Batch
+    pass
 
-__all__ = ["KernelForm", "loop_settings", "run_batch_compiled", "vector_engine", "vector_ready"]
+__all__ = ["KernelForm", "vector_engine", "vector_ready"]
+
+vector_ready = executor_ready
+"""True when the engine can run a configuration (:func:`posectl.compiled.executor_ready`)."""
 
 
 def columns_of(names: Sequence[str], table: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
@@ -45,21 +46,6 @@ LOOP_ARRAYS = (
     ("kinematic", "wheel_accel_limit"),
 )  # fmt: skip
 """Settings the engine's loop takes per robot (beside the controller's)."""
-
-
-def vector_ready(config: Config) -> bool:
-    """True when the engine can run ``config``: numba installed (the ``fast`` extra),
-    any law (each has its kernel's form, :attr:`posectl.control.laws.Law.form`) on the
-    kinematic backend without localization noise (the executor simulates the kinematic
-    plant, its wheel acceleration limit included; other runs go one by one through
-    ``posectl run``)."""
-    k = config.kinematic
-    return (
-        numba_ready()
-        and config.run.backend == "kinematic"
-        and k.noise_xy == 0.0
-        and k.noise_yaw == 0.0
-    )
 
 
 def _bounds(
@@ -92,18 +78,6 @@ def _ratio(time_s: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArr
     return np.where(fine, time_s / np.where(fine, reference, 1.0), np.nan)
 
 
-def loop_settings(batch: Batch) -> NDArray[np.float64]:
-    """Each run's settings of the loop itself, shape (N, len(:data:`SETTINGS`)), in
-    :data:`SETTINGS` order, from the runs' configurations."""
-    return np.column_stack([
-        batch.values("kinematic", "dt"), batch.values("run", "time_limit"),
-        batch.values("run", "diverge_factor"), batch.values("run", "stall_time"),
-        np.full(len(batch.cases), DIVERGE_MARGIN_M),
-        batch.values("robot", "wheel_radius"), batch.values("robot", "half_track"),
-        batch.values("kinematic", "wheel_accel_limit"),
-    ])  # fmt: skip
-
-
 def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     """Run a chunk's runs in the compiled loop; the metric columns.
 
@@ -126,7 +100,7 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
             continue
         law, params, constants = kernel_params(batch.configs)
         n = len(batch.cases)
-        settings = loop_settings(batch)
+        settings = loop_settings(batch.configs)
         starts, goals = case_poses(batch.cases)
         began = time.perf_counter()
         out = columns_of(OUTPUTS, run_robots(law.form, starts, goals, params, settings, constants))
@@ -164,48 +138,3 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
         for name, _ in METRIC_COLUMNS:
             columns[name][batch.offsets] = values[name]
     return columns
-
-
-def run_batch_compiled(
-    config: Config, starts: NDArray[np.float64], goals: NDArray[np.float64]
-) -> BatchResult | None:
-    """:func:`posectl.run_batch` without traces on the compiled executor: the
-    :class:`~posectl.loop.BatchResult` that ``drive_batch`` gives on the kinematic
-    backend (to rounding), or None where the executor cannot run ``config``
-    (:func:`vector_ready`)."""
-    from ..backends.kinematic import from_config
-    from ..geometry import distance_m, end_errors
-    from ..jobs import kernel_params
-    from ..loop import BatchResult
-    from .groups import Batch
-
-    if not vector_ready(config) or config.run.realtime:
-        return None
-    began = time.perf_counter()
-    n = len(starts)
-    # every robot has the configuration's columns: worked out once, repeated
-    one = Batch(np.arange(1), [config], [Case("", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))])
-    law, params, constants = kernel_params([config])
-    settings = np.repeat(loop_settings(one), n, axis=0)
-    out = columns_of(OUTPUTS, run_robots(law.form, starts, goals, np.repeat(params, n, axis=0),
-                                         settings, constants))  # fmt: skip
-    reasons = np.array(REASONS, dtype=object)[out["reason"].astype(np.int64)]
-    final = np.column_stack([out["x"], out["y"], out["yaw"]])
-    limit = config.run.time_limit
-    detail = [""] * n
-    checker = ProgressChecker(config.run.diverge_factor, config.run.stall_time)
-    state = checker.reset(end_errors(starts, goals)[0])  # as drive_batch's
-    state.best, state.since = out["best_m"], out["since_s"]
-    distance = distance_m(goals[:, 0] - final[:, 0], goals[:, 1] - final[:, 1])
-    for i in range(n):
-        if reasons[i] == "timeout":
-            detail[i] = f"time limit {limit:g} s reached"
-        elif reasons[i] == "diverged":
-            detail[i] = checker.why(state, bool(out["grew"][i]), float(distance[i]), i)
-    plant = from_config(config)
-    return BatchResult(
-        reason=reasons.astype(str), detail=detail, time_s=out["end_time_s"],
-        steps=out["steps"].astype(np.int64), start=starts, goal=goals, final=final,
-        traces=None, backend=plant.name, backend_info=plant.info(), robot=plant.robot,
-        wall_time_s=time.perf_counter() - began,
-    )  # fmt: skip
