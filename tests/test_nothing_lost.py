@@ -381,45 +381,31 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to find the workers")
-def test_no_worker_outlives_a_killed_bench(tmp_path: Path) -> None:
-    bench = subprocess.Popen(
-        [*POSECTL, "bench", "--backend", "mujoco", "--suite", "random:40:0", "--jobs", "2",
-         "--out", str(tmp_path / "bench")],
+@pytest.mark.parametrize(
+    ("command", "first"),
+    [
+        (["bench", "--backend", "mujoco", "--suite", "random:40:0"], "posectl bench: 1/40 runs"),
+        (["sweep", "--backend", "mujoco", "--grid", "k1=0.3:0.6:4", "--suite", "random:40:0"],
+         "posectl sweep: "),
+    ],
+)  # fmt: skip
+def test_no_worker_outlives_a_killed_command(
+    tmp_path: Path, command: list[str], first: str
+) -> None:
+    killed = subprocess.Popen(
+        [*POSECTL, *command, "--jobs", "2", "--out", str(tmp_path / "out")],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    assert bench.stderr is not None
+    assert killed.stderr is not None
     try:
-        line = bench.stderr.readline()  # the first result: the workers are running
-        assert line.startswith("posectl bench: 1/40 runs"), line
+        line = killed.stderr.readline()  # the first result in: the workers are running
+        assert line.startswith(first), line
         # resource tracker, forkserver and its two workers
-        helpers = _descendants(bench.pid)
+        helpers = _descendants(killed.pid)
         assert len(helpers) >= 3, helpers
     finally:
-        bench.kill()
-        bench.wait()
-    deadline = time.monotonic() + 5.0
-    while time.monotonic() < deadline and any(_alive(pid) for pid in helpers):
-        time.sleep(0.05)
-    assert [pid for pid in helpers if _alive(pid)] == []
-
-
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to find the workers")
-def test_no_worker_outlives_a_killed_sweep(tmp_path: Path) -> None:
-    sweep = subprocess.Popen(
-        [*POSECTL, "sweep", "--backend", "mujoco", "--grid", "k1=0.3:0.6:4", "--suite",
-         "random:40:0", "--jobs", "2", "--out", str(tmp_path / "sweep")],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    assert sweep.stderr is not None
-    try:
-        line = sweep.stderr.readline()  # the first chunk in: the workers are running
-        assert line.startswith("posectl sweep: "), line
-        # resource tracker, forkserver and its two workers
-        helpers = _descendants(sweep.pid)
-        assert len(helpers) >= 3, helpers
-    finally:
-        sweep.kill()
-        sweep.wait()
+        killed.kill()
+        killed.wait()
     deadline = time.monotonic() + 5.0
     while time.monotonic() < deadline and any(_alive(pid) for pid in helpers):
         time.sleep(0.05)
