@@ -153,7 +153,7 @@ def test_run_show_with_a_display_follows_the_run_in_a_window(
     view = opened[0]
     summary = json.loads((out / "summary.json").read_text())
     assert view.steps == summary["steps"]
-    assert 1 <= view.redraws <= view.steps
+    assert 1 <= view.redraws <= view.steps + 1  # at most every pose: steps + 1 rows
     state = view.state()
     assert state is not None and "reached" in state.result and state.mode == "reached"
     assert not (out / "animation.gif").exists()
