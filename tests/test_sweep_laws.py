@@ -20,12 +20,11 @@ from posectl.bench import resolve_suite
 from posectl.bench.execute import case_config
 from posectl.cases import case_poses
 from posectl.cli import main
-from posectl.compiled import OUTPUTS, REASONS, loop_settings, run_robots
+from posectl.compiled import OUTPUTS, REASONS, executor_ready, loop_settings, run_robots
 from posectl.config import Config
 from posectl.jobs import kernel_params, run
 from posectl.sweep import plan_sweep, run_sweep
 from posectl.sweep.groups import Batch
-from posectl.sweep.vector import vector_ready
 
 GRIDS = {  # one value of the last axis fails (runs time out or diverge)
     "polar": ["k_rho=1:3:2", "k_alpha=1:8:2"],
@@ -72,7 +71,7 @@ def test_the_final_poses_equal_single_runs(law: str) -> None:
     config = _base(law)
     cases = list(resolve_suite("random:6:9").cases)
     configs = [config] * len(cases)
-    assert vector_ready(config)
+    assert executor_ready(config)
     batch = Batch(np.arange(len(cases)), configs, cases)
     law_form, params, constants = kernel_params(batch.configs)
     starts, goals = case_poses(cases)
@@ -116,8 +115,8 @@ def test_a_plant_with_an_acceleration_limit_runs_in_the_engine_as_single_runs(
     backend's step) is simulated in the loop: no run goes one by one, each equals its
     single run, and the limit shows (the runs take longer than without it)."""
     limited = _base(law).updated({"kinematic": {"wheel_accel_limit": 5.0}})
-    assert vector_ready(limited)
-    assert not vector_ready(limited.updated({"kinematic": {"noise_xy": 0.001}}))
+    assert executor_ready(limited)
+    assert not executor_ready(limited.updated({"kinematic": {"noise_xy": 0.001}}))
     results = {}
     for engine in ("runs", "vector"):
         if engine == "vector":

@@ -27,10 +27,7 @@ from .plan import Chunk
 if TYPE_CHECKING:
     pass
 
-__all__ = ["KernelForm", "vector_engine", "vector_ready"]
-
-vector_ready = executor_ready
-"""True when the engine can run a configuration (:func:`posectl.compiled.executor_ready`)."""
+__all__ = ["KernelForm", "vector_engine"]
 
 
 def columns_of(names: Sequence[str], table: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
@@ -94,7 +91,7 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     columns = empty_columns(chunk.runs)
     for batch in batches(chunk, (*CONTROLLER_ARRAYS, *LOOP_ARRAYS)):
         config = batch.config
-        if not vector_ready(config):
+        if not executor_ready(config):
             for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
                 run_single(columns, int(offset), batch.cases[i], batch.configs[i])
             continue
