@@ -11,14 +11,34 @@ and N robots at once (arrays of shape (N, 3), metres and radians)::
     batch = run_batch(config, starts, goals)   # batch.reason, batch.final, ...
 """
 
+from collections.abc import Callable
+from typing import Any
+
 from .config import Config, load_config
 from .errors import BackendError, ConfigError, PosectlError
 from .geometry import Pose, wrap_angle
 from .jobs import run, run_batch, run_to_folder
-from .loop import BatchResult, RunResult, drive, drive_batch
+from .loop import HTML_VIEWS, BatchResult, RunResult, drive, drive_batch
 from .record.summary import RunSummary
 from .robot import P3DX, DiffDriveRobot
 from .version import __version__
+
+
+def _notebook_view(name: str) -> Callable[[Any], str]:
+    """The view ``posectl.views.notebook.NAME``, imported (with matplotlib) when first
+    drawn, not when posectl is."""
+
+    def view(result: Any) -> str:
+        from .views import notebook
+
+        html: str = getattr(notebook, name)(result)
+        return html
+
+    return view
+
+
+HTML_VIEWS[RunResult] = _notebook_view("run_result_html")
+HTML_VIEWS[BatchResult] = _notebook_view("batch_result_html")
 
 __all__ = [
     "P3DX",

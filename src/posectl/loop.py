@@ -13,6 +13,7 @@ It knows only the two contracts: :class:`~posectl.backends.base.Backend` and
 from __future__ import annotations
 
 import contextlib
+import html
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -37,6 +38,19 @@ END_REASONS = ("reached", "timeout", "diverged", "interrupted", "error")
 ``connection-lost``)."""
 
 FloatArray = NDArray[np.float64]
+
+HTML_VIEWS: dict[type, Callable[[Any], str]] = {}
+"""How a notebook shows each result class, as HTML: filled by the layer that draws
+(``posectl/__init__.py`` registers :mod:`posectl.views.notebook`'s views), so that the
+loop, below the views, draws nothing and imports nothing of them."""
+
+
+def result_html(result: object) -> str:
+    """``result`` as the HTML its registered view draws (its escaped repr without one)."""
+    view = HTML_VIEWS.get(type(result))
+    if view is None:
+        return f"<pre>{html.escape(repr(result))}</pre>"
+    return view(result)
 
 
 @dataclass(frozen=True, slots=True)
@@ -149,15 +163,8 @@ class RunResult:
         return float(end_errors(self.final.as_row(), self.goal.as_row())[1][0])
 
     def _repr_html_(self) -> str:
-        """How a notebook shows the run: :func:`posectl.views.notebook.run_html` of its
-        summary and trace (the views draw; the result only hands itself over)."""
-        from .record.summary import summarize
-        from .views.notebook import run_html
-
-        control = self.config.get("control") or {}
-        summary = summarize(self, formulation=str(control.get("formulation", "?")),
-                            config=self.config, version="")  # fmt: skip
-        return run_html(self.trace, summary)
+        """How a notebook shows the run (the view registered in :data:`HTML_VIEWS`)."""
+        return result_html(self)
 
 
 @dataclass
@@ -217,12 +224,8 @@ class BatchResult:
         return np.asarray(end_errors(self.final, self.goal)[1])
 
     def _repr_html_(self) -> str:
-        """How a notebook shows the batch: end reasons and times
-        (:func:`posectl.views.notebook.batch_html`; the views draw)."""
-        from .views.notebook import batch_html
-
-        return batch_html(self.reason, self.time_s, self.steps, detail=self.detail,
-                          backend=self.backend, wall_time_s=self.wall_time_s)  # fmt: skip
+        """How a notebook shows the batch (the view registered in :data:`HTML_VIEWS`)."""
+        return result_html(self)
 
     def run(self, index: int = 0) -> RunResult:
         """Robot ``index``'s run as a :class:`RunResult`."""

@@ -20,7 +20,8 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import Pose
-from ..record.summary import RunSummary
+from ..loop import BatchResult, RunResult
+from ..record.summary import RunSummary, summarize
 from ..record.trace import Trace
 from .outcome import GoalCheck
 from .scene import pose_label
@@ -28,10 +29,12 @@ from .scene import pose_label
 __all__ = [
     "NOTEBOOK_DPI",
     "batch_html",
+    "batch_result_html",
     "figure_png",
     "html_block",
     "html_table",
     "run_html",
+    "run_result_html",
     "run_rows",
 ]
 
@@ -108,6 +111,21 @@ def run_html(trace: Trace, summary: RunSummary) -> str:
     headline, rows = run_rows(summary)
     pngs = [figure_png(make_figure(trace, summary))] if len(trace) else []
     return html_block(headline, [html_table(rows)], pngs, ok=summary.reached)
+
+
+def run_result_html(result: RunResult) -> str:
+    """A :class:`~posectl.loop.RunResult` in a notebook: its summary (as ``posectl run``
+    would write it from the result) and :func:`run_html`."""
+    control = result.config.get("control") or {}
+    summary = summarize(result, formulation=str(control.get("formulation", "?")),
+                        config=result.config, version="")  # fmt: skip
+    return run_html(result.trace, summary)
+
+
+def batch_result_html(result: BatchResult) -> str:
+    """A :class:`~posectl.loop.BatchResult` in a notebook (:func:`batch_html`)."""
+    return batch_html(result.reason, result.time_s, result.steps, detail=result.detail,
+                      backend=result.backend, wall_time_s=result.wall_time_s)  # fmt: skip
 
 
 def _spread(values: NDArray[np.float64], digits: int) -> str:
