@@ -29,8 +29,9 @@ import numpy as np
 
 from posectl import load_config
 from posectl.bench import resolve_suite
-from posectl.bench.execute import BenchResult, CaseResult, run_bench
+from posectl.bench.job import BenchResult, run_bench
 from posectl.bench.settings import parse_settings
+from posectl.evaluate.metrics import CaseResult
 
 LAWS = ("lecture", "polar", "graceful", "rtr", "fastest")
 FIGURE_CASES = ("diagonal-turn", "goal-behind", "parallel-park", "u-turn")

@@ -20,7 +20,7 @@ import time
 
 from posectl import load_config, run
 from posectl.bench import resolve_suite
-from posectl.bench.execute import case_config
+from posectl.evaluate.runs import case_config
 
 
 def main() -> None:

@@ -346,7 +346,7 @@ def time_model(model: mujoco.MjModel, variant: Variant, n: int, targets: FloatAr
 def posectl_loop(refs: list[Reference], repeats: int) -> float:
     """CPU µs per control step of ``posectl run`` (the library's run, no files), the
     reference cases one after the other; best of ``repeats``."""
-    from posectl.bench.execute import case_config
+    from posectl.evaluate.runs import case_config
     from posectl.jobs import run
 
     base = load_config(overrides={"run": {"backend": "mujoco"}})
@@ -397,7 +397,7 @@ def closed_loop(loop_us: float, n: int, repeats: int) -> None:
     a model (1: one MjData per robot): control steps per CPU second against the single
     loop, final poses against ``posectl run``'s of the same cases."""
     from posectl.backends.mujoco import MujocoBackend, clear_settled, from_config
-    from posectl.bench.execute import case_config
+    from posectl.evaluate.runs import case_config
     from posectl.jobs import run, run_batch
 
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})

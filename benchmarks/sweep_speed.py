@@ -190,7 +190,7 @@ def _worker_batch(robots: int, seed: int) -> tuple[int, float]:
     ``robots`` (``random:ROBOTS:SEED``) on one thread, every start settled anew; its
     control steps and the CPU seconds it took."""
     from posectl.backends.mujoco import clear_settled, from_config
-    from posectl.bench.execute import case_config
+    from posectl.evaluate.runs import case_config
     from posectl.jobs import run_batch
 
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
@@ -220,7 +220,7 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
     import mujoco
 
     from posectl.backends.mujoco import GROUP_ROBOTS, clear_settled, from_config, settle
-    from posectl.bench.execute import case_config
+    from posectl.evaluate.runs import case_config
     from posectl.geometry import Pose
     from posectl.jobs import run, run_batch
     from posectl.sweep.mujoco_batch import BATCH_ROBOTS

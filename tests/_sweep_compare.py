@@ -8,7 +8,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from posectl.bench.metrics import MACHINE_DEPENDENT
+from posectl.evaluate.metrics import MACHINE_DEPENDENT
 
 
 def rows(path: Path) -> list[dict[str, str]]:

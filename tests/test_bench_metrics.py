@@ -9,8 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from posectl.bench.bounds import rtr_time, wheel_bound_time
-from posectl.bench.metrics import (
+from posectl.control.lecture import LECTURE_MODES
+from posectl.evaluate.bounds import rtr_time, wheel_bound_time
+from posectl.evaluate.metrics import (
     control_effort,
     direction_reversals,
     measure_trace,
@@ -18,7 +19,6 @@ from posectl.bench.metrics import (
     rms_jerk,
     total_rotation,
 )
-from posectl.control.lecture import LECTURE_MODES
 from posectl.geometry import Pose, wrap_angle
 from posectl.record.trace import Trace, path_deviation
 from posectl.robot import P3DX, DiffDriveRobot

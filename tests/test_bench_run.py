@@ -19,9 +19,9 @@ from posectl.bench import (
     resolve_suite,
     run_bench,
 )
-from posectl.bench.metrics import MACHINE_DEPENDENT, METRICS
 from posectl.cases import REFERENCE_CASES
 from posectl.cli import main
+from posectl.evaluate.metrics import MACHINE_DEPENDENT, METRICS
 from posectl.record.files import load_run
 
 KINEMATIC = Config().updated({"run": {"backend": "kinematic"}})
@@ -206,7 +206,7 @@ def test_runs_that_do_not_reach_are_reported_and_exit_1(
 
 
 def test_a_bench_never_paces_to_the_wall_clock() -> None:
-    from posectl.bench.execute import case_config
+    from posectl.evaluate.runs import case_config
 
     watched = KINEMATIC.updated({"run": {"realtime": True}})
     config = case_config(watched, REFERENCE_CASES[2])

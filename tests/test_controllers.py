@@ -16,9 +16,6 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from posectl import load_config
-from posectl.bench.bounds import rtr_time, tlb_time, wheel_bound_time
-from posectl.bench.execute import case_config
-from posectl.bench.metrics import REVERSAL_SPEED_M_S
 from posectl.cases import REFERENCE_CASES, Case, random_cases
 from posectl.config import Config
 from posectl.control.common import (
@@ -32,6 +29,9 @@ from posectl.control.graceful import GracefulGains, graceful_warnings
 from posectl.control.laws import LAWS, build_law, gains_from
 from posectl.control.polar import PolarGains, polar_warnings
 from posectl.control.rtr import RtrGains, rtr_warnings, segment_time
+from posectl.evaluate.bounds import rtr_time, tlb_time, wheel_bound_time
+from posectl.evaluate.metrics import REVERSAL_SPEED_M_S
+from posectl.evaluate.runs import case_config
 from posectl.geometry import Pose
 from posectl.jobs import control_setup, run, run_batch
 from posectl.loop import BatchResult
@@ -293,7 +293,7 @@ def test_batch_and_single_runs_agree(name: str) -> None:
 
 def test_the_bench_timing_wrapper_keeps_the_plant_limits() -> None:
     from posectl.backends.mujoco import MujocoBackend
-    from posectl.bench.timing import TimedBackend
+    from posectl.evaluate.timing import TimedBackend
 
     inner = MujocoBackend()
     timed = TimedBackend(inner)

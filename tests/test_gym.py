@@ -14,9 +14,9 @@ from gymnasium.vector import AutoresetMode
 
 import posectl.gym
 from posectl import load_config, run
-from posectl.bench.bounds import tlb_time
 from posectl.cases import REFERENCE_CASES, random_cases
 from posectl.errors import ConfigError
+from posectl.evaluate.bounds import tlb_time
 from posectl.geometry import Pose
 from posectl.gym import (
     ENV_ID,

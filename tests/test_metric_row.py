@@ -11,7 +11,7 @@ import pytest
 
 from posectl import load_config, run
 from posectl.bench import resolve_suite
-from posectl.bench.execute import case_config
+from posectl.evaluate.runs import case_config
 from posectl.record.metric_row import (
     MODE_OTHER,
     MODE_ROTATE,

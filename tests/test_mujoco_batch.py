@@ -15,8 +15,8 @@ import pytest
 from posectl import load_config
 from posectl.backends.mujoco import MujocoBackend, from_config, settle
 from posectl.bench import resolve_suite
-from posectl.bench.execute import case_config
 from posectl.errors import BackendError
+from posectl.evaluate.runs import case_config
 from posectl.geometry import Pose
 from posectl.jobs import make_controller, make_progress, run
 from posectl.loop import drive_batch
@@ -126,7 +126,7 @@ def test_retired_robots_stand_still_while_the_others_go_on(group: int) -> None:
 def test_the_sweeps_batches_give_every_run_a_single_runs_metrics(
     law: str, grid: list[str], close: float
 ) -> None:
-    from posectl.bench.metrics import MACHINE_DEPENDENT
+    from posectl.evaluate.metrics import MACHINE_DEPENDENT
     from posectl.sweep import plan_sweep
     from posectl.sweep.chunks import run_chunk
 

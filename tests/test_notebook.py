@@ -123,7 +123,7 @@ def test_a_batchs_backend_text_is_escaped() -> None:
 
 
 def test_a_sweep_shows_its_numbers_best_settings_and_maps(tmp_path: Path) -> None:
-    from posectl.bench.suites import Suite
+    from posectl.evaluate.suites import Suite
     from posectl.sweep import plan_sweep, run_sweep
 
     config = load_config(overrides={"run": {"backend": "kinematic"}})

@@ -415,7 +415,7 @@ def test_no_worker_outlives_a_killed_command(
 def test_jobs_are_capped_at_the_cpus_with_a_note(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from posectl.bench.execute import available_cores
+    from posectl.evaluate.runs import available_cores
 
     out = tmp_path / "bench"
     status, _, err = run_cli(

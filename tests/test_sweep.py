@@ -18,10 +18,10 @@ import pytest
 
 from posectl import load_config
 from posectl.bench import resolve_suite
-from posectl.bench.execute import CaseTask, case_config, run_case
-from posectl.bench.metrics import MACHINE_DEPENDENT
 from posectl.cli import main
 from posectl.errors import ConfigError
+from posectl.evaluate.metrics import MACHINE_DEPENDENT
+from posectl.evaluate.runs import CaseTask, case_config, run_case
 from posectl.sweep import axis_points, parse_axes, plan_sweep, run_sweep
 from posectl.sweep.axes import point_config
 

@@ -14,8 +14,8 @@ from _sweep_compare import rows as rows_of
 
 from posectl import load_config
 from posectl.bench import resolve_suite
-from posectl.bench.metrics import MACHINE_DEPENDENT
 from posectl.control.lecture import LectureController, lecture_step
+from posectl.evaluate.metrics import MACHINE_DEPENDENT
 from posectl.robot import P3DX
 from posectl.sweep import plan_sweep, run_sweep
 

@@ -158,7 +158,7 @@ def test_a_write_limit_while_streaming_runs_csv_keeps_the_other_files(tmp_path: 
 def test_jobs_are_capped_at_the_cpus_with_a_note(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from posectl.bench.execute import available_cores
+    from posectl.evaluate.runs import available_cores
 
     out = tmp_path / "sweep"
     args = [*SWEEP[:5], "--jobs", "1000", "--grid", "k1=0.3:1.2:2", "--out", str(out)]

@@ -17,11 +17,11 @@ from _sweep_compare import rows as rows_of
 
 from posectl import load_config
 from posectl.bench import resolve_suite
-from posectl.bench.execute import case_config
 from posectl.cases import case_poses
 from posectl.cli import main
 from posectl.compiled import OUTPUTS, REASONS, executor_ready, loop_settings, run_robots
 from posectl.config import Config
+from posectl.evaluate.runs import case_config
 from posectl.jobs import kernel_params, run
 from posectl.sweep import plan_sweep, run_sweep
 from posectl.sweep.groups import Batch

@@ -10,15 +10,18 @@ The library works without the command line::
     for aggregate in aggregate_bench(bench):
         print(aggregate.label, aggregate.success_rate, aggregate.stats["time_to_goal_s"].median)
 
-docs/bench.md defines the suites, the settings' names, every metric and the files.
+docs/bench.md defines the suites, the settings' names, every metric and the files. The
+cases, suites, metrics, bounds and the worker pool live in :mod:`posectl.evaluate`, the
+floor that the bench and the sweep share; the names above stay importable from here.
 """
 
+from ..evaluate.bounds import rtr_time, wheel_bound_time
+from ..evaluate.metrics import METRICS, CaseMetrics, CaseResult, Metric, measure, measure_trace
+from ..evaluate.runs import default_jobs, run_case
+from ..evaluate.suites import CASE_COLUMNS, Suite, parse_cases, read_cases_file, resolve_suite
 from .aggregate import SettingAggregate, Stat, aggregate, aggregate_bench
-from .bounds import rtr_time, wheel_bound_time
-from .execute import BenchResult, CaseResult, default_jobs, run_bench, run_case
-from .metrics import METRICS, CaseMetrics, Metric, measure, measure_trace
+from .job import BenchResult, run_bench
 from .settings import BASE_LABEL, BenchSetting, named_variants, parse_setting, parse_settings
-from .suites import CASE_COLUMNS, Suite, parse_cases, read_cases_file, resolve_suite
 
 __all__ = [
     "BASE_LABEL",

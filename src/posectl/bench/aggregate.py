@@ -16,16 +16,16 @@ from typing import Protocol
 
 import numpy as np
 
-from .metrics import METRICS, CaseResult
+from ..evaluate.metrics import METRICS, CaseResult
+from ..evaluate.suites import Suite
 from .settings import BenchSetting
-from .suites import Suite
 
 __all__ = ["BenchRecord", "SettingAggregate", "Stat", "aggregate", "aggregate_bench"]
 
 
 class BenchRecord(Protocol):
     """What the bench's readers (aggregates, report, figures) take from a bench: a
-    :class:`~posectl.bench.execute.BenchResult`. A protocol, so that the result can
+    :class:`~posectl.bench.job.BenchResult`. A protocol, so that the result can
     hand itself to them (its notebook display) without their importing it."""
 
     @property
@@ -78,7 +78,7 @@ class SettingAggregate:
     reasons : dict of str to int
         End reasons and how often each occurred.
     stats : dict of str to Stat
-        Per metric of :data:`posectl.bench.metrics.METRICS`.
+        Per metric of :data:`posectl.evaluate.metrics.METRICS`.
     not_reached : tuple of (str, str)
         (case name, reason) of every run that did not reach its goal.
     """

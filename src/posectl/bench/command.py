@@ -23,35 +23,20 @@ from .. import console
 from ..config import load_config
 from ..console import ProgressLine
 from ..errors import sigterm_as_interrupt
-from ..options import CONFIG_OPTIONS, build_config, options_of
+from ..evaluate.options import command_line_overrides
+from ..options import CONFIG_OPTIONS, options_of
 from .settings import named_variants
 
 if TYPE_CHECKING:
+    from ..evaluate.metrics import CaseResult
     from ..record.outdir import ResultFiles
     from .aggregate import SettingAggregate
-    from .execute import BenchResult
-    from .metrics import CaseResult
+    from .job import BenchResult
 
-__all__ = ["bench_command", "command_line_overrides"]
+__all__ = ["bench_command"]
 
 _CASE_OWNED = (("run", "start"), ("run", "goal"))
 """Configuration options the bench leaves out: every case sets its own."""
-
-
-def command_line_overrides(values: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """``{section: {key: value}}`` of the configuration options given on the command
-    line, each checked as ``build_config`` checks it (one-line errors naming the flag)."""
-
-    overrides: dict[str, dict[str, Any]] = {}
-    for option in CONFIG_OPTIONS:
-        if values.get(option.param) is None:
-            continue
-        value = getattr(getattr(build_config(None, {option.param: values[option.param]}),
-                                option.section), option.key)  # fmt: skip
-        overrides.setdefault(option.section, {})[option.key] = (
-            list(value) if isinstance(value, tuple) else value
-        )
-    return overrides
 
 
 def bench_command() -> click.Command:
@@ -124,11 +109,11 @@ def _bench(
     """
     from ..backends import control_period
     from ..crash import reported_in
+    from ..evaluate.runs import capped_jobs
     from ..guards import check_step_budget
     from ..jobs import config_warnings
     from ..record.outdir import OutputFolder
     from . import aggregate_bench, parse_settings, resolve_suite, run_bench
-    from .execute import capped_jobs
     from .report import write_bench
     from .settings import identical_settings
 

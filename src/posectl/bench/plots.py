@@ -19,10 +19,10 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
+from ..evaluate.metrics import CaseResult
 from ..record.outdir import ResultFiles, result_files
 from ..views.labels import freeze_layout, place_labels
 from .aggregate import BenchRecord, aggregate_bench
-from .metrics import CaseResult
 from .report import _backends, setting_file_names
 
 __all__ = [

@@ -4,12 +4,12 @@ report, and each setting's configuration as TOML.
 ``cases.csv`` / ``cases.json``
     One record per (setting, case): the case's start and goal, the start and goal
     the run had (``run_...``: the ground truth after the reset, the goal it drove
-    to), then every field of :class:`~posectl.bench.metrics.CaseMetrics`. An empty
+    to), then every field of :class:`~posectl.evaluate.metrics.CaseMetrics`. An empty
     CSV cell (JSON null) is a metric not defined for that run (time to goal of a run
     that did not reach).
 ``aggregates.csv`` / ``aggregates.json``
     One record per setting: cases, reached, success rate, and the median and 90th
-    percentile of every metric of :data:`~posectl.bench.metrics.METRICS`; the JSON
+    percentile of every metric of :data:`~posectl.evaluate.metrics.METRICS`; the JSON
     adds the suite, the settings' specs and configurations, and the end reasons.
 ``report.md``
     The comparison table (settings as columns), one table per setting, figures.
@@ -23,17 +23,16 @@ from __future__ import annotations
 import csv
 import json
 import math
-import re
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..evaluate.metrics import METRICS, CaseMetrics, Metric
+from ..evaluate.runs import unique_safe_names
 from ..geometry import Pose
 from ..record.outdir import ResultFiles, result_files
 from ..record.summary import _json_safe
 from ..version import __version__
 from .aggregate import BenchRecord, SettingAggregate
-from .metrics import METRICS, CaseMetrics, Metric
 from .settings import BenchSetting, differences
 
 __all__ = [
@@ -46,10 +45,8 @@ __all__ = [
     "case_records",
     "external_notes",
     "markdown_report",
-    "safe_name",
     "setting_file_names",
     "setting_rows",
-    "unique_safe_names",
     "write_bench",
 ]
 
@@ -60,28 +57,6 @@ SETTINGS_DIR = "settings"
 
 _POSE_COLUMNS = ("start_x", "start_y", "start_yaw_deg", "goal_x", "goal_y", "goal_yaw_deg")
 _RUN_POSE_COLUMNS = tuple(f"run_{name}" for name in _POSE_COLUMNS)
-
-
-def safe_name(text: str) -> str:
-    """``text`` made safe as a file or folder name (letters, digits, ``._=+-``)."""
-    return re.sub(r"[^A-Za-z0-9._=+-]+", "_", text).strip(".") or "_"
-
-
-def unique_safe_names(texts: Sequence[str]) -> list[str]:
-    """:func:`safe_name` of each text, made unique (compared case-blind, as some file
-    systems do) by a suffix ``-2``, ``-3``, ...: cases ``a/b`` and ``a_b`` get folders
-    ``a_b`` and ``a_b-2`` instead of one overwriting the other."""
-    taken: set[str] = set()
-    names = []
-    for text in texts:
-        name = base = safe_name(text)
-        index = 1
-        while name.lower() in taken:
-            index += 1
-            name = f"{base}-{index}"
-        taken.add(name.lower())
-        names.append(name)
-    return names
 
 
 def setting_file_names(settings: tuple[BenchSetting, ...]) -> dict[str, str]:

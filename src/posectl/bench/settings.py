@@ -30,6 +30,7 @@ from typing import Any
 
 from ..config import Config, read_toml, section_settings
 from ..errors import ConfigError
+from ..evaluate.options import resolve_key
 
 __all__ = [
     "BASE_LABEL",
@@ -39,7 +40,6 @@ __all__ = [
     "named_variants",
     "parse_setting",
     "parse_settings",
-    "resolve_key",
 ]
 
 BASE_LABEL = "defaults"
@@ -83,35 +83,6 @@ def named_variants() -> dict[str, tuple[str, str]]:
                 for choice in setting.choices:
                     seen.setdefault(choice, []).append((section, key))
     return {name: places[0] for name, places in seen.items() if len(places) == 1}
-
-
-def _keys() -> dict[str, list[str]]:
-    """``{key: [sections holding it]}`` over the whole configuration."""
-    keys: dict[str, list[str]] = {}
-    for section in Config().to_dict():
-        for key, _, _ in section_settings(section):
-            keys.setdefault(key, []).append(section)
-    return keys
-
-
-def resolve_key(name: str, where: str) -> tuple[str, str]:
-    """``(section, key)`` of the setting ``name`` (``section.key``, or a key that belongs
-    to one section only); a one-line ConfigError starting with ``where`` otherwise."""
-    if "." in name:
-        section, _, key = name.rpartition(".")  # control.polar.k_rho: [control.polar]
-        if (section, key) in {(s, k) for k, sections in _keys().items() for s in sections}:
-            return section, key
-        raise ConfigError(f"{where}: unknown setting {name!r}; see `posectl config`")
-    sections = _keys().get(name, [])
-    if not sections:
-        raise ConfigError(f"{where}: unknown setting {name!r}; see `posectl config`")
-    if len(sections) > 1:
-        raise ConfigError(
-            f"{where}: {name!r} is in several sections ("
-            + ", ".join(sections)
-            + f"); write section.{name}=VALUE"
-        )
-    return sections[0], name
 
 
 def _value(text: str) -> Any:

@@ -14,11 +14,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..backends import make_backend
-from ..bench.metrics import CaseMetrics, measure
-from ..bench.suites import resolve_suite
 from ..config import Config
 from ..control.common import command
 from ..control.contract import Command, Controller, ControllerBase
+from ..evaluate.metrics import CaseMetrics, measure
+from ..evaluate.suites import resolve_suite
 from ..jobs import control_setup, make_controller, make_progress
 from ..loop import drive_batch
 from .task import Task, poses_of
@@ -149,7 +149,7 @@ def grade(
     label: str = "",
 ) -> Grade:
     """Drive every case of ``suite`` at once on ``config``'s backend and measure each run
-    as the bench does (:func:`posectl.bench.metrics.measure`: reached, time / T_LB, ...).
+    as the bench does (:func:`posectl.evaluate.metrics.measure`: reached, time / T_LB, ...).
 
     ``controller`` builds the controller from the backend (for example ``lambda plant:
     PolicyController(policy, task)``); None: ``config``'s law (``make_controller``). The

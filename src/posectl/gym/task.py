@@ -216,7 +216,7 @@ class Task:
         return np.asarray(GoalChecker(self.yaw_tol_rad).reached(e_yaw, inside), dtype=bool)
 
     def tlb_s(self, e_x: Any, e_y: Any, e_yaw: Any) -> FloatArray:
-        """T_LB still needed for pose errors, s (:func:`posectl.bench.bounds.tlb_time`
+        """T_LB still needed for pose errors, s (:func:`posectl.evaluate.bounds.tlb_time`
         over arrays: (distance + L |wrapped heading change|) / (R limit))."""
         speed = self.robot.wheel_radius * self.wheel_speed_limit_rad_s
         tlb = (distance_m(e_x, e_y) + self.robot.half_track * np.abs(e_yaw)) / speed

@@ -82,7 +82,7 @@ def metrics_start(zero: Any) -> tuple[Any, ...]:
 
 @jitable
 def _second(before: Any, now: Any, after: Any, h1: Any, h2: Any, weight: Any) -> Any:
-    """The three-point second difference of :func:`posectl.bench.metrics.rms_jerk`,
+    """The three-point second difference of :func:`posectl.evaluate.metrics.rms_jerk`,
     2 ((after - now)/h2 - (now - before)/h1) / (h1 + h2), over one common denominator:
     ((after - now) h1 - (now - before) h2) * weight with weight = 2 / (h1 h2 (h1 + h2))
     (one division for v and omega instead of six; equal to rounding)."""

@@ -3,7 +3,7 @@
 The library works without the command line::
 
     from posectl import load_config
-    from posectl.bench import resolve_suite
+    from posectl.evaluate.suites import resolve_suite
     from posectl.sweep import plan_sweep, run_sweep
 
     plan = plan_sweep(load_config(overrides={"run": {"backend": "kinematic"}}),

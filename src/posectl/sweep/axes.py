@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bench.settings import resolve_key
 from ..config import Config, setting_of
 from ..errors import ConfigError
+from ..evaluate.options import resolve_key
 
 __all__ = ["Axis", "axis_points", "parse_axes", "parse_axis", "point_count"]
 

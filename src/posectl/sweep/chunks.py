@@ -1,11 +1,11 @@
 """Running one chunk of a sweep, wherever it is sent: columns of per-run metrics.
 
 A chunk's result is a set of columns, one value per run: the bench's metrics
-(:class:`~posectl.bench.metrics.CaseMetrics`, without the ``detail`` sentence),
+(:class:`~posectl.evaluate.metrics.CaseMetrics`, without the ``detail`` sentence),
 as NumPy arrays, so that a million runs stay a few hundred megabytes at most and
 travel cheaply between processes and machines.
 
-The ``runs`` engine drives each run through :func:`posectl.bench.execute.run_case`,
+The ``runs`` engine drives each run through :func:`posectl.evaluate.runs.run_case`,
 the very path of ``posectl run`` and ``posectl bench``, on any backend; the other
 engines are in :mod:`posectl.sweep.vector` and :mod:`posectl.sweep.mujoco_batch`.
 """

@@ -4,7 +4,7 @@ does it (the path every engine falls back to for a run it cannot take).
 Every engine computes :data:`METRIC_COLUMNS`; the :data:`DERIVED_COLUMNS` follow from
 them and the cases (:func:`add_derived`, called once per chunk whatever the engine), so
 an engine need not know them: ``path_ratio`` is ``path_length_m`` over the case's
-straight line (:func:`posectl.bench.metrics.path_ratio`, the bench's definition)."""
+straight line (:func:`posectl.evaluate.metrics.path_ratio`, the bench's definition)."""
 
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ from dataclasses import fields
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bench.execute import CaseTask, case_config, run_case
-from ..bench.metrics import CaseMetrics, path_ratio
 from ..cases import Case
 from ..config import Config
+from ..evaluate.metrics import CaseMetrics, path_ratio
+from ..evaluate.runs import CaseTask, case_config, run_case
 
 __all__ = [
     "DERIVED_COLUMNS",

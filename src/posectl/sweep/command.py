@@ -151,11 +151,11 @@ def _sweep(
     before any run: one holding an earlier result is refused without --overwrite
     (docs/results.md).
     """
-    from ..bench.command import command_line_overrides
-    from ..bench.execute import capped_jobs
-    from ..bench.suites import resolve_suite
     from ..config import load_config
     from ..crash import raise_internal, reported_in
+    from ..evaluate.options import command_line_overrides
+    from ..evaluate.runs import capped_jobs
+    from ..evaluate.suites import resolve_suite
     from ..record.outdir import OutputFolder
     from . import plan_sweep, write_outputs
     from .execute import execute_sweep
@@ -293,7 +293,7 @@ class _Progress(ProgressLine):
 
 def _print_plan(plan: SweepPlan, jobs: int | None, scheduler: str | None) -> None:
     """``--dry-run``: the plan, and its time estimated from a few runs timed here."""
-    from ..bench.execute import capped_jobs
+    from ..evaluate.runs import capped_jobs
     from .run import calibrate
 
     workers = 1 if scheduler else min(capped_jobs(jobs)[0], max(1, plan.chunk_count))

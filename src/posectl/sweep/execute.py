@@ -18,9 +18,9 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..bench.execute import capped_jobs
-from ..bench.hygiene import die_with_parent, pool_context
 from ..crash import InWorker, is_internal
+from ..evaluate.hygiene import die_with_parent, pool_context
+from ..evaluate.runs import capped_jobs
 from .chunks import ChunkResult, run_chunk
 from .plan import Chunk, SweepPlan
 from .sink import ResultSink

@@ -5,7 +5,7 @@ values (:mod:`posectl.sweep.groups`) go as one batch through the one loop
 (:func:`posectl.loop.drive_batch`) on :class:`~posectl.backends.mujoco.MujocoBackend`,
 with one controller whose gains are arrays (:func:`posectl.jobs.make_controller`); each
 run's metrics are then taken from its trace as the bench takes them
-(:func:`posectl.bench.metrics.measure`).
+(:func:`posectl.evaluate.metrics.measure`).
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..backends.mujoco import from_config
-from ..bench.metrics import measure
 from ..crash import raise_internal
+from ..evaluate.metrics import measure
 from ..jobs import make_controller, make_progress
 from ..loop import drive_batch
 from .columns import METRIC_COLUMNS, empty_columns

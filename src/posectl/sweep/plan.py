@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bench.suites import Suite
 from ..cases import Case
 from ..config import Config
+from ..evaluate.suites import Suite
 from .axes import Axis
 
 __all__ = ["ENGINES", "RUN_FILE_BYTES", "Chunk", "PlanSize", "SweepPlan", "format_bytes"]

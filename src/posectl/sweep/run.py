@@ -41,10 +41,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..bench.suites import Suite
 from ..config import Config
 from ..crash import describe, raise_internal
 from ..errors import ConfigError
+from ..evaluate.suites import Suite
 from ..record.outdir import OutputFolder, ResultFiles
 from ..version import versions
 from .axes import Axis, axis_points, parse_axes, point_config, point_count
@@ -202,7 +202,7 @@ def plan_sweep(
         does not fit the backend.
     """
     from ..backends import control_period
-    from ..bench.execute import capped_jobs, case_config
+    from ..evaluate.runs import capped_jobs, case_config
     from ..guards import check_step_budget
 
     backend = base.run.backend
@@ -446,8 +446,7 @@ def write_traces(files: ResultFiles, plan: SweepPlan, points: Sequence[int]) -> 
     """``summary.json`` and ``trace.csv`` of every case at each of ``points``, each
     from a ``posectl run`` of it, under ``traces/point-P/CASE/`` of ``files``'s
     folder (each file atomically, counted in ``files``)."""
-    from ..bench.execute import CaseTask, case_config, run_case
-    from ..bench.report import unique_safe_names
+    from ..evaluate.runs import CaseTask, case_config, run_case, unique_safe_names
 
     folder = files.folder / "traces"
     files.prepare()

@@ -33,7 +33,7 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..bench.metrics import MACHINE_DEPENDENT, METRICS
+from ..evaluate.metrics import MACHINE_DEPENDENT, METRICS
 from ..record.outdir import ResultFiles, os_cause, temp_path
 from .axes import Axis
 from .chunks import RUN_COLUMNS, ChunkResult

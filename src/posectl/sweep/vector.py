@@ -49,9 +49,9 @@ def _bounds(
     cases: Sequence[Any], configs: Sequence[Config]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Each run's physical references (s): T_LB, the wheel bound and
-    rotate-translate-rotate (:mod:`posectl.bench.bounds`), once per distinct case, robot
+    rotate-translate-rotate (:mod:`posectl.evaluate.bounds`), once per distinct case, robot
     and wheel limit."""
-    from ..bench.bounds import rtr_time, tlb_time, wheel_bound_time
+    from ..evaluate.bounds import rtr_time, tlb_time, wheel_bound_time
 
     known: dict[tuple[Any, ...], tuple[float, float, float]] = {}
     tlb, bound, rtr = np.empty(len(cases)), np.empty(len(cases)), np.empty(len(cases))
@@ -79,8 +79,8 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
     """Run a chunk's runs in the compiled loop; the metric columns.
 
     The end metrics (reason, times, errors against the goal, the time ratios) are the
-    bench's (:func:`posectl.bench.metrics.measure_trace`) taken on arrays: the same
-    functions (:func:`posectl.geometry.end_errors`, :mod:`posectl.bench.bounds`) and
+    bench's (:func:`posectl.evaluate.metrics.measure_trace`) taken on arrays: the same
+    functions (:func:`posectl.geometry.end_errors`, :mod:`posectl.evaluate.bounds`) and
     formulas; tests/test_sweep_engine.py checks every column against single runs.
     """
     from ..geometry import end_errors

@@ -152,7 +152,7 @@ class CaseMetrics:
         Mean wall-clock time per control step spent between reading the simulator
         and commanding it, microseconds (machine-dependent).
     tlb_time_s, bound_time_s, rtr_time_s : float
-        The case's physical reference (:mod:`posectl.bench.bounds`), s.
+        The case's physical reference (:mod:`posectl.evaluate.bounds`), s.
     wall_time_s : float
         Wall-clock duration of the run, s (machine-dependent).
     """
