@@ -24,6 +24,7 @@ from . import console
 from .cli_doctor import doctor_command
 from .config import Config, RunSettings
 from .console import ProgressLine
+from .control.checks import CONTROLLER_ERROR
 from .crash import internal_error
 from .errors import (
     EXIT_INTERNAL,
@@ -178,6 +179,12 @@ def run_command(
         )
     elif isinstance(result.exception, BackendError):
         raise BackendError(f"{result.exception} (results written to {out})")
+    elif result.reason == CONTROLLER_ERROR:  # its traceback went to the report, not here
+        console.err.print(
+            f"posectl: {result.detail}; wheels stopped, results written to {out}"
+            + (f", traceback in {job.report}" if job.report is not None else ""),
+            markup=False,
+        )
     elif result.reason == "error":
         console.err.print(
             f"posectl: error: {result.detail} (results written to {out})", markup=False

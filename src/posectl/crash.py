@@ -29,17 +29,19 @@ import socket
 import sys
 import tempfile
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Generic, TypeVar
 
+from .control.guard import ControllerError
 from .errors import PosectlError
 from .record.outdir import ResultFiles, cache_folder, write_text
 from .version import versions
 
 __all__ = [
+    "CONTROLLER_REPORT_PREFIX",
     "REPORT_PREFIX",
     "InWorker",
     "InternalError",
@@ -49,8 +51,12 @@ __all__ = [
     "raise_internal",
     "report_of",
     "reported_in",
+    "write_controller_report",
     "write_report",
 ]
+
+CONTROLLER_REPORT_PREFIX = "controller-error-"
+"""The start of a controller error report's name (:func:`write_controller_report`)."""
 
 REPORT_PREFIX = "internal-error-"
 """The start of a report's file name: ``internal-error-20261219T201318Z-PID.txt``."""
@@ -199,24 +205,61 @@ def write_report(exc: BaseException, files: ResultFiles | None = None) -> Path |
         text = _report_text(exc)
     except Exception as failure:  # the report must not raise in its turn
         text = f"error: {describe(exc)}\nthe report could not be made: {describe(failure)}\n"
-    name = f"{REPORT_PREFIX}{datetime.now(UTC):%Y%m%dT%H%M%SZ}-{os.getpid()}.txt"
-    path: Path | None = None
-    if files is not None and files.written and files.text(name, text):
-        path = files.folder / name
-    else:
-        for folder in (cache_folder, lambda: Path(tempfile.gettempdir())):
-            try:
-                target = folder() / name
-                target.parent.mkdir(parents=True, exist_ok=True)
-                write_text(target, text)
-            except (OSError, RuntimeError):  # RuntimeError: no home folder to be found
-                continue
-            path = target
-            break
+    path = _place(REPORT_PREFIX, text, files)
     if path is not None:
         setattr(exc, _REPORT, path)
         exc.add_note(f"posectl: report in {path}")
     return path
+
+
+def _place(prefix: str, text: str, files: ResultFiles | None) -> Path | None:
+    """Write a report ``PREFIXTIME-PID.txt`` whole: into the folder of ``files`` when
+    the command has written something there, else into the cache folder (the
+    temporary folder when it cannot be made); its path, or None."""
+    name = f"{prefix}{datetime.now(UTC):%Y%m%dT%H%M%SZ}-{os.getpid()}.txt"
+    if files is not None and files.written and files.text(name, text):
+        return files.folder / name
+    for folder in (cache_folder, lambda: Path(tempfile.gettempdir())):
+        try:
+            target = folder() / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            write_text(target, text)
+        except (OSError, RuntimeError):  # RuntimeError: no home folder to be found
+            continue
+        return target
+    return None
+
+
+def write_controller_report(
+    errors: Sequence[tuple[str, ControllerError]], files: ResultFiles | None = None
+) -> Path | None:
+    """Write the report of controllers that broke during runs (``controller-error-``;
+    where :func:`write_report` writes): for each (run, error) of ``errors`` its one
+    line, then each distinct traceback once (a suite whose every case broke at the
+    same line holds that traceback once), the command line and the versions. Its
+    path, or None when no folder would take it (or there were no errors)."""
+    if not errors:
+        return None
+    lines = [
+        "posectl controller error report: a controller broke during its runs (its own code,",
+        "not posectl); the runs ended with the reason controller-error, wheels stopped",
+        "",
+        f"time: {datetime.now(UTC).isoformat(timespec='seconds')}",
+        f"command line: {shlex.join(['posectl', *sys.argv[1:]])}",
+        "",
+        f"runs ({len(errors)}):",
+        *(f"  {run}: {error}" if run else f"  {error}" for run, error in errors),
+    ]
+    seen: dict[str, list[str]] = {}
+    for run, error in errors:
+        key = error.details or f"{error.location}: {error.problem}"
+        seen.setdefault(key, []).append(run)
+    for text, runs in seen.items():
+        named = ", ".join(r for r in runs[:5] if r) + (", …" if len(runs) > 5 else "")
+        lines += ["", f"traceback ({len(runs)} run{'s' if len(runs) > 1 else ''}"
+                  f"{': ' + named if named else ''}):", text.rstrip()]  # fmt: skip
+    lines += ["", "versions:", *(f"  {name} {version}" for name, version in versions().items())]
+    return _place(CONTROLLER_REPORT_PREFIX, "\n".join(lines) + "\n", files)
 
 
 @contextlib.contextmanager

@@ -31,16 +31,17 @@ from .config import Config
 from .control.checks import ProgressChecker
 from .control.common import ControlSetup
 from .control.contract import Controller, ControllerBase
+from .control.guard import ControllerError
 from .control.laws import LAWS, Law
-from .crash import is_internal
+from .crash import is_internal, write_controller_report
 from .errors import (
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
     EXIT_NOT_REACHED,
     EXIT_OK,
     EXIT_USAGE,
-    BackendError,
     ConfigError,
+    PosectlError,
     sigterm_as_interrupt,
 )
 from .guards import resolution_warnings
@@ -319,6 +320,9 @@ class FolderRun:
         The files written.
     missing : dict of str to str
         The files that could not be written, with the cause.
+    report : Path or None
+        The report of the controller that broke the run (reason ``controller-error``:
+        its traceback, :func:`posectl.crash.write_controller_report`), else None.
     """
 
     result: RunResult
@@ -326,6 +330,7 @@ class FolderRun:
     folder: Path
     files: list[Path]
     missing: dict[str, str]
+    report: Path | None = None
 
     def _repr_html_(self) -> str:
         """How a notebook shows the run: its summary as written and its figure."""
@@ -341,7 +346,7 @@ class FolderRun:
             return EXIT_USAGE
         if self.result.reason == "interrupted":
             return EXIT_INTERRUPTED
-        if isinstance(self.result.exception, BackendError):
+        if isinstance(self.result.exception, PosectlError):  # a simulator, a controller
             return self.result.exception.exit_code
         if is_internal(self.result.exception):
             return EXIT_INTERNAL
@@ -425,7 +430,11 @@ def run_to_folder(
 
         if not export_into(folder, folder.folder, folder.folder / DEFAULT_NAMES[fmt], fmt):
             note_missing(folder, summary)
-    return FolderRun(result, summary, folder.folder, list(folder.written), folder.missing_names())
+    report = None
+    if isinstance(result.exception, ControllerError):  # its traceback: a file, not the terminal
+        report = write_controller_report([("", result.exception)], folder)
+    return FolderRun(result, summary, folder.folder, list(folder.written), folder.missing_names(),
+                     report)  # fmt: skip
 
 
 def _run_batch_compiled(

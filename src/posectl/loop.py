@@ -23,8 +23,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .backends.base import Backend, RunEnded, as_poses
-from .control.checks import DIVERGED, REACHED, TIMEOUT, ProgressChecker, run_end
+from .control.checks import (
+    CONTROLLER_ERROR,
+    DIVERGED,
+    REACHED,
+    TIMEOUT,
+    ProgressChecker,
+    run_end,
+)
 from .control.contract import Command, Controller
+from .control.guard import ControllerError, StepGuard, is_builtin
 from .errors import BackendError
 from .geometry import Pose, distance_m, end_errors
 from .record.trace import BatchTrace, Trace
@@ -32,7 +40,7 @@ from .robot import DiffDriveRobot
 
 __all__ = ["END_REASONS", "BatchResult", "LoopStep", "RunResult", "drive", "drive_batch"]
 
-END_REASONS = ("reached", "timeout", "diverged", "interrupted", "error")
+END_REASONS = ("reached", "timeout", "diverged", "interrupted", "error", CONTROLLER_ERROR)
 """The loop's own end reasons; backends add theirs (``simulation-stopped``,
 ``connection-lost``)."""
 
@@ -313,6 +321,9 @@ def drive_batch(
     failure: tuple[str, str] | None = None
     truth: FloatArray | None = None
     iteration = 0  # control steps advanced
+    # a controller of one's own is watched: what it breaks ends its runs (control.guard)
+    guard = None if is_builtin(controller) else StepGuard(controller)
+    broken: NDArray[np.bool_] | None = None
     try:
         backend.reset(starts)
         start_poses = np.array(backend.ground_truth(), dtype=float)
@@ -324,8 +335,11 @@ def drive_batch(
         if len(goal_poses) != len(start_poses):
             raise ValueError(f"{len(goal_poses)} goals for {len(start_poses)} robots")
         ends = _Ends.of(start_poses)
-        controller.reset(goal_poses)
-        stop_mode = controller.modes.index("stop")
+        if guard is None:
+            controller.reset(goal_poses)
+            stop_mode = controller.modes.index("stop")
+        else:
+            stop_mode = guard.reset(goal_poses)
         zeroed = _stop_columns(controller)
         checks = _Checks(progress, controller.modes, start_poses, goal_poses, backend.dt)
         if record:
@@ -340,13 +354,24 @@ def drive_batch(
             poses, t = backend.localize(), backend.time
             truth = backend.ground_truth()  # read now: where a robot ends, its final pose
             extras = backend.extras()
-            command = controller.step(poses, goal_poses)
+            if guard is None:
+                command = controller.step(poses, goal_poses)
+            else:  # its rows of NaN are stops, their robots end here
+                command, broken, broke = guard.step(poses, goal_poses, iteration)
             live = ends.live
             code = checks.end(poses, command, t, time_limit)
-            reached = (code == REACHED) & live
-            diverged = (code == DIVERGED) & live
-            timed_out = (code == TIMEOUT) & live
+            going = live
+            if broken is not None and np.count_nonzero(broken & live):
+                broken = broken & live
+                going = live & ~broken
+                ends.say(broken, CONTROLLER_ERROR, str(broke))
+                exception = exception or broke
+            reached = (code == REACHED) & going
+            diverged = (code == DIVERGED) & going
+            timed_out = (code == TIMEOUT) & going
             ending = reached | diverged | timed_out
+            if going is not live:
+                ending = ending | ~going & live
             if np.count_nonzero(diverged):
                 checks.say_why(diverged, ends)
             if np.count_nonzero(timed_out):
@@ -382,6 +407,8 @@ def drive_batch(
         failure = (ended.reason, str(ended))
     except BackendError as error:
         failure, exception = (error.reason, str(error)), error
+    except ControllerError as error:  # every robot of the call: which one broke is unknown
+        failure, exception = (CONTROLLER_ERROR, str(error)), error
     except Exception as error:
         failure, exception = ("error", f"{type(error).__name__}: {error}"), error
     if failure is not None:

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from ..kernels import jitable, maximum, select
 
 __all__ = [
+    "CONTROLLER_ERROR",
     "DIVERGED",
     "DIVERGE_MARGIN_M",
     "END_CODES",
@@ -37,6 +38,10 @@ RUNNING, REACHED, TIMEOUT, DIVERGED = 0, 1, 2, 3
 
 END_CODES = ("", "reached", "timeout", "diverged")
 """The end reasons by their code (:data:`RUNNING` has none)."""
+
+CONTROLLER_ERROR = "controller-error"
+"""The end reason of runs whose controller broke: it raised, or answered with NaN,
+infinity or arrays of the wrong shape or dtype (:mod:`posectl.control.guard`)."""
 
 DIVERGE_MARGIN_M = 1.0
 """The distance always allowed on top of the start distance times the divergence
