@@ -45,6 +45,7 @@ __all__ = [
     "REPORT_PREFIX",
     "InWorker",
     "InternalError",
+    "broken_runs",
     "describe",
     "internal_error",
     "is_internal",
@@ -260,6 +261,19 @@ def write_controller_report(
                   f"{': ' + named if named else ''}):", text.rstrip()]  # fmt: skip
     lines += ["", "versions:", *(f"  {name} {version}" for name, version in versions().items())]
     return _place(CONTROLLER_REPORT_PREFIX, "\n".join(lines) + "\n", files)
+
+
+def broken_runs(
+    errors: Sequence[tuple[str, ControllerError]], count: int, files: ResultFiles | None
+) -> str:
+    """The line that ends a job of many runs of which ``count`` ended with
+    ``controller-error`` (``errors``: (run, error) of some or all of them); their report
+    is written first (:func:`write_controller_report`)."""
+    report = write_controller_report(errors, files)
+    said = f"tracebacks in {report}" if report is not None else "no report: no folder took it"
+    runs = "run" if count == 1 else "runs"
+    first = f" (first: {errors[0][1]})" if errors else ""
+    return f"posectl: {count} {runs} ended with controller-error{first}; {said}"
 
 
 @contextlib.contextmanager

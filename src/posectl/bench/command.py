@@ -123,7 +123,7 @@ def _bench(
     simulator failure, 3 an internal error, 130 interrupted.
     """
     from ..backends import control_period
-    from ..crash import reported_in
+    from ..crash import broken_runs, reported_in
     from ..guards import check_step_budget
     from ..jobs import config_warnings
     from ..record.outdir import OutputFolder
@@ -194,6 +194,9 @@ def _bench(
                 f"{bench.wall_time_s:.1f} s with {bench.jobs} "
                 f"job{'s' if bench.jobs > 1 else ''}; results in {out}"
             )
+        broken = [(f"{r.setting} / {r.case.name}", r.error) for r in bench.results if r.error]
+        if broken:  # the other runs went on; the tracebacks go to a report, not here
+            console.err.print(broken_runs(broken, len(broken), folder), markup=False)
         folder.check()  # a file that could not be written: one line, exit 2
     return 0 if all(a.reached == a.cases for a in aggregates) else 1
 

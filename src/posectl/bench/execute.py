@@ -31,6 +31,7 @@ import numpy as np
 from ..backends import make_backend
 from ..cases import Case
 from ..config import Config
+from ..control.guard import ControllerError
 from ..crash import InWorker, raise_internal
 from ..errors import PosectlError
 from ..guards import quiet_numerics
@@ -173,7 +174,9 @@ def run_case(task: CaseTask) -> CaseResult:
     """Run one case (in a worker process or here) and measure it.
 
     A backend that cannot be built (a simulator that went away) makes a result
-    with the error's reason, so that one bad run does not lose the others. An
+    with the error's reason, so that one bad run does not lose the others; so does a
+    controller that breaks (reason ``controller-error``, its error kept for the
+    report). An
     internal error (a bug, :mod:`posectl.crash`) that ended the run is raised, the
     wheels stopped: the bench ends on it as on Ctrl-C.
     """
@@ -200,8 +203,9 @@ def run_case(task: CaseTask) -> CaseResult:
         files, missing = tuple(written.written), tuple(written.missing.items())
     x, y, _ = result.trace.true_pose()
     path = np.column_stack([x, y]).reshape(-1, 2)
+    broke = result.exception if isinstance(result.exception, ControllerError) else None
     return CaseResult(
-        task.setting, task.case, metrics, path, result.start, result.goal, files, missing
+        task.setting, task.case, metrics, path, result.start, result.goal, files, missing, broke
     )
 
 

@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..cases import Case
 from ..compiled import trace_metrics
+from ..control.guard import ControllerError
 from ..geometry import Pose, end_errors
 from ..loop import RunResult
 from ..record.metric_row import REVERSAL_SPEED_M_S, mode_codes
@@ -429,6 +430,9 @@ class CaseResult:
         The run's files written (with ``trace_dir``).
     missing : tuple of (Path, str)
         The run's files that could not be written, with the cause.
+    error : ControllerError or None
+        What the controller broke (reason ``controller-error``; its traceback for the
+        report), else None.
     """
 
     setting: str
@@ -439,3 +443,4 @@ class CaseResult:
     goal: Pose
     files: tuple[Path, ...] = ()
     missing: tuple[tuple[Path, str], ...] = ()
+    error: ControllerError | None = None

@@ -223,8 +223,8 @@ def _contract_problem(command: Any, n: int, controller: Controller) -> str:
     for name in controller.columns:
         value = command.columns.get(name)
         if not isinstance(value, np.ndarray) or value.shape != (n,):
-            shape = getattr(value, "shape", type(value).__qualname__)
-            return f"column {name!r} of shape {shape}, expected ({n},)"
+            got: Any = getattr(value, "shape", type(value).__qualname__)
+            return f"column {name!r} of shape {got}, expected ({n},)"
     return ""
 
 

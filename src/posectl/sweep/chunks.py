@@ -22,8 +22,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..config import Config
+from ..control.guard import ControllerError
 from .axes import point_config
 from .columns import (
+    CONTROLLER_ERRORS,
     METRIC_COLUMNS,
     ONE_BY_ONE,
     RUN_COLUMNS,
@@ -63,6 +65,10 @@ class ChunkResult:
     one_by_one : int
         Runs that went one by one through ``posectl run``'s path (all of them on the
         ``runs`` engine; on the others, the runs the engine cannot take).
+    broken : int
+        Runs that ended with ``controller-error``.
+    errors : tuple of (str, ControllerError)
+        Their errors for the report, each distinct one once (``point P case NAME``).
     """
 
     index: int
@@ -73,6 +79,8 @@ class ChunkResult:
     robot_steps: int
     worker: str
     one_by_one: int = 0
+    broken: int = 0
+    errors: tuple[tuple[str, ControllerError], ...] = ()
 
 
 def _runs_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
@@ -106,10 +114,28 @@ def run_chunk(chunk: Chunk) -> ChunkResult:
     columns = _engine(chunk.engine)(chunk)
     single = columns.pop(ONE_BY_ONE, None)
     one_by_one = int(np.count_nonzero(single)) if single is not None else 0
+    broken, errors = _errors(chunk, columns.pop(CONTROLLER_ERRORS, None))
     add_derived(columns, [chunk.case_of(run) for run in range(chunk.start, chunk.stop)])
     elapsed = time.perf_counter() - began
     steps = int(np.sum(columns["steps"]))
     worker = f"{socket.gethostname()}:{os.getpid()}"
-    return ChunkResult(
-        chunk.index, chunk.start, chunk.stop, columns, elapsed, steps, worker, one_by_one
-    )
+    return ChunkResult(chunk.index, chunk.start, chunk.stop, columns, elapsed, steps, worker,
+                       one_by_one, broken, errors)  # fmt: skip
+
+
+def _errors(
+    chunk: Chunk, column: NDArray[np.generic] | None
+) -> tuple[int, tuple[tuple[str, ControllerError], ...]]:
+    """How many of the chunk's runs broke their controller, and each distinct error once
+    (a controller that breaks on every case at one line travels back once)."""
+    if column is None:
+        return 0, ()
+    kept: dict[tuple[str, str], tuple[str, ControllerError]] = {}
+    broken = 0
+    for offset, error in enumerate(column):
+        if isinstance(error, ControllerError):
+            broken += 1
+            run = chunk.start + offset
+            label = f"point {chunk.point_of(run)} case {chunk.case_of(run).name}"
+            kept.setdefault((error.location, error.details or error.problem), (label, error))
+    return broken, tuple(kept.values())

@@ -20,6 +20,7 @@ from ..cases import Case
 from ..config import Config
 
 __all__ = [
+    "CONTROLLER_ERRORS",
     "DERIVED_COLUMNS",
     "METRIC_COLUMNS",
     "ONE_BY_ONE",
@@ -51,10 +52,19 @@ ONE_BY_ONE = "_one_by_one"
 :func:`run_single` (counted per chunk, then dropped: it is not written)."""
 
 
+CONTROLLER_ERRORS = "_controller_errors"
+"""A column beside :data:`RUN_COLUMNS`: the :class:`~posectl.control.guard.ControllerError`
+of each run whose controller broke, else None (collected per chunk for the report,
+then dropped)."""
+
+
 def empty_columns(runs: int) -> dict[str, NDArray[np.generic]]:
     """Every column of :data:`RUN_COLUMNS` for ``runs`` runs, to be filled (and
-    :data:`ONE_BY_ONE`, all False)."""
-    out: dict[str, NDArray[np.generic]] = {ONE_BY_ONE: np.zeros(runs, dtype=bool)}
+    :data:`ONE_BY_ONE`, all False; :data:`CONTROLLER_ERRORS`, all None)."""
+    out: dict[str, NDArray[np.generic]] = {
+        ONE_BY_ONE: np.zeros(runs, dtype=bool),
+        CONTROLLER_ERRORS: np.full(runs, None, dtype=object),
+    }
     for name, kind in RUN_COLUMNS:
         out[name] = np.empty(runs, dtype=object) if kind is str else np.zeros(runs, dtype=kind)
     return out
@@ -74,7 +84,8 @@ def run_single(
 ) -> None:
     """Run ``case`` under ``config`` (its point's) as ``posectl run`` does and put its
     metrics in row ``offset`` of ``columns``."""
-    metrics = run_case(CaseTask(offset, "sweep", case, case_config(config, case))).metrics
+    result = run_case(CaseTask(offset, "sweep", case, case_config(config, case)))
     for name, _ in METRIC_COLUMNS:
-        columns[name][offset] = getattr(metrics, name)
+        columns[name][offset] = getattr(result.metrics, name)
     columns[ONE_BY_ONE][offset] = True
+    columns[CONTROLLER_ERRORS][offset] = result.error  # type: ignore[assignment]

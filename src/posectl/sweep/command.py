@@ -155,7 +155,7 @@ def _sweep(
     from ..bench.execute import capped_jobs
     from ..bench.suites import resolve_suite
     from ..config import load_config
-    from ..crash import raise_internal, reported_in
+    from ..crash import broken_runs, raise_internal, reported_in
     from ..record.outdir import OutputFolder
     from . import plan_sweep, write_outputs
     from .execute import execute_sweep
@@ -240,6 +240,8 @@ def _sweep(
                 f"({', '.join(p.relative_to(out).as_posix() for p in written[:12])}"
                 f"{', …' if len(written) > 12 else ''})"
             )
+        if sink.broken:  # the other runs went on; the tracebacks go to a report, not here
+            console.err.print(broken_runs(sink.errors, sink.broken, folder), markup=False)
         folder.check()  # a file that could not be written: one line, exit 2
         raise_internal(ran.error)  # a bug: its report here, one line, exit 3 (posectl.crash)
     if ran.interrupted:

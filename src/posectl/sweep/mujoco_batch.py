@@ -20,10 +20,12 @@ from numpy.typing import NDArray
 
 from ..backends.mujoco import from_config
 from ..bench.metrics import measure
+from ..control.checks import CONTROLLER_ERROR
+from ..control.guard import ControllerError
 from ..crash import raise_internal
 from ..jobs import make_controller, make_progress
 from ..loop import drive_batch
-from .columns import METRIC_COLUMNS, empty_columns
+from .columns import CONTROLLER_ERRORS, METRIC_COLUMNS, empty_columns
 from .groups import CONTROLLER_ARRAYS, batches
 from .plan import Chunk
 
@@ -67,10 +69,13 @@ def mujoco_batch_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
             backend.close()
         raise_internal(result.exception)  # a bug ends the sweep (wheels stopped)
         per_step_us = 1e6 * (time.perf_counter() - began) / max(1, int(result.steps.sum()))
+        broke = result.exception if isinstance(result.exception, ControllerError) else None
         for i, offset in enumerate(batch.offsets):
             limit = min(batch.configs[i].control.phi_norm, batch.configs[i].robot.max_wheel_speed)
             metrics = measure(result.run(i), limit, per_step_us)
             for name, _ in METRIC_COLUMNS:
                 columns[name][offset] = getattr(metrics, name)
+            if metrics.reason == CONTROLLER_ERROR:
+                columns[CONTROLLER_ERRORS][offset] = broke  # type: ignore[assignment]
             columns["wall_time_s"][offset] = math.nan  # runs share their batch's time
     return columns

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..bench.metrics import MACHINE_DEPENDENT, METRICS
+from ..control.guard import ControllerError
 from ..record.outdir import ResultFiles, os_cause, temp_path
 from .axes import Axis
 from .chunks import RUN_COLUMNS, ChunkResult
@@ -54,6 +55,9 @@ RUNS_CSV, RUNS_PARQUET = "runs.csv", "runs.parquet"
 AGGREGATED: tuple[str, ...] = tuple(m.name for m in METRICS if m.name not in MACHINE_DEPENDENT)
 """The metrics aggregated per point (p10, median, p90): the bench's, without the
 wall-clock ones."""
+
+ERRORS_KEPT = 20
+"""Distinct controller errors kept for the report (the count is of all of them)."""
 
 PERCENTILES = (10.0, 50.0, 90.0)
 
@@ -169,6 +173,8 @@ class ResultSink:
         self.done = 0
         self.robot_steps = 0
         self.one_by_one = 0  # runs that went one by one (posectl run's path)
+        self.broken = 0  # runs that ended with controller-error
+        self.errors: list[tuple[str, ControllerError]] = []  # for the report, a few
         self.compute_s = 0.0
         self.workers: set[str] = set()
         self._next = 0  # the first run not yet written
@@ -191,6 +197,8 @@ class ResultSink:
         self.done += result.stop - result.start
         self.robot_steps += result.robot_steps
         self.one_by_one += result.one_by_one
+        self.broken += result.broken
+        self.errors.extend(result.errors[: max(0, ERRORS_KEPT - len(self.errors))])
         self.compute_s += result.elapsed_s
         self.workers.add(result.worker)
         self._early[result.start] = result
