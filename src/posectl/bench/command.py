@@ -22,7 +22,7 @@ from rich.text import Text
 from .. import console
 from ..config import load_config
 from ..console import ProgressLine
-from ..errors import sigterm_as_interrupt
+from ..errors import ConfigError, sigterm_as_interrupt
 from ..options import CONFIG_OPTIONS, build_config, options_of
 from .settings import named_variants
 
@@ -30,12 +30,16 @@ if TYPE_CHECKING:
     from ..record.outdir import ResultFiles
     from .aggregate import SettingAggregate
     from .execute import BenchResult
+    from .grading import Grade
     from .metrics import CaseResult
 
 __all__ = ["bench_command", "command_line_overrides"]
 
 _CASE_OWNED = (("run", "start"), ("run", "goal"))
 """Configuration options the bench leaves out: every case sets its own."""
+
+_OWN = (*_CASE_OWNED, ("control", "law"))
+"""... and those it declares itself (``--law``, repeatable: the controllers graded)."""
 
 
 def command_line_overrides(values: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -60,7 +64,7 @@ def bench_command() -> click.Command:
 
     The common options come from :mod:`posectl.options`, as the other commands'.
     """
-    common = options_of([o for o in CONFIG_OPTIONS if (o.section, o.key) not in _CASE_OWNED])
+    common = options_of([o for o in CONFIG_OPTIONS if (o.section, o.key) not in _OWN])
 
     @click.command("bench", help=inspect.cleandoc(_bench.__doc__ or ""))
     @common
@@ -76,6 +80,14 @@ def bench_command() -> click.Command:
                   f"a named variant ({', '.join(named_variants())}), KEY=VALUE (k1=0.8, "
                   "kinematic.dt=0.02), or several joined by + (heading+k1=1.2). Default: the "
                   "configuration as given. Options given here apply to every setting.")  # fmt: skip
+    @click.option("--law", "laws", multiple=True, metavar="SPEC",
+                  help="The controller: a law's name, FILE.py:CLASS or package.module:CLASS. "
+                  "Repeat it, or give --against, to grade controllers side by side: one setting "
+                  "each, ranked in a report card (report.md, report.html).")  # fmt: skip
+    @click.option("--against", multiple=True, metavar="SPECS",
+                  help="References to grade the --law controllers against, separated by commas: "
+                  "law names or settings as --setting takes them (lecture,fastest,"
+                  "lecture+k1=0.5).")  # fmt: skip
     @click.option("--jobs", "-j", type=click.IntRange(min=1), default=None,
                   help="Worker processes. Default: one per CPU; 1 runs everything in this "
                   "process.")  # fmt: skip
@@ -104,6 +116,8 @@ def _bench(
     suite: str | None,
     cases_file: Path | None,
     specs: tuple[str, ...],
+    laws: tuple[str, ...],
+    against: tuple[str, ...],
     jobs: int | None,
     scheduler: str | None,
     out_dir: str | None,
@@ -117,7 +131,8 @@ def _bench(
     success, accuracy, time against the physical bound, path, smoothness.
 
     Writes cases.csv/.json (per case), aggregates.csv/.json and report.md (per
-    setting), paths-SETTING.png and histograms.png. See docs/bench.md.
+    setting), paths-SETTING.png and histograms.png; graded (--law twice, or --against),
+    a report card in report.md and report.html. See docs/bench.md.
 
     Exit status: 0 every run reached its goal, 1 some did not, 2 bad input or
     simulator failure, 3 an internal error, 130 interrupted.
@@ -129,12 +144,25 @@ def _bench(
     from ..record.outdir import OutputFolder
     from . import aggregate_bench, parse_settings, resolve_suite, run_bench
     from .execute import capped_jobs
+    from .grading import grading_settings, write_report_card
     from .report import write_bench
     from .settings import identical_settings
 
     chosen = resolve_suite(suite, cases_file)
     base = load_config(config_file)
-    settings = parse_settings(specs, base, command_line_overrides(values))
+    forced = command_line_overrides(values)
+    graded = len(laws) > 1 or bool(against)
+    if graded and specs:
+        raise ConfigError(
+            "--setting with --against or several --law: give every controller to grade "
+            "with --law and every reference with --against"
+        )
+    if graded:
+        settings = grading_settings(laws, against, base, forced)
+    else:
+        if laws:  # one controller: every setting runs it, as any other option
+            forced = {**forced, "control": {**forced.get("control", {}), "law": laws[0]}}
+        settings = parse_settings(specs, base, forced)
     for setting in settings:
         check_step_budget(
             setting.config, control_period(setting.config), f"setting {setting.label!r}: "
@@ -185,10 +213,15 @@ def _bench(
                 client.close()
         aggregates = aggregate_bench(bench)
         figures = [] if no_plots else _figures(folder, bench)
-        write_bench(folder, bench, aggregates, figures=figures)
+        if graded:
+            ranked = write_report_card(folder, bench, aggregates, laws, figures=figures)
+        else:
+            write_bench(folder, bench, aggregates, figures=figures)
         if not quiet:
             for aggregate in aggregates:
                 _print_setting(aggregate)
+            if graded:
+                _print_card(ranked)
             console.result(
                 f"posectl bench: {bench.suite.name}, {len(bench.results)} runs in "
                 f"{bench.wall_time_s:.1f} s with {bench.jobs} "
@@ -227,6 +260,17 @@ def _print_setting(aggregate: SettingAggregate) -> None:
             + ", ".join(f"{name} ({reason})" for name, reason in aggregate.not_reached),
             markup=False,
         )
+
+
+def _print_card(ranked: list[Grade]) -> None:
+    from .grading import CARD_COLUMNS, RANKING_RULE
+
+    table = Table(title=Text(f"report card ({RANKING_RULE})"), title_justify="left")
+    for index, name in enumerate(CARD_COLUMNS):
+        table.add_column(name, justify="left" if index in (1, 2) else "right")
+    for grade in ranked:
+        table.add_row(*(Text(cell) for cell in grade.cells()))
+    console.out.print(table)
 
 
 class _Progress(ProgressLine):

@@ -44,6 +44,7 @@ __all__ = [
     "REPORT_MD",
     "aggregate_records",
     "case_records",
+    "comparison_rows",
     "external_notes",
     "markdown_report",
     "safe_name",
@@ -195,12 +196,27 @@ def external_notes(bench: BenchRecord) -> list[str]:
     ]
 
 
+def comparison_rows(aggregates: Sequence[SettingAggregate]) -> list[list[str]]:
+    """The side-by-side comparison: a row per metric (reached first), a cell per
+    setting, ``median (p90)``."""
+    rows = [["reached"] + [f"{a.reached}/{a.cases} ({a.success_rate:.0%})" for a in aggregates]]
+    for metric in METRICS:
+        row = [metric.title + _unit(metric)]
+        for aggregate in aggregates:
+            stat = aggregate.stats[metric.name]
+            row.append(f"{metric.show(stat.median)} ({metric.show(stat.p90)})")
+        rows.append(row)
+    return rows
+
+
 def markdown_report(
     bench: BenchRecord,
     aggregates: list[SettingAggregate],
     figures: list[Path] | None = None,
+    preface: Sequence[str] = (),
 ) -> str:
-    """The Markdown report: settings, the side-by-side comparison, one table per
+    """The Markdown report: ``preface`` (lines: a report card,
+    :mod:`posectl.bench.grading`), settings, the side-by-side comparison, one table per
     setting with the cases not reached, and the figures (paths relative to the
     report)."""
     names = setting_file_names(bench.settings)
@@ -212,6 +228,8 @@ def markdown_report(
         f"{', '.join(_backends(bench))}: {runs} runs in {bench.wall_time_s:.1f} s with "
         f"{bench.jobs} job{'s' if bench.jobs > 1 else ''} (posectl {__version__}).",
         "",
+        *preface,
+        *([""] if preface else []),
         "## Settings",
         "",
     ]
@@ -225,16 +243,7 @@ def markdown_report(
     for note in external_notes(bench):
         lines += ["", note]
     lines += ["", "## Comparison", "", "Median, and the 90th percentile in parentheses.", ""]
-    comparison = [
-        ["reached"] + [f"{a.reached}/{a.cases} ({a.success_rate:.0%})" for a in aggregates]
-    ]
-    for metric in METRICS:
-        row = [metric.title + _unit(metric)]
-        for aggregate in aggregates:
-            stat = aggregate.stats[metric.name]
-            row.append(f"{metric.show(stat.median)} ({metric.show(stat.p90)})")
-        comparison.append(row)
-    lines += _table(["metric", *(a.label for a in aggregates)], comparison)
+    lines += _table(["metric", *(a.label for a in aggregates)], comparison_rows(aggregates))
     for aggregate in aggregates:
         lines += ["", f"## {_md(aggregate.label)}", ""]
         lines += _table(
@@ -261,12 +270,14 @@ def write_bench(
     aggregates: list[SettingAggregate],
     *,
     figures: list[Path] | None = None,
+    preface: Sequence[str] = (),
 ) -> list[Path]:
     """Write the bench's files into ``out`` (a folder, or the :class:`ResultFiles` of
     one); returns the files written. Each file is written atomically; one that cannot
     be written is recorded in ``out.missing`` and the others are still written.
 
-    ``figures`` are image files already in the folder for the report to show.
+    ``figures`` are image files already in the folder for the report to show;
+    ``preface``, lines that open ``report.md`` (:func:`markdown_report`).
     """
     files = result_files(out)
     names = setting_file_names(bench.settings)
@@ -320,5 +331,5 @@ def write_bench(
         "settings": described,
     }
     files.attempt(AGGREGATES_JSON, lambda p: _write_json(p, aggregates_content))
-    files.text(REPORT_MD, markdown_report(bench, aggregates, figures))
+    files.text(REPORT_MD, markdown_report(bench, aggregates, figures, preface))
     return list(files.written)
