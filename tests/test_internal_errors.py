@@ -78,9 +78,9 @@ elif provoke in ("sweep", "bench"):  # items from the 5th chunk / the 4th run on
 
         provoke_from(chunks, "_runs_engine", 4, KeyError)
     else:
-        from posectl.bench import execute
+        from posectl.evaluate import runs
 
-        provoke_from(execute, "run_case", 3, ValueError)
+        provoke_from(runs, "run_case", 3, ValueError)
 '''
 
 

@@ -31,7 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .config import Config
-from .control.checks import DIVERGE_MARGIN_M, END_CODES
+from .control.checks import DIVERGE_MARGIN_M, END_CODES, ProgressChecker
+from .geometry import distance_m, end_errors
 from .record.metric_row import (
     METRIC_NAMES,
     metrics_result,
@@ -47,6 +48,7 @@ __all__ = [
     "OUTPUTS",
     "REASONS",
     "SETTINGS",
+    "end_details",
     "executor_ready",
     "loop_settings",
     "numba_ready",
@@ -207,3 +209,33 @@ def loop_settings(configs: Sequence[Config]) -> NDArray[np.float64]:
         values("robot", "wheel_radius"), values("robot", "half_track"),
         values("kinematic", "wheel_accel_limit"),
     ])  # fmt: skip
+
+
+def end_details(
+    table: NDArray[np.float64],
+    starts: NDArray[np.float64],
+    goals: NDArray[np.float64],
+    configs: Sequence[Config],
+) -> list[str]:
+    """Each run's end sentence, as :func:`posectl.loop.drive_batch` says it, from the
+    executor's results ``table`` (:func:`run_robots`) of runs from ``starts`` to
+    ``goals`` (N, 3) under ``configs`` (one per run): empty for a run that reached, the
+    time limit, or why the progress check ended it (its state at the end is in
+    ``table``)."""
+    out = {name: table[:, k] for k, name in enumerate(OUTPUTS)}
+    codes = out["reason"].astype(np.int64)
+    timeout, diverged = REASONS.index("timeout"), REASONS.index("diverged")
+    details = [""] * len(table)
+    for i in map(int, np.flatnonzero((codes == timeout) | (codes == diverged))):
+        run = configs[i].run
+        if codes[i] == timeout:
+            details[i] = f"time limit {run.time_limit:g} s reached"
+            continue
+        checker = ProgressChecker(run.diverge_factor, run.stall_time)
+        state = checker.reset(
+            end_errors(starts[i : i + 1], goals[i : i + 1])[0]
+        )  # as drive_batch's
+        state.best, state.since = out["best_m"][i : i + 1], out["since_s"][i : i + 1]
+        distance = float(distance_m(goals[i, 0] - out["x"][i], goals[i, 1] - out["y"][i]))
+        details[i] = checker.why(state, bool(out["grew"][i]), distance, 0)
+    return details

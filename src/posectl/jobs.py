@@ -438,8 +438,7 @@ def _run_batch_compiled(
     import time
 
     from .backends.kinematic import from_config
-    from .compiled import OUTPUTS, REASONS, executor_ready, loop_settings, run_robots
-    from .geometry import distance_m, end_errors
+    from .compiled import OUTPUTS, REASONS, end_details, executor_ready, loop_settings, run_robots
 
     if not executor_ready(config) or config.run.realtime:
         return None
@@ -452,17 +451,7 @@ def _run_batch_compiled(
     out = {name: table[:, k] for k, name in enumerate(OUTPUTS)}
     reasons = np.array(REASONS, dtype=object)[out["reason"].astype(np.int64)]
     final = np.column_stack([out["x"], out["y"], out["yaw"]])
-    limit = config.run.time_limit
-    detail = [""] * n
-    checker = ProgressChecker(config.run.diverge_factor, config.run.stall_time)
-    state = checker.reset(end_errors(starts, goals)[0])  # as drive_batch's
-    state.best, state.since = out["best_m"], out["since_s"]
-    distance = distance_m(goals[:, 0] - final[:, 0], goals[:, 1] - final[:, 1])
-    for i in range(n):
-        if reasons[i] == "timeout":
-            detail[i] = f"time limit {limit:g} s reached"
-        elif reasons[i] == "diverged":
-            detail[i] = checker.why(state, bool(out["grew"][i]), float(distance[i]), i)
+    detail = end_details(table, starts, goals, [config] * n)
     plant = from_config(config)
     return BatchResult(
         reason=reasons.astype(str), detail=detail, time_s=out["end_time_s"],

@@ -22,16 +22,13 @@ from rich.text import Text
 from .. import console
 from ..config import load_config
 from ..console import ProgressLine
-from ..errors import sigterm_as_interrupt
 from ..evaluate.options import command_line_overrides
 from ..options import CONFIG_OPTIONS, options_of
 from .settings import named_variants
 
 if TYPE_CHECKING:
     from ..evaluate.metrics import CaseResult
-    from ..record.outdir import ResultFiles
     from .aggregate import SettingAggregate
-    from .job import BenchResult
 
 __all__ = ["bench_command"]
 
@@ -107,87 +104,35 @@ def _bench(
     Exit status: 0 every run reached its goal, 1 some did not, 2 bad input or
     simulator failure, 3 an internal error, 130 interrupted.
     """
-    from ..backends import control_period
-    from ..crash import reported_in
     from ..evaluate.runs import capped_jobs
-    from ..guards import check_step_budget
-    from ..jobs import config_warnings
-    from ..record.outdir import OutputFolder
-    from . import aggregate_bench, parse_settings, resolve_suite, run_bench
-    from .report import write_bench
-    from .settings import identical_settings
+    from . import parse_settings, resolve_suite
+    from .job import bench_to_folder, setting_warnings
 
     chosen = resolve_suite(suite, cases_file)
     base = load_config(config_file)
     settings = parse_settings(specs, base, command_line_overrides(values))
-    for setting in settings:
-        check_step_budget(
-            setting.config, control_period(setting.config), f"setting {setting.label!r}: "
-        )
+    warnings = setting_warnings(settings)  # refuses a setting of too many steps first
     if not quiet:
-        for first, second in identical_settings(settings):
-            console.warn(f"settings {first!r} and {second!r} are the same configuration")
-        for setting in settings:
-            for message in config_warnings(setting.config, control_period(setting.config)):
-                console.warn(f"setting {setting.label!r}: {message}")
+        for message in warnings:
+            console.warn(message)
     workers, capped = capped_jobs(jobs)
     if capped and not quiet:
         console.note(capped)
-    # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
-    with (
-        OutputFolder.claim(out_dir, kind="bench", overwrite=overwrite) as folder,
-        reported_in(folder),
-    ):
-        out = folder.folder
-        total = len(settings) * len(chosen.cases)
-        if traces:
-            folder.prepare()  # the workers write the traces: the earlier result goes first
-        client = None
-        if scheduler is not None:  # before any run: a cluster that does not answer is one line
-            from ..distributed import connect
-
-            client = connect(scheduler)
-        try:  # SIGTERM ends the bench as Ctrl-C does (its workers ended, exit 130)
-            with sigterm_as_interrupt(), _Progress(total, quiet) as progress:
-
-                def finished(result: CaseResult, done: int, total: int) -> None:
-                    # listed as they come: an interrupted bench leaves its traces listed
-                    folder.record(result.files)
-                    for path, cause in result.missing:
-                        folder.fail(path, cause)
-                    progress.update(result, done, total)
-
-                bench = run_bench(
-                    chosen,
-                    settings,
-                    jobs=workers,
-                    trace_dir=out / "runs" if traces else None,
-                    on_result=finished,
-                    client=client,
-                )
-        finally:
-            if client is not None:
-                client.close()
-        aggregates = aggregate_bench(bench)
-        figures = [] if no_plots else _figures(folder, bench)
-        write_bench(folder, bench, aggregates, figures=figures)
-        if not quiet:
-            for aggregate in aggregates:
-                _print_setting(aggregate)
-            console.result(
-                f"posectl bench: {bench.suite.name}, {len(bench.results)} runs in "
-                f"{bench.wall_time_s:.1f} s with {bench.jobs} "
-                f"job{'s' if bench.jobs > 1 else ''}; results in {out}"
-            )
-        folder.check()  # a file that could not be written: one line, exit 2
-    return 0 if all(a.reached == a.cases for a in aggregates) else 1
-
-
-def _figures(folder: ResultFiles, bench: BenchResult) -> list[Path]:
-    """The figures written (a figure that fails is recorded as missing in ``folder``)."""
-    from .plots import write_figures
-
-    return write_figures(folder, bench)
+    with _Progress(len(settings) * len(chosen.cases), quiet) as progress:
+        job = bench_to_folder(chosen, settings, out_dir, overwrite=overwrite, jobs=workers,
+                              scheduler=scheduler, traces=traces, plots=not no_plots,
+                              on_result=progress.update)  # fmt: skip
+    bench = job.bench
+    if not quiet:
+        for aggregate in job.aggregates:
+            _print_setting(aggregate)
+        console.result(
+            f"posectl bench: {bench.suite.name}, {len(bench.results)} runs in "
+            f"{bench.wall_time_s:.1f} s with {bench.jobs} "
+            f"job{'s' if bench.jobs > 1 else ''}; results in {job.folder}"
+        )
+    job.check()  # a file that could not be written: one line, exit 2
+    return job.exit_status
 
 
 def _print_setting(aggregate: SettingAggregate) -> None:

@@ -1,4 +1,5 @@
-"""The bench's library job: a suite run under each setting, one run per (setting, case).
+"""The bench's library jobs: a suite run under each setting, one run per (setting, case)
+(:func:`run_bench`), and the whole of ``posectl bench`` (:func:`bench_to_folder`).
 
 Every run goes through the evaluation floor's :func:`posectl.evaluate.runs.run_case`
 (its own backend, :func:`posectl.jobs.run`), spread over its worker pool; results are
@@ -18,10 +19,11 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..backends import make_backend
 from ..config import Config
+from ..evaluate.batch import compiled_results, compiled_runs_ready
 from ..evaluate.metrics import CaseResult
 from ..evaluate.runs import (
     CaseTask,
@@ -34,7 +36,19 @@ from ..evaluate.runs import (
 from ..evaluate.suites import Suite
 from .settings import BenchSetting
 
-__all__ = ["BenchResult", "ProgressCallback", "run_bench"]
+if TYPE_CHECKING:
+    from ..record.outdir import OutputFolder, ResultFiles
+    from .aggregate import SettingAggregate
+
+__all__ = [
+    "BenchFolder",
+    "BenchResult",
+    "ProgressCallback",
+    "bench_to_folder",
+    "check_settings",
+    "run_bench",
+    "setting_warnings",
+]
 
 
 @dataclass(frozen=True)
@@ -103,6 +117,7 @@ def run_bench(
     trace_dir: Path | None = None,
     on_result: ProgressCallback | None = None,
     client: Any = None,
+    paths: bool = True,
 ) -> BenchResult:
     """Run every case of ``suite`` under every setting.
 
@@ -121,6 +136,12 @@ def run_bench(
     client : distributed.Client or None
         A client of a Dask cluster (:func:`posectl.distributed.connect`): the runs
         of embedded simulators are sent there as tasks instead of to local processes.
+    paths : bool
+        Keep each run's ground-truth path (:attr:`CaseResult.path`, for the figures).
+        Without paths (and without ``trace_dir``), the cases of a setting on the
+        kinematic backend run here, all at once, in the compiled executor where numba
+        is installed (:mod:`posectl.evaluate.batch`: the same metrics to rounding, the
+        path of shape (0, 2)); with them, each case is a run of its own.
 
     Raises
     ------
@@ -149,7 +170,18 @@ def run_bench(
         for s, setting in enumerate(settings)
         if cases and _external(tasks[s * len(cases)].config)
     )
-    pooled = [task for task in tasks if task.setting not in external]
+    compiled = (
+        ()
+        if paths or trace_dir is not None
+        else tuple(
+            setting.label
+            for s, setting in enumerate(settings)
+            if cases
+            and setting.label not in external
+            and compiled_runs_ready(tasks[s * len(cases)].config)
+        )
+    )
+    pooled = [task for task in tasks if task.setting not in (*external, *compiled)]
     if client is not None:
         from ..distributed import workers_of
 
@@ -170,6 +202,11 @@ def run_bench(
         if result.metrics.reason == "interrupted":  # its detail: interrupted, or SIGTERM's
             raise KeyboardInterrupt(result.metrics.detail)
 
+    for s, setting in enumerate(settings):
+        if setting.label in compiled:
+            ran = compiled_results(setting.label, cases, setting.config)
+            for c, result in enumerate(ran):
+                finished(result, tasks[s * len(cases) + c])
     if pooled and client is not None:
         from ..distributed import run_on_cluster
 
@@ -178,8 +215,175 @@ def run_bench(
         run_pooled(pooled, workers, finished)
     pooled_indices = {task.index for task in pooled}
     for task in tasks:
-        if task.index not in pooled_indices:
+        if task.index not in pooled_indices and task.setting not in compiled:
             finished(run_case(task), task)
     complete = tuple(result for result in results if result is not None)
     wall_time = time.perf_counter() - wall_start
     return BenchResult(suite, tuple(settings), complete, workers, wall_time, external)
+
+
+def check_settings(settings: Sequence[BenchSetting]) -> None:
+    """Refuse (ConfigError) a setting whose runs would take too many steps, as
+    ``posectl run`` refuses one run (:func:`posectl.guards.check_step_budget`)."""
+    from ..backends import control_period
+    from ..guards import check_step_budget
+
+    for setting in settings:
+        check_step_budget(
+            setting.config, control_period(setting.config), f"setting {setting.label!r}: "
+        )
+
+
+def setting_warnings(settings: Sequence[BenchSetting]) -> list[str]:
+    """What a bench of ``settings`` should be warned of (after :func:`check_settings`):
+    settings that are the same configuration, and each setting's gain check
+    (:func:`posectl.jobs.config_warnings`)."""
+    from ..backends import control_period
+    from ..jobs import config_warnings
+    from .settings import identical_settings
+
+    check_settings(settings)
+    warnings = [
+        f"settings {first!r} and {second!r} are the same configuration"
+        for first, second in identical_settings(settings)
+    ]
+    for setting in settings:
+        for message in config_warnings(setting.config, control_period(setting.config)):
+            warnings.append(f"setting {setting.label!r}: {message}")
+    return warnings
+
+
+@dataclass(frozen=True)
+class BenchFolder:
+    """What :func:`bench_to_folder` did.
+
+    Attributes
+    ----------
+    bench : BenchResult
+        The runs.
+    aggregates : list of SettingAggregate
+        Per setting, in the settings' order.
+    folder : Path
+        The results folder.
+    files : ResultFiles
+        What was written there, and what could not be (:meth:`check` raises for it).
+    """
+
+    bench: BenchResult
+    aggregates: list[SettingAggregate]
+    folder: Path
+    files: ResultFiles
+
+    @property
+    def exit_status(self) -> int:
+        """``posectl bench``'s exit status: 0 every run reached its goal, 1 some did not,
+        2 a file could not be written."""
+        if self.files.missing:
+            return 2
+        return 0 if all(a.reached == a.cases for a in self.aggregates) else 1
+
+    def check(self) -> None:
+        """Raise the one-line :class:`~posectl.record.outdir.WriteError` when a file
+        could not be written (the others are)."""
+        self.files.check()
+
+    def _repr_html_(self) -> str:
+        return self.bench._repr_html_()
+
+
+def bench_to_folder(
+    suite: Suite,
+    settings: Sequence[BenchSetting],
+    out: OutputFolder | Path | str | None = None,
+    *,
+    overwrite: bool = False,
+    jobs: int | None = None,
+    scheduler: str | None = None,
+    traces: bool = False,
+    plots: bool = True,
+    on_result: ProgressCallback | None = None,
+) -> BenchFolder:
+    """Do what ``posectl bench`` does: check the settings, claim the results folder, run
+    every case under every setting (SIGTERM ends it as Ctrl-C does), write the files
+    (docs/bench.md), each whole or not at all.
+
+    Parameters
+    ----------
+    suite, settings
+        The cases and the settings to compare (labels unique).
+    out : OutputFolder, Path, str or None
+        The results folder: one the caller holds (:meth:`OutputFolder.claim`), or a
+        path claimed here before any run (default: a new timestamped folder under
+        ``runs/bench/``).
+    overwrite : bool
+        With a path: replace an earlier posectl result there.
+    jobs : int or None
+        Worker processes (:func:`run_bench`).
+    scheduler : str or None
+        Send the runs to the Dask scheduler at this address (``tcp://host:8786``).
+    traces : bool
+        Also keep every run's ``summary.json`` and ``trace.csv`` under ``runs/``.
+    plots : bool
+        Draw the figures. Without them no path is kept, and the kinematic backend runs
+        each setting's cases in the compiled executor (:func:`run_bench`'s ``paths``).
+    on_result : callable or None
+        Progress callback, see :data:`ProgressCallback`.
+
+    Raises
+    ------
+    ConfigError, BackendError
+        A bad setting or folder, a simulator that is not there (before any run).
+    KeyboardInterrupt
+        Ctrl-C or SIGTERM: the traces that finished are kept and listed.
+
+    A file that cannot be written is recorded in ``BenchFolder.files`` (the others are
+    written); :meth:`BenchFolder.check` raises for it.
+    """
+    from ..crash import reported_in
+    from ..errors import sigterm_as_interrupt
+    from ..record.outdir import OutputFolder
+    from .aggregate import aggregate_bench
+    from .report import write_bench
+
+    check_settings(settings)
+    if not isinstance(out, OutputFolder):
+        # claimed (checked, locked) before any run: nothing runs for nothing
+        with (
+            OutputFolder.claim(out, kind="bench", overwrite=overwrite) as folder,
+            reported_in(folder),
+        ):
+            return bench_to_folder(suite, settings, folder, jobs=jobs, scheduler=scheduler,
+                                   traces=traces, plots=plots, on_result=on_result)  # fmt: skip
+    folder = out
+    if traces:
+        folder.prepare()  # the workers write the traces: the earlier result goes first
+    client = None
+    if scheduler is not None:  # before any run: a cluster that does not answer is one line
+        from ..distributed import connect
+
+        client = connect(scheduler)
+
+    def finished(result: CaseResult, done: int, total: int) -> None:
+        # listed as they come: an interrupted bench leaves its traces listed
+        folder.record(result.files)
+        for path, cause in result.missing:
+            folder.fail(path, cause)
+        if on_result is not None:
+            on_result(result, done, total)
+
+    try:  # SIGTERM ends the bench as Ctrl-C does (its workers ended, exit 130)
+        with sigterm_as_interrupt():
+            bench = run_bench(suite, settings, jobs=jobs,
+                              trace_dir=folder.folder / "runs" if traces else None,
+                              on_result=finished, client=client, paths=plots)  # fmt: skip
+    finally:
+        if client is not None:
+            client.close()
+    aggregates = aggregate_bench(bench)
+    figures: list[Path] = []
+    if plots:
+        from .plots import write_figures  # a figure that fails is recorded as missing
+
+        figures = write_figures(folder, bench)
+    write_bench(folder, bench, aggregates, figures=figures)
+    return BenchFolder(bench, aggregates, folder.folder, folder)

@@ -22,12 +22,12 @@ from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemaini
 
 from .. import console
 from ..console import ProgressLine
-from ..errors import ConfigError, sigterm_as_interrupt
+from ..errors import ConfigError
 from .run import MAX_RUNS
 
 if TYPE_CHECKING:
     from .plan import SweepPlan
-    from .sink import ResultSink
+    from .run import SweepResult
 
 __all__ = ["sweep_command"]
 
@@ -157,10 +157,8 @@ def _sweep(
     from ..evaluate.runs import capped_jobs
     from ..evaluate.suites import resolve_suite
     from ..record.outdir import OutputFolder
-    from . import plan_sweep, write_outputs
-    from .execute import execute_sweep
-    from .run import check_disk
-    from .sink import ResultSink, parquet_available
+    from . import plan_sweep
+    from .job import check_sweep, sweep_to_folder
 
     if samples is not None and samples < 1:
         raise ConfigError(f"--samples {samples}: expected an integer >= 1")
@@ -186,12 +184,7 @@ def _sweep(
     if dry_run:
         _print_plan(plan, jobs, scheduler)
         return 0
-    check_disk(Path(out_dir or "runs"), plan.size)
-    for point in trace_points:
-        if point >= len(plan.points):
-            raise ConfigError(
-                f"--traces {point}: no such point; expected 0 to {len(plan.points) - 1}"
-            )
+    check_sweep(plan, out_dir, trace_points)
     if capped and not quiet:
         console.note(capped)
     # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
@@ -199,44 +192,21 @@ def _sweep(
         OutputFolder.claim(out_dir, kind="sweep", overwrite=overwrite) as folder,
         reported_in(folder),
     ):
-        client = None
-        if scheduler is not None:  # a cluster that does not answer is found before any run
-            from ..distributed import connect
-
-            client = connect(scheduler)
         out = folder.folder
-        sink = ResultSink(folder, plan.axes, plan.points, [c.name for c in chosen.cases],
-                          parquet=parquet_available())  # fmt: skip
-        began = time.perf_counter()
-        try:
-            with sigterm_as_interrupt(), _Progress(plan.runs, quiet) as progress:
-                ran = execute_sweep(
-                    plan,
-                    sink,
-                    jobs=jobs,
-                    scheduler=scheduler,
-                    client=client,
-                    on_chunk=lambda result: progress.update(sink.done, began),
-                )
-        finally:
-            aggregates = sink.finish()  # runs.csv renamed: what finished is kept
-        written = write_outputs(
-            folder,
-            plan,
-            aggregates,
-            ran,
-            sink,
-            command_line=shlex.join(["posectl", *sys.argv[1:]]),
-            plots=not no_plots,
-            trace_points=trace_points if ran.complete else (),
-        )
+        with _Progress(plan.runs, quiet) as progress:
+            result = sweep_to_folder(
+                plan, folder, jobs=jobs, scheduler=scheduler, plots=not no_plots,
+                trace_points=trace_points, command_line=shlex.join(["posectl", *sys.argv[1:]]),
+                on_progress=progress.update,
+            )  # fmt: skip
+        ran, done, written = result.ran, result.done, result.files
         if not quiet:
             console.result(
-                f"posectl sweep: {sink.done} of {plan.runs} runs ({len(plan.points)} points x "
-                f"{len(chosen.cases)} cases, {plan.engine} engine{_one_by_one(plan, sink)}) in "
+                f"posectl sweep: {done} of {plan.runs} runs ({len(plan.points)} points x "
+                f"{len(chosen.cases)} cases, {plan.engine} engine{_one_by_one(result)}) in "
                 f"{ran.wall_time_s:.1f} s "
-                f"on {ran.where}: {sink.done / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
-                f"{sum(a.reached for a in aggregates)} reached; results in {out} "
+                f"on {ran.where}: {done / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
+                f"{sum(a.reached for a in result.aggregates)} reached; results in {out} "
                 f"({', '.join(p.relative_to(out).as_posix() for p in written[:12])}"
                 f"{', …' if len(written) > 12 else ''})"
             )
@@ -244,20 +214,20 @@ def _sweep(
         raise_internal(ran.error)  # a bug: its report here, one line, exit 3 (posectl.crash)
     if ran.interrupted:
         console.err.print(
-            f"posectl: {ran.stopped_by}: {sink.done} of {plan.runs} runs finished and are written "
+            f"posectl: {ran.stopped_by}: {done} of {plan.runs} runs finished and are written "
             f"to {out}",
             markup=False,
         )
         return 130
-    return 0 if all(a.reached == a.runs for a in aggregates) else 1
+    return 0 if all(a.reached == a.runs for a in result.aggregates) else 1
 
 
-def _one_by_one(plan: SweepPlan, sink: ResultSink) -> str:
+def _one_by_one(result: SweepResult) -> str:
     """ ", N of them one by one" where an engine sent runs it cannot take through
     ``posectl run``'s path (all of them on the runs engine: nothing to say)."""
-    if plan.engine == "runs" or not sink.one_by_one:
+    if result.plan.engine == "runs" or not result.one_by_one:
         return ""
-    return f", {sink.one_by_one} of them one by one"
+    return f", {result.one_by_one} of them one by one"
 
 
 class _Progress(ProgressLine):
@@ -277,10 +247,11 @@ class _Progress(ProgressLine):
         self.total = total
         self.done = 0
         self.rate = 0.0
+        self.began = time.perf_counter()
 
-    def update(self, done: int, began: float) -> None:
+    def update(self, done: int) -> None:
         self.done = done
-        self.rate = done / max(time.perf_counter() - began, 1e-9)
+        self.rate = done / max(time.perf_counter() - self.began, 1e-9)
         self.show(completed=done, rate=f"{self.rate:,.0f}")
 
     def describe(self) -> str:

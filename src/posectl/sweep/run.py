@@ -42,16 +42,16 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Config
-from ..crash import describe, raise_internal
+from ..crash import describe
 from ..errors import ConfigError
 from ..evaluate.suites import Suite
-from ..record.outdir import OutputFolder, ResultFiles
+from ..record.outdir import ResultFiles
 from ..version import versions
 from .axes import Axis, axis_points, parse_axes, point_config, point_count
-from .execute import SweepRun, execute_sweep
+from .execute import SweepRun
 from .plan import PlanSize, SweepPlan, format_bytes
 from .predicted import measured_against_predicted, predicted_regime
-from .sink import AGGREGATED, PointAggregate, ResultSink, parquet_available
+from .sink import AGGREGATED, PointAggregate, ResultSink
 
 __all__ = [
     "BEST_CSV",
@@ -65,7 +65,6 @@ __all__ = [
     "gain_check",
     "plan_sweep",
     "predicted_regimes",
-    "run_sweep",
     "versions",
     "write_outputs",
 ]
@@ -316,6 +315,8 @@ class SweepResult:
         What was written.
     regimes : list of str
         Per point, what the gain check predicts (:mod:`posectl.sweep.predicted`).
+    one_by_one : int
+        Runs an engine sent through ``posectl run``'s path (it cannot take them).
 
     In a notebook the result shows itself (``_repr_html_``): runs, reached, success
     rate, the best settings, the prediction against the measurement, and the maps or
@@ -328,6 +329,7 @@ class SweepResult:
     done: int
     files: list[Path]
     regimes: list[str] = field(default_factory=list)
+    one_by_one: int = 0
 
     def _repr_html_(self) -> str:
         """How a notebook shows the sweep (:func:`posectl.sweep.report.sweep_html`)."""
@@ -337,41 +339,6 @@ class SweepResult:
         return sweep_html(
             self.plan, self.aggregates, best, self.regimes, self.ran, self.done, self.files
         )
-
-
-def run_sweep(
-    plan: SweepPlan,
-    out: Path | str,
-    *,
-    jobs: int | None = None,
-    scheduler: str | None = None,
-    plots: bool = True,
-    trace_points: Sequence[int] = (),
-    command_line: str = "",
-    overwrite: bool = False,
-) -> SweepResult:
-    """Run ``plan`` and write every file into ``out`` (see the module's description).
-
-    ``out`` is claimed first (a new or empty folder, or an earlier posectl result
-    with ``overwrite``); :class:`~posectl.record.outdir.WriteError` when a file could
-    not be written (the others are). An internal error (:mod:`posectl.crash`) ends the
-    sweep as Ctrl-C does: what finished is written, then it is raised."""
-    check_disk(Path(out), plan.size)
-    with OutputFolder.claim(out, kind="sweep", overwrite=overwrite) as folder:
-        names = [case.name for case in plan.suite.cases]
-        sink = ResultSink(folder, plan.axes, plan.points, names, parquet=parquet_available())
-        try:
-            ran = execute_sweep(plan, sink, jobs=jobs, scheduler=scheduler)
-        finally:
-            aggregates = sink.finish()  # what finished is kept, whatever ended the sweep
-        checks = gain_check(plan)
-        files = write_outputs(
-            folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
-            trace_points=trace_points if ran.complete else (), checks=checks,
-        )  # fmt: skip
-        folder.check()
-        raise_internal(ran.error)
-    return SweepResult(plan, aggregates, ran, sink.done, files, predicted_regimes(plan, checks))
 
 
 def write_outputs(
