@@ -11,7 +11,7 @@ import pytest
 from _sweep_compare import assert_same_runs, rows
 
 from posectl import load_config
-from posectl.bench import parse_settings, resolve_suite, run_bench
+from posectl.bench import bench_to_folder, parse_settings, resolve_suite, run_bench
 from posectl.cli import main
 from posectl.evaluate.metrics import MACHINE_DEPENDENT, CaseMetrics
 
@@ -60,3 +60,15 @@ def test_the_command_writes_the_same_cases_without_plots(tmp_path: Path) -> None
     for row in (*single, *compiled):
         row["point"] = row["setting"]  # what assert_same_runs names a row by
     assert_same_runs(single, compiled)
+
+
+def test_the_library_job_writes_the_bench_files(tmp_path: Path) -> None:
+    settings = parse_settings(
+        ["defaults"], load_config(overrides={"run": {"backend": "kinematic"}})
+    )
+    job = bench_to_folder(resolve_suite("random:3:0"), settings, tmp_path / "lib", plots=False)
+    assert job.exit_status == 0 and job.folder == tmp_path / "lib"
+    written = {path.relative_to(job.folder).as_posix() for path in job.files.written}
+    assert {"cases.csv", "aggregates.json", "report.md", "settings/defaults.toml"} <= written
+    assert [a.reached for a in job.aggregates] == [3]
+    assert len(rows(job.folder / "cases.csv")) == 3

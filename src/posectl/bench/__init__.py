@@ -20,13 +20,14 @@ from ..evaluate.metrics import METRICS, CaseMetrics, CaseResult, Metric, measure
 from ..evaluate.runs import default_jobs, run_case
 from ..evaluate.suites import CASE_COLUMNS, Suite, parse_cases, read_cases_file, resolve_suite
 from .aggregate import SettingAggregate, Stat, aggregate, aggregate_bench
-from .job import BenchResult, run_bench
+from .job import BenchFolder, BenchResult, bench_to_folder, run_bench
 from .settings import BASE_LABEL, BenchSetting, named_variants, parse_setting, parse_settings
 
 __all__ = [
     "BASE_LABEL",
     "CASE_COLUMNS",
     "METRICS",
+    "BenchFolder",
     "BenchResult",
     "BenchSetting",
     "CaseMetrics",
@@ -37,6 +38,7 @@ __all__ = [
     "Suite",
     "aggregate",
     "aggregate_bench",
+    "bench_to_folder",
     "default_jobs",
     "measure",
     "measure_trace",
