@@ -4,6 +4,7 @@ simulation held by another client's stepping level."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -63,10 +64,11 @@ def doctor_command(config_file: Path | None, release: bool, yes: bool, **values:
 
 
 def _confirmed(question: str) -> bool:
-    """One y/N question on stderr; no answer at all (stdin closed) counts as no."""
-    try:
-        return click.confirm(question, default=False, err=True)
-    except click.exceptions.Abort as abort:
-        if isinstance(abort.__context__, EOFError):
-            return False
-        raise  # Ctrl-C: interrupted
+    """One y/N question on stderr; no answer at all (stdin closed) counts as no.
+
+    Asked here, not with ``click.confirm``: before click 8.3.1 that wrote a space to
+    stdout, the first character of the report that follows.
+    """
+    click.echo(f"{question} [y/N]: ", nl=False, err=True)
+    answer = sys.stdin.readline()  # Ctrl-C: KeyboardInterrupt, the command is interrupted
+    return answer.strip().lower() in ("y", "yes")
