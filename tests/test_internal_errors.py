@@ -20,6 +20,7 @@ import re
 import socket
 import subprocess
 import sys
+import tomllib
 from importlib import metadata, util
 from pathlib import Path
 from typing import Any
@@ -62,6 +63,16 @@ elif provoke == "config":  # outside any results folder
         raise RuntimeError("provoked in to_toml")
 
     Config.to_toml = failing_toml
+elif provoke == "import":  # a module that posectl.cli imports raises on its import
+    import sys
+
+    class FailingImport:
+        def find_spec(self, name, path=None, target=None):
+            if name == "posectl.cli_doctor":
+                raise RuntimeError("provoked in importing posectl.cli_doctor")
+            return None
+
+    sys.meta_path.insert(0, FailingImport())
 elif provoke in ("sweep", "bench"):  # items from the 5th chunk / the 4th run on raise
     def provoke_from(owner, name, first, error):
         original = getattr(owner, name)
@@ -84,8 +95,11 @@ elif provoke in ("sweep", "bench"):  # items from the 5th chunk / the 4th run on
 '''
 
 
-def provoked(tmp_path: Path, what: str, args: list[str]) -> subprocess.CompletedProcess[str]:
-    """``posectl ARGS`` with the error ``what`` provoked (its cache folder in tmp_path)."""
+def provoked(
+    tmp_path: Path, what: str, args: list[str], command: list[str] = POSECTL
+) -> subprocess.CompletedProcess[str]:
+    """``posectl ARGS`` (run as ``command``) with the error ``what`` provoked (its cache
+    folder in tmp_path)."""
     shim = tmp_path / "shim"
     shim.mkdir(exist_ok=True)
     (shim / "sitecustomize.py").write_text(SHIM)
@@ -93,7 +107,7 @@ def provoked(tmp_path: Path, what: str, args: list[str]) -> subprocess.Completed
     env.pop("POSECTL_CACHE", None)  # the cache folder is XDG_CACHE_HOME's
     env["PYTHONPATH"] = os.pathsep.join([str(shim), *filter(None, [env.get("PYTHONPATH")])])
     return subprocess.run(
-        [*POSECTL, *args], capture_output=True, text=True, env=env, timeout=300, check=False
+        [*command, *args], capture_output=True, text=True, env=env, timeout=300, check=False
     )
 
 
@@ -197,6 +211,23 @@ def test_an_internal_error_outside_a_results_folder_reports_in_the_cache(tmp_pat
     assert (match["where"], match["kind"]) == ("posectl config", "RuntimeError")
     assert "failing_toml" in the_report(match, tmp_path / "cache" / "posectl")
     assert process.stdout == ""
+
+
+def test_an_error_importing_the_command_line_is_one_line_and_a_report(tmp_path: Path) -> None:
+    """The console command is posectl._entry's main, which imports posectl.cli itself."""
+    with (Path(__file__).parents[1] / "pyproject.toml").open("rb") as file:
+        assert tomllib.load(file)["project"]["scripts"]["posectl"] == "posectl._entry:main"
+    process = provoked(tmp_path, "import", ["config"], [sys.executable, "-m", "posectl._entry"])
+    match = the_line(process)
+    assert process.stderr.strip() == match[0] and process.stdout == ""
+    assert match["where"] == "posectl (importing posectl.cli)"
+    assert (match["kind"], match["message"]) == (
+        "RuntimeError", "provoked in importing posectl.cli_doctor"
+    )  # fmt: skip
+    assert "find_spec" in the_report(match, tmp_path / "cache" / "posectl")
+    # without the error, the same entry runs the command
+    process = provoked(tmp_path, "", ["config"], [sys.executable, "-m", "posectl._entry"])
+    assert process.returncode == 0 and "[run]" in process.stdout, process.stderr
 
 
 def test_a_sweep_worker_reports_its_own_traceback_and_the_sweep_keeps_what_finished(
