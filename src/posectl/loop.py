@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +31,7 @@ from .control.checks import (
     ProgressChecker,
     run_end,
 )
-from .control.contract import Command, Controller
+from .control.contract import Command, Controller, end_rows
 from .control.guard import ControllerError, StepGuard, is_builtin
 from .errors import BackendError
 from .geometry import Pose, distance_m, end_errors
@@ -390,7 +390,7 @@ def drive_batch(
                     backend.stop()
                 if trace is not None:  # end rows: nothing commanded, every rate zero
                     stopped = ending & ~reached
-                    rows = _end_rows(command, ending, stopped, zeroed, stop_mode)
+                    rows = end_rows(command, ending, stopped, zeroed, stop_mode)
                     trace.record(t, poses, rows, extras, live)
                 if not np.count_nonzero(still):
                     break
@@ -534,33 +534,6 @@ class _Checks:
             why = self.progress.why(self.state, bool(self.grew[index]),
                                     float(self.distance[index]), int(index))  # fmt: skip
             ends.reasons[index], ends.details[index] = "diverged", why
-
-
-def _end_rows(
-    command: Command,
-    ending: NDArray[np.bool_],
-    stopped: NDArray[np.bool_],
-    zeroed: tuple[str, ...],
-    stop_mode: int,
-) -> Command:
-    """``command`` as the trace records it where robots end: wheels, v, omega and the
-    ``zeroed`` columns zero; ``stop_mode`` where they stopped without reaching."""
-    keep = ~ending
-
-    def zero(values: FloatArray) -> FloatArray:
-        return np.where(keep, values, 0.0)
-
-    return replace(
-        command,
-        wheels=np.where(keep[:, None], command.wheels, 0.0),
-        v=zero(command.v),
-        omega=zero(command.omega),
-        mode=np.where(stopped, stop_mode, command.mode).astype(np.int8),
-        columns={
-            name: zero(values) if name in zeroed else values
-            for name, values in command.columns.items()
-        },
-    )
 
 
 def drive(

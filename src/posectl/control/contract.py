@@ -15,13 +15,21 @@ The loop (:mod:`posectl.loop`) knows only this contract.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Command", "Controller", "ControllerBase", "CsvLayout", "FloatArray", "KernelForm"]
+__all__ = [
+    "Command",
+    "Controller",
+    "ControllerBase",
+    "CsvLayout",
+    "FloatArray",
+    "KernelForm",
+    "end_rows",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -169,3 +177,31 @@ class KernelForm:
     paused_modes: tuple[str, ...] = ("rotate",)
     stopped: str = "stop"
     compiled: tuple[str, ...] = ()
+
+
+def end_rows(
+    command: Command,
+    ending: NDArray[np.bool_],
+    stopped: NDArray[np.bool_],
+    zeroed: tuple[str, ...],
+    stop_mode: int,
+) -> Command:
+    """``command`` as the trace records it where robots end (``ending``): wheels, v,
+    omega and the ``zeroed`` columns zero; ``stop_mode`` where they stopped without
+    reaching (``stopped``)."""
+    keep = ~ending
+
+    def zero(values: FloatArray) -> FloatArray:
+        return np.where(keep, values, 0.0)
+
+    return replace(
+        command,
+        wheels=np.where(keep[:, None], command.wheels, 0.0),
+        v=zero(command.v),
+        omega=zero(command.omega),
+        mode=np.where(stopped, stop_mode, command.mode).astype(np.int8),
+        columns={
+            name: zero(values) if name in zeroed else values
+            for name, values in command.columns.items()
+        },
+    )

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from ..errors import PosectlError
 from .checks import CONTROLLER_ERROR
-from .contract import Command, Controller
+from .contract import Command, Controller, end_rows
 
 __all__ = ["CONTROLLER_ERROR", "ControllerError", "StepGuard", "is_builtin"]
 
@@ -194,7 +194,10 @@ class StepGuard:
         shown = ", ".join(map(str, rows[:5])) + (", …" if len(rows) > 5 else "")
         error = self.failed(step, f"returned NaN or infinity for {which} {shown} of {n}")
         stop = self.controller.modes.index("stop")
-        return _stopped(command, bad, stop), bad, error
+        # their rows a stop: nothing undefined reaches the simulator or the record
+        command = replace(command, done=command.done & ~bad,
+                          time_scale=np.where(bad, 1.0, command.time_scale))  # fmt: skip
+        return end_rows(command, bad, bad, self.controller.columns, stop), bad, error
 
 
 def _contract_problem(command: Any, n: int, controller: Controller) -> str:
@@ -226,22 +229,3 @@ def _contract_problem(command: Any, n: int, controller: Controller) -> str:
             got: Any = getattr(value, "shape", type(value).__qualname__)
             return f"column {name!r} of shape {got}, expected ({n},)"
     return ""
-
-
-def _stopped(command: Command, bad: NDArray[np.bool_], stop: int) -> Command:
-    """``command`` with the ``bad`` robots' rows a stop (zero wheels, rates, columns)."""
-    keep = ~bad
-
-    def zero(values: Any) -> Any:
-        return np.where(keep, values, 0.0)
-
-    return replace(
-        command,
-        wheels=np.where(keep[:, None], command.wheels, 0.0),
-        v=zero(command.v),
-        omega=zero(command.omega),
-        mode=np.where(bad, stop, command.mode).astype(np.int8),
-        done=command.done & keep,
-        time_scale=np.where(keep, command.time_scale, 1.0),
-        columns={name: zero(values) for name, values in command.columns.items()},
-    )
