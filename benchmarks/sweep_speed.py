@@ -151,12 +151,12 @@ def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, referenc
                       robots)  # fmt: skip
         lecture, params, flags = kernel_params(batch.configs)
         settings = loop_settings(batch.configs)
-        run_robots(lecture.form, starts[:4], goals[:4], params[:4], settings[:4], flags)
+        run_robots(lecture, starts[:4], goals[:4], params[:4], settings[:4], flags)
         best = math.inf
         steps = 0.0
         for _ in range(repeats):
             start = time.process_time()
-            out = run_robots(lecture.form, starts, goals, params, settings, flags)
+            out = run_robots(lecture, starts, goals, params, settings, flags)
             best = min(best, time.process_time() - start)
             steps = float(out[:, 0].sum())
         rate = steps / best

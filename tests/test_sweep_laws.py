@@ -73,10 +73,10 @@ def test_the_final_poses_equal_single_runs(law: str) -> None:
     configs = [config] * len(cases)
     assert executor_ready(config)
     batch = Batch(np.arange(len(cases)), configs, cases)
-    law_form, params, constants = kernel_params(batch.configs)
+    form, params, constants = kernel_params(batch.configs)
     starts, goals = case_poses(cases)
     settings = loop_settings(batch.configs)  # the time limit is _base's 20 s
-    out = run_robots(law_form.form, starts, goals, params, settings, constants)
+    out = run_robots(form, starts, goals, params, settings, constants)
     for i, case in enumerate(cases):
         single = run(case_config(config, case))
         assert REASONS[int(out[i, OUTPUTS.index("reason")])] == single.reason

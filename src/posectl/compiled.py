@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from .config import Config
 from .control.checks import DIVERGE_MARGIN_M, END_CODES
+from .control.plugins import resolve_law
 from .record.metric_row import (
     METRIC_NAMES,
     metrics_result,
@@ -180,8 +181,9 @@ def trace_metrics(
 
 def executor_ready(config: Config) -> bool:
     """True when the compiled executor can run ``config``: numba installed (the ``fast``
-    extra), any law (each has its kernel's form, :attr:`posectl.control.laws.Law.form`)
-    on the kinematic backend without localization noise (the executor simulates the
+    extra), a law with a kernel (every built-in law has its kernel's form,
+    :attr:`posectl.control.laws.Law.form`; a controller of one's own has none) on the
+    kinematic backend without localization noise (the executor simulates the
     kinematic plant, its wheel acceleration limit included; other runs go through
     ``drive_batch`` or one by one through ``posectl run``)."""
     k = config.kinematic
@@ -190,6 +192,7 @@ def executor_ready(config: Config) -> bool:
         and config.run.backend == "kinematic"
         and k.noise_xy == 0.0
         and k.noise_yaw == 0.0
+        and resolve_law(config.control.law, "[control] law").form is not None
     )
 
 

@@ -21,8 +21,9 @@ from typing import Any
 from .control.common import gains_of
 from .control.fastest import FastestGains
 from .control.graceful import GracefulGains
-from .control.laws import LAWS
+from .control.laws import LAWS, Law
 from .control.lecture import FORMULATIONS, PROJECTIONS, TOLERANCES
+from .control.plugins import loaded_law, loaded_laws, resolve_law
 from .control.polar import PolarGains
 from .control.rtr import RtrGains
 from .errors import ConfigError
@@ -41,6 +42,7 @@ __all__ = [
     "RobotSettings",
     "RunSettings",
     "Setting",
+    "known_sections",
     "load_config",
 ]
 
@@ -66,8 +68,9 @@ class Setting:
     Attributes
     ----------
     kind : str
-        ``float``, ``int``, ``bool``, ``str``, ``choice`` or ``pose``
-        (three numbers: x m, y m, yaw degrees).
+        ``float``, ``int``, ``bool``, ``str``, ``choice``, ``pose``
+        (three numbers: x m, y m, yaw degrees) or ``law`` (a built-in law's name, one
+        of ``choices``, or a plug-in's spec: :func:`posectl.control.plugins.resolve_law`).
     unit : str
         Unit shown in help and in ``posectl config`` ("" for none).
     help : str
@@ -94,6 +97,8 @@ class Setting:
         """What is allowed, as words for an error message."""
         if self.kind == "choice":
             return "one of " + ", ".join(self.choices)
+        if self.kind == "law":
+            return "one of " + ", ".join(self.choices) + ", FILE.py:Class or package.module:Class"
         if self.kind == "pose":
             return f"x,y,yaw_deg: three numbers (metres, metres, degrees), each within +-{LIMIT:g}"
         if self.kind in ("bool", "str"):
@@ -117,6 +122,8 @@ class Setting:
             if isinstance(value, str) and value in self.choices:
                 return value
             raise ConfigError(f"{label} {shown}: unknown; expected {self.allowed()}")
+        if self.kind == "law":  # kept canonical: a worker resolves the same spec
+            return resolve_law(value, label).spec
         if self.kind == "str":
             if isinstance(value, str):
                 return value
@@ -301,10 +308,11 @@ class ControlSettings:
     )
     law: str = _setting(
         "lecture",
-        "choice",
+        "law",
         "",
         "pose controller: lecture = the handout's law; polar, graceful, rtr, fastest "
-        "(docs/controllers.md), gains in [control.NAME]",
+        "(docs/controllers.md), gains in [control.NAME]; or one's own, FILE.py:Class, "
+        "package.module:Class or an installed plug-in's name (docs/your-controller.md)",
         choices=LAW_NAMES,
     )
 
@@ -405,7 +413,43 @@ _SECTIONS: dict[str, type] = {
     "mujoco": MujocoSettings,
     "coppeliasim": CoppeliaSimSettings,
 }
-"""Every section by its name in the TOML file; ``control.NAME`` holds law NAME's gains."""
+"""Every section by its name in the TOML file; ``control.NAME`` holds law NAME's gains
+(a plug-in's too, once resolved: :func:`_section_type`)."""
+
+
+def _plugin_of(section: str) -> Law | None:
+    """The plug-in law whose gains are ``section`` (``control.NAME``), once resolved in
+    this process, else None."""
+    if section in _SECTIONS or not section.startswith("control."):
+        return None
+    return loaded_law(section.partition(".")[2])
+
+
+def _section_type(section: str) -> type:
+    """The settings dataclass of ``section``; KeyError for an unknown section."""
+    plugin = _plugin_of(section)
+    return plugin.gains if plugin is not None else _SECTIONS[section]
+
+
+def known_sections(config: Config | None = None) -> list[str]:
+    """Every section by name: those of ``config``, its law's own ``[control.NAME]``
+    last where that law is a plug-in; without ``config``, every plug-in's resolved in
+    this process."""
+    if config is None:
+        extra = [law.section for law in loaded_laws()]
+    else:
+        law = resolve_law(config.control.law, "[control] law")
+        extra = [law.section] if law.section not in _SECTIONS else []
+    return [*_SECTIONS, *extra]
+
+
+def short_section(name: str) -> str:
+    """The section ``name`` stands for: itself, or ``control.NAME`` for a law's name
+    (``polar`` -> ``control.polar``; a plug-in's once resolved)."""
+    if name in _SECTIONS or not name or "." in name:
+        return name
+    longer = f"control.{name}"
+    return longer if longer in _SECTIONS or _plugin_of(longer) is not None else name
 
 
 def _sections(values: Mapping[str, Any]) -> Iterator[tuple[str, Any]]:
@@ -429,7 +473,7 @@ def _attribute(section: str) -> str:
 def section_settings(section: str) -> Iterator[tuple[str, Setting, Any]]:
     """(name, Setting, default) of every setting in ``section``."""
     if section.startswith("control."):
-        for name, (gain, default) in gains_of(_SECTIONS[section]).items():
+        for name, (gain, default) in gains_of(_section_type(section)).items():
             setting = Setting(
                 gain.kind,
                 gain.unit,
@@ -440,7 +484,7 @@ def section_settings(section: str) -> Iterator[tuple[str, Setting, Any]]:
             )
             yield name, setting, default
         return
-    for f in fields(_SECTIONS[section]):
+    for f in fields(_section_type(section)):
         yield f.name, f.metadata["setting"], f.default
 
 
@@ -466,6 +510,10 @@ class Config:
     kinematic: KinematicSettings = field(default_factory=KinematicSettings)
     mujoco: MujocoSettings = field(default_factory=MujocoSettings)
     coppeliasim: CoppeliaSimSettings = field(default_factory=CoppeliaSimSettings)
+    plugins: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()
+    """The gains set for controllers of one's own: ``((section, ((key, value), ...)),
+    ...)``, checked, over the defaults of each plug-in's ``Gains`` (plain values, so
+    that a configuration pickles to a worker that has not imported the plug-in)."""
 
     @property
     def start(self) -> Pose:
@@ -478,15 +526,30 @@ class Config:
         return Pose.from_deg(*self.run.goal)
 
     def gains(self, law: str | None = None) -> Any:
-        """The gains of ``law`` (default: the chosen ``[control] law``), from its section
-        (:attr:`posectl.control.laws.Law.section`; ``[control]`` itself holds the
-        lecture law's)."""
-        chosen = LAWS[self.control.law if law is None else law]
+        """The gains of ``law`` (a spec; default: the chosen ``[control] law``), from its
+        section (:attr:`posectl.control.laws.Law.section`; ``[control]`` itself holds
+        the lecture law's; a plug-in's from :attr:`plugins`)."""
+        chosen = resolve_law(self.control.law if law is None else law, "[control] law")
         if chosen.section == "control":
             return chosen.gains(
                 **{f.name: getattr(self.control, f.name) for f in fields(chosen.gains)}
             )
+        if chosen.section not in _SECTIONS:
+            return chosen.gains(**dict(self._plugin_values(chosen.section)))
         return getattr(self, _attribute(chosen.section))
+
+    def _plugin_values(self, section: str) -> tuple[tuple[str, Any], ...]:
+        """The values of a plug-in's section that differ from its defaults."""
+        return next((values for name, values in self.plugins if name == section), ())
+
+    def _with_plugin_values(self, section: str, values: Mapping[str, Any]) -> Config:
+        """A copy with ``values`` (checked) in plug-in section ``section``, kept as the
+        values that differ from the defaults, sorted: equal gains, equal configurations."""
+        merged = {**dict(self._plugin_values(section)), **values}
+        defaults = {name: default for name, _, default in section_settings(section)}
+        kept = tuple(sorted((k, v) for k, v in merged.items() if v != defaults[k]))
+        others = tuple((s, v) for s, v in self.plugins if s != section)
+        return replace(self, plugins=(*others, (section, kept)) if kept else others)
 
     def updated(self, values: Mapping[str, Mapping[str, Any]], source: str = "") -> Config:
         """A copy with ``{section: {key: value}}`` applied and checked.
@@ -498,10 +561,13 @@ class Config:
         config = self
         for section, table in _sections(values):
             where = f" in {source}" if source else ""
-            if section not in _SECTIONS:
+            # a worker sees a plug-in's section before its law: known_sections resolves it
+            if section not in known_sections(config) and _plugin_of(section) is None:
                 raise ConfigError(
                     f"unknown section [{section}]{where}; expected one of "
-                    + ", ".join(f"[{s}]" for s in _SECTIONS)
+                    + ", ".join(f"[{s}]" for s in known_sections(config))
+                    + " (a controller of one's own has [control.NAME] once [control] law "
+                    "names it)"
                 )
             if not isinstance(table, Mapping):
                 raise ConfigError(f"[{section}]{where} must be a table of settings")
@@ -514,6 +580,9 @@ class Config:
                         + ", ".join(known)
                     )
                 checked[key] = known[key].check(value, f"[{section}] {key}{where}")
+            if section not in _SECTIONS:
+                config = config._with_plugin_values(section, checked)
+                continue
             attribute = _attribute(section)
             config = replace(config, **{attribute: replace(getattr(config, attribute), **checked)})
         return config
@@ -521,8 +590,10 @@ class Config:
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """``{section: {key: value}}`` of every setting (JSON- and TOML-ready)."""
         out: dict[str, dict[str, Any]] = {}
-        for section in _SECTIONS:
-            values = getattr(self, _attribute(section))
+        for section in known_sections(self):
+            values = (
+                self.gains() if section not in _SECTIONS else getattr(self, _attribute(section))
+            )
             out[section] = {
                 f.name: list(v) if isinstance(v := getattr(values, f.name), tuple) else v
                 for f in fields(values)

@@ -30,8 +30,9 @@ from .backends.base import as_poses
 from .config import Config
 from .control.checks import ProgressChecker
 from .control.common import ControlSetup
-from .control.contract import Controller, ControllerBase
-from .control.laws import LAWS, Law
+from .control.contract import Controller, ControllerBase, KernelForm
+from .control.laws import Law
+from .control.plugins import resolve_law
 from .crash import is_internal
 from .errors import (
     EXIT_INTERNAL,
@@ -118,7 +119,7 @@ def control_parts(
     from robot to robot (gains, tolerances, the wheel limit) becomes an array of shape
     (N,); the law, its parts' names, the robot and the plant must be the same."""
     each = [configs] if isinstance(configs, Config) else list(configs)
-    law = LAWS[_per_robot([config.control.law for config in each])]
+    law = resolve_law(_per_robot([config.control.law for config in each]), "[control] law")
     setup = _per_robot([control_setup(config, robot, plant) for config in each])
     gains = _per_robot([config.gains() for config in each])
     return law, setup, gains
@@ -136,27 +137,31 @@ def make_controller(
 
 def kernel_params(
     configs: Sequence[Config],
-) -> tuple[Law, NDArray[np.float64], dict[str, float]]:
-    """The law of N runs and its kernel's parameters for the compiled executor: shape
-    (N, len(form.params)), each run's from its own configuration (its robot, the
+) -> tuple[KernelForm, NDArray[np.float64], dict[str, float]]:
+    """The kernel's form of N runs' law and its parameters for the compiled executor:
+    shape (N, len(form.params)), each run's from its own configuration (its robot, the
     kinematic backend's control period: :func:`control_setup`, as ``posectl run``
     builds it), and the parameters named in ``form.compiled`` that every run shares,
-    to compile in (``{name: value}``)."""
-    law = LAWS[_per_robot([config.control.law for config in configs])]
+    to compile in (``{name: value}``). ValueError for a law without a kernel (a
+    plug-in: :func:`posectl.compiled.executor_ready` is False for it)."""
+    law = resolve_law(_per_robot([config.control.law for config in configs]), "[control] law")
+    form, of = law.form, law.params
+    if form is None or of is None:
+        raise ValueError(f"law {law.spec!r} has no compiled kernel; run it through drive_batch")
     known: dict[int, tuple[float, ...]] = {}  # the runs of a sweep's point share one Config
     rows = []
     for config in configs:
         if id(config) not in known:
             setup = control_setup(config, config.robot.description())
-            known[id(config)] = law.params(setup, config.gains())
+            known[id(config)] = of(setup, config.gains())
         rows.append(known[id(config)])
-    params = np.array(rows, dtype=float).reshape(len(rows), len(law.form.params))
+    params = np.array(rows, dtype=float).reshape(len(rows), len(form.params))
     constants = {}
-    for name in law.form.compiled:
-        column = params[:, law.form.params.index(name)]
+    for name in form.compiled:
+        column = params[:, form.params.index(name)]
         if len(column) and np.all(column == column[0]):
             constants[name] = float(column[0])
-    return law, params, constants
+    return form, params, constants
 
 
 def make_progress(config: Config, controller: Controller | None = None) -> ProgressChecker | None:
@@ -174,7 +179,7 @@ def config_warnings(config: Config, dt: float | None, plant: Backend | None = No
     None when not known yet: the configured backend's); each law has its own gain
     check (``Law.warnings``), which uses the plant's limits where ``plant`` is given."""
     robot = config.robot.description() if plant is None else plant.robot
-    warnings = LAWS[config.control.law].warnings(
+    warnings = resolve_law(config.control.law, "[control] law").warnings(
         config.gains(), control_setup(config, robot, plant, dt)
     )
     warnings += resolution_warnings(config)
@@ -446,9 +451,9 @@ def _run_batch_compiled(
     began = time.perf_counter()
     n = len(starts)
     # every robot has the configuration's columns: worked out once, repeated
-    law, params, constants = kernel_params([config])
+    form, params, constants = kernel_params([config])
     settings = np.repeat(loop_settings([config]), n, axis=0)
-    table = run_robots(law.form, starts, goals, np.repeat(params, n, axis=0), settings, constants)
+    table = run_robots(form, starts, goals, np.repeat(params, n, axis=0), settings, constants)
     out = {name: table[:, k] for k, name in enumerate(OUTPUTS)}
     reasons = np.array(REASONS, dtype=object)[out["reason"].astype(np.int64)]
     final = np.column_stack([out["x"], out["y"], out["yaw"]])

@@ -95,7 +95,7 @@ def _metavar(option: Option) -> str:
     if option.metavar:
         return option.metavar
     setting = setting_of(option.section, option.key)
-    return {"pose": "X,Y,YAW_DEG", "choice": "NAME", "int": "N", "str": "TEXT"}.get(
+    return {"pose": "X,Y,YAW_DEG", "choice": "NAME", "law": "SPEC", "int": "N", "str": "TEXT"}.get(
         setting.kind, "NUMBER"
     )
 

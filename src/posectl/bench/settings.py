@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..config import Config, read_toml, section_settings
+from ..config import Config, known_sections, read_toml, section_settings, short_section
 from ..errors import ConfigError
 
 __all__ = [
@@ -47,6 +47,7 @@ BASE_LABEL = "defaults"
 when none is given."""
 
 _JOIN = "+"
+_ABSENT = object()
 
 
 @dataclass(frozen=True)
@@ -77,9 +78,9 @@ def named_variants() -> dict[str, tuple[str, str]]:
     left out (spell it ``key=NAME``).
     """
     seen: dict[str, list[tuple[str, str]]] = {}
-    for section in Config().to_dict():
+    for section in known_sections():
         for key, setting, _ in section_settings(section):
-            if setting.kind == "choice":
+            if setting.kind in ("choice", "law"):
                 for choice in setting.choices:
                     seen.setdefault(choice, []).append((section, key))
     return {name: places[0] for name, places in seen.items() if len(places) == 1}
@@ -88,17 +89,19 @@ def named_variants() -> dict[str, tuple[str, str]]:
 def _keys() -> dict[str, list[str]]:
     """``{key: [sections holding it]}`` over the whole configuration."""
     keys: dict[str, list[str]] = {}
-    for section in Config().to_dict():
+    for section in known_sections():
         for key, _, _ in section_settings(section):
             keys.setdefault(key, []).append(section)
     return keys
 
 
 def resolve_key(name: str, where: str) -> tuple[str, str]:
-    """``(section, key)`` of the setting ``name`` (``section.key``, or a key that belongs
-    to one section only); a one-line ConfigError starting with ``where`` otherwise."""
+    """``(section, key)`` of the setting ``name`` (``section.key``, ``NAME.key`` for a
+    law's ``[control.NAME]``, or a key that belongs to one section only); a one-line
+    ConfigError starting with ``where`` otherwise."""
     if "." in name:
         section, _, key = name.rpartition(".")  # control.polar.k_rho: [control.polar]
+        section = short_section(section)
         if (section, key) in {(s, k) for k, sections in _keys().items() for s in sections}:
             return section, key
         raise ConfigError(f"{where}: unknown setting {name!r}; see `posectl config`")
@@ -132,6 +135,7 @@ def _part(part: str, spec: str) -> dict[str, dict[str, Any]]:
         name, text = name.strip(), text.strip()
         if "." in name:  # Config.updated names a bad section or key itself
             section, _, key = name.rpartition(".")  # control.polar.k_rho: [control.polar]
+            section = short_section(section)
         else:
             section, key = resolve_key(name, where)
         if (section, key) in (("run", "start"), ("run", "goal")):
@@ -223,6 +227,6 @@ def differences(config: Config, base: Config | None = None) -> dict[str, Any]:
         for key, value in table.items():
             if section == "run" and key in ("start", "goal"):
                 continue
-            if reference[section][key] != value:
+            if reference.get(section, {}).get(key, _ABSENT) != value:
                 out[f"{section}.{key}"] = value
     return out

@@ -9,7 +9,8 @@ given gains fall outside the law's safe range, and gives its step kernel's
 :class:`~posectl.control.contract.KernelForm` with that kernel's parameters from the
 same setup and gains (floats, or arrays of shape (N,) for N robots: the controller's
 and the compiled executor's one source). ``posectl run``, ``bench`` and ``sweep`` all
-look laws up here.
+look laws up through :func:`posectl.control.plugins.resolve_law`, which takes these
+names and the specs of controllers of one's own.
 """
 
 from __future__ import annotations
@@ -57,9 +58,11 @@ class Law:
         ``build(setup, gains)`` -> a Controller for N robots.
     warnings : callable
         ``warnings(gains, setup)`` -> sentences, one per reason the gains are unsafe.
-    form : KernelForm
-        How an executor calls its step kernel.
-    params : callable
+    form : KernelForm or None
+        How an executor calls its step kernel; None for a controller of one's own
+        (:mod:`posectl.control.plugins`), which has none: its runs go through
+        ``drive_batch``.
+    params : callable or None
         ``params(setup, gains)`` -> the kernel's parameters in ``form.params`` order.
     section : str
         The configuration section of its gains: ``control.NAME`` (the default), or
@@ -70,6 +73,9 @@ class Law:
     variant : str
         The run summary's field that tells the law's variants apart in reports
         (``formulation``), or "" for none.
+    spec : str
+        What ``[control] law`` holds for it: the name (the default), or a plug-in's
+        canonical spec (:func:`posectl.control.plugins.resolve_law`).
     """
 
     name: str
@@ -77,15 +83,18 @@ class Law:
     gains: type
     build: Callable[[ControlSetup, Any], Controller]
     warnings: Callable[[Any, ControlSetup], list[str]]
-    form: KernelForm
-    params: Callable[[ControlSetup, Any], tuple[Any, ...]]
+    form: KernelForm | None
+    params: Callable[[ControlSetup, Any], tuple[Any, ...]] | None
     section: str = ""
     goal_region: str = "circle"
     variant: str = ""
+    spec: str = ""
 
     def __post_init__(self) -> None:
         if not self.section:
             object.__setattr__(self, "section", f"control.{self.name}")
+        if not self.spec:
+            object.__setattr__(self, "spec", self.name)
 
 
 LAWS: dict[str, Law] = {

@@ -95,12 +95,12 @@ def vector_engine(chunk: Chunk) -> dict[str, NDArray[np.generic]]:
             for i, offset in enumerate(batch.offsets):  # one by one, as posectl run
                 run_single(columns, int(offset), batch.cases[i], batch.configs[i])
             continue
-        law, params, constants = kernel_params(batch.configs)
+        form, params, constants = kernel_params(batch.configs)
         n = len(batch.cases)
         settings = loop_settings(batch.configs)
         starts, goals = case_poses(batch.cases)
         began = time.perf_counter()
-        out = columns_of(OUTPUTS, run_robots(law.form, starts, goals, params, settings, constants))
+        out = columns_of(OUTPUTS, run_robots(form, starts, goals, params, settings, constants))
         elapsed = time.perf_counter() - began
         steps = out["steps"]
         total = max(1.0, float(steps.sum()))

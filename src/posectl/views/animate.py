@@ -225,8 +225,8 @@ def frame_state(
         e_y=float(cols["e_y"][row]),
         e_yaw=float(cols["e_yaw"][row]),
         mode=modes[row],
-        phi_r=float(cols["phi_r"][row]),
-        phi_l=float(cols["phi_l"][row]),
+        phi_r=float(cols["phi_r" if "phi_r" in cols else "phi_r_n"][row]),  # as the live view
+        phi_l=float(cols["phi_l" if "phi_l" in cols else "phi_l_n"][row]),
         phi_r_n=float(cols["phi_r_n"][row]),
         phi_l_n=float(cols["phi_l_n"][row]),
         trail_x=cols["x_draw"][: row + 1],

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..config import ControlSettings
-from ..control.laws import LAWS
+from ..control.plugins import known_law
 from ..record.summary import RunSummary
 
 __all__ = ["GoalCheck", "controller_label", "millimetres"]
@@ -29,7 +29,7 @@ def controller_label(summary: RunSummary) -> str:
     """How reports name the controller of a run: a law with variants by the summary's
     field that tells them apart (the lecture law by its formulation), any other by
     its law (:attr:`posectl.control.laws.Law.variant`)."""
-    law = LAWS.get(summary.law)
+    law = known_law(summary.law)
     if law is not None and law.variant:
         return f"{law.variant} {summary.to_dict().get(law.variant, '?')}"
     return f"law {summary.law}"
@@ -70,7 +70,7 @@ class GoalCheck:
     def circle(self) -> bool:
         """True where the run was judged by the distance (a law whose goal region is
         the circle)."""
-        law = LAWS.get(self.law)
+        law = known_law(self.law)
         return law is None or law.goal_region == "circle"
 
     @classmethod

@@ -286,8 +286,12 @@ def _wheels_panel(ax: Axes, trace: Trace, summary: RunSummary) -> None:
     t, modes = trace["t"], trace.modes()
     phi_norm = _control(summary, "phi_norm", 10.0)
     _shade_rotate(ax, t, modes)
-    ax.plot(t, trace["phi_r"], color="tab:blue", linestyle=":", label=r"$\dot\varphi_R$ before")
-    ax.plot(t, trace["phi_l"], color="tab:orange", linestyle=":", label=r"$\dot\varphi_L$ before")
+    before = trace.has("phi_r") and trace.has("phi_l")  # a controller of one's own may not say
+    if before:
+        ax.plot(t, trace["phi_r"], color="tab:blue", linestyle=":",
+                label=r"$\dot\varphi_R$ before")  # fmt: skip
+        ax.plot(t, trace["phi_l"], color="tab:orange", linestyle=":",
+                label=r"$\dot\varphi_L$ before")  # fmt: skip
     ax.plot(t, trace["phi_r_n"], color="tab:blue", label=r"$\dot\varphi_{RN}$ sent")
     ax.plot(t, trace["phi_l_n"], color="tab:orange", label=r"$\dot\varphi_{LN}$ sent")
     if trace.has("phi_r_meas"):
@@ -312,7 +316,11 @@ def _wheels_panel(ax: Axes, trace: Trace, summary: RunSummary) -> None:
     # that the sent speeds would be squashed into a flat line.
     sent = np.concatenate([trace["phi_r_n"], trace["phi_l_n"]])
     top = max(phi_norm * 1.15, float(np.nanmax(np.abs(sent))) * 1.15, 1.0)
-    pre = float(np.nanmax(np.abs(np.concatenate([trace["phi_r"], trace["phi_l"]]))))
+    pre = (
+        float(np.nanmax(np.abs(np.concatenate([trace["phi_r"], trace["phi_l"]]))))
+        if before
+        else 0.0
+    )
     limit = max(top, min(pre * 1.05, 4 * top))
     ax.set_ylim(-limit, limit)
     ax.set_ylabel("[rad/s]")
