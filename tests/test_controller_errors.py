@@ -6,6 +6,9 @@ kept, and the traceback goes to a report file (posectl.control.guard, posectl.cr
 from __future__ import annotations
 
 import inspect
+import json
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -159,3 +162,176 @@ def test_the_report_holds_each_traceback_once(tmp_path: Path) -> None:
     assert text.count("Traceback (most recent call last)") == 1
     assert "traceback (3 runs: case 0, case 1, case 2)" in text and "RAISED HERE" in text
     assert text.count("case 1: controller wrapped") == 1
+
+
+# --- plug-in files through the command line ---------------------------------------------
+
+PLUGIN = '''
+import numpy as np
+from posectl.control.contract import Command, ControllerBase
+
+
+class Broken(ControllerBase):
+    """Drives straight at its goal; breaks where the goal x is negative."""
+
+    name = "broken"
+    modes = ("drive", "reached", "stop")
+    columns = ()
+
+    def __init__(self, setup):
+        self.setup = setup
+
+    def reset(self, goals):
+        self.steps = 0
+
+    def step(self, poses, goals):
+        self.steps += 1
+        n = len(poses)
+        dx, dy = goals[:, 0] - poses[:, 0], goals[:, 1] - poses[:, 1]
+        done = np.hypot(dx, dy) < 0.05
+        speed = np.where(done, 0.0, 4.0)
+        turn = np.arctan2(dy, dx) - poses[:, 2]
+        turn = np.arctan2(np.sin(turn), np.cos(turn))
+        wheels = np.column_stack([speed + 3.0 * turn, speed - 3.0 * turn])
+        wheels[done] = 0.0
+        if self.steps > 3 and np.any(goals[:, 0] < 0.0):
+            FAULT
+        r, half = self.setup.robot.wheel_radius, self.setup.robot.half_track
+        v = r * (wheels[:, 0] + wheels[:, 1]) / 2.0
+        omega = r * (wheels[:, 0] - wheels[:, 1]) / (2.0 * half)
+        mode = np.where(done, 1, 0).astype(np.int8)
+        return Command(wheels, v, omega, mode, done, np.ones(n))
+'''
+FAULTS = {
+    "raise": "raise ValueError('negative goals are not my business')",
+    "nan": "wheels[goals[:, 0] < 0.0] = np.nan",
+}
+POSECTL = [sys.executable, "-m", "posectl.cli"]
+CASES = """name,start_x,start_y,start_yaw_deg,goal_x,goal_y,goal_yaw_deg
+ahead,0,0,0,1,0.2,0
+left,0,0,0,0.5,0.8,0
+behind,0,0,0,-0.8,0.3,0
+"""
+
+
+def _plugin(folder: Path, fault: str) -> Path:
+    path = folder / f"broken_{fault}.py"
+    path.write_text(PLUGIN.replace("FAULT", FAULTS[fault]))
+    return path
+
+
+def _line_in(path: Path, text: str) -> int:
+    return next(i for i, line in enumerate(path.read_text().splitlines(), 1) if text in line)
+
+
+def _posectl(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*POSECTL, *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=600)  # fmt: skip
+
+
+@pytest.mark.parametrize("fault", ["raise", "nan"])
+def test_posectl_run_ends_on_a_broken_plugin_with_one_line(tmp_path: Path, fault: str) -> None:
+    plugin = _plugin(tmp_path, fault)
+    out = tmp_path / "run"
+    done = _posectl("run", "--law", f"{plugin.name}:Broken", "--backend", "kinematic",
+                    "--goal", "-1,0.5,0", "--out", str(out), cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr + done.stdout
+    [line] = [line for line in done.stderr.splitlines() if "controller broken" in line]
+    where = (f"({plugin}:{_line_in(plugin, FAULTS[fault])})" if fault == "raise"
+             else f"({plugin}:{_line_in(plugin, 'def step')})")  # fmt: skip
+    said = ("raised ValueError: negative goals are not my business" if fault == "raise"
+            else "returned NaN or infinity for robot 0 of 1")  # fmt: skip
+    assert line.startswith(
+        f"posectl: controller broken {where} {said} at control step 3; "
+        f"wheels stopped, results written to {out}, traceback in "
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["reason"] == CONTROLLER_ERROR and summary["steps"] == 3
+    trace = (out / "trace.csv").read_text().splitlines()
+    assert len(trace) >= 4  # the header and the steps before it broke
+    [report] = out.glob("controller-error-*.txt")
+    assert line.endswith(str(report))
+    text = report.read_text()
+    assert "controller broken" in text and "versions:" in text
+    assert ("Traceback (most recent call last)" in text) == (fault == "raise")
+
+
+def _check_many(done: subprocess.CompletedProcess[str], out: Path, broken: int) -> str:
+    assert done.returncode == 1, done.stderr
+    assert "Traceback" not in done.stderr + done.stdout
+    lines = [line for line in done.stderr.splitlines() if "ended with controller-error" in line]
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith(f"posectl: {broken} run{'s' if broken > 1 else ''} ended with "
+                               "controller-error (first: controller broken (")  # fmt: skip
+    [report] = out.glob("controller-error-*.txt")
+    assert lines[0].endswith(f"; tracebacks in {report}")
+    text = report.read_text()
+    assert text.count("Traceback (most recent call last)") == 1  # one line broke, once
+    return text
+
+
+def test_a_bench_goes_on_past_the_broken_case(tmp_path: Path) -> None:
+    plugin = _plugin(tmp_path, "raise")
+    (tmp_path / "cases.csv").write_text(CASES)
+    out = tmp_path / "bench"
+    args = ["bench", "--law", f"{plugin}:Broken", "--cases", "cases.csv", "--backend",
+            "kinematic", "-j", "2", "--out", str(out)]  # fmt: skip
+    done = _posectl(*args, cwd=tmp_path)
+    text = _check_many(done, out, 1)
+    assert "broken_raise.py:Broken / behind: controller broken" in text
+    rows = {line.split(",")[1]: line for line in (out / "cases.csv").read_text().splitlines()[1:]}
+    assert ",True,reached," in rows["ahead"] and ",True,reached," in rows["left"]
+    assert f",False,{CONTROLLER_ERROR}," in rows["behind"]
+
+
+@pytest.mark.parametrize("where", ["local", "dask"])
+def test_a_sweep_goes_on_past_the_broken_runs(tmp_path: Path, where: str) -> None:
+    plugin = _plugin(tmp_path, "raise")
+    (tmp_path / "cases.csv").write_text(CASES)
+    out = tmp_path / "sweep"
+    args = [
+        "sweep",
+        "--law",
+        f"{plugin}:Broken",
+        "--cases",
+        "cases.csv",
+        "--backend",
+        "kinematic",
+        "--grid",
+        "e_tol=0.02:0.04:2",
+        "--chunk-runs",
+        "2",
+        "--out",
+        str(out),
+    ]
+    if where == "local":
+        done = _posectl(*args, "-j", "2", cwd=tmp_path)
+    else:
+        distributed = pytest.importorskip("distributed")
+        with distributed.LocalCluster(
+            n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+        ) as cluster:
+            done = _posectl(*args, "--scheduler", cluster.scheduler_address, cwd=tmp_path)
+    text = _check_many(done, out, 2)  # the case behind at each of the two points
+    assert "point 0 case behind: controller broken" in text
+    runs = (out / "runs.csv").read_text().splitlines()
+    header = runs[0].split(",")
+    reasons = [dict(zip(header, line.split(","), strict=False))["reason"] for line in runs[1:]]
+    assert sorted(reasons) == [CONTROLLER_ERROR] * 2 + ["reached"] * 4
+
+
+def test_run_batch_gives_each_robot_its_reason(tmp_path: Path) -> None:
+    from posectl import load_config, run_batch
+
+    plugin = _plugin(tmp_path, "nan")
+    config = load_config(overrides={"run": {"backend": "kinematic"},
+                                    "control": {"law": f"{plugin}:Broken"}})  # fmt: skip
+    goals = np.array([[1.0, 0.2, 0.0], [-0.8, 0.3, 0.0], [0.5, 0.8, 0.0]])
+    batch = run_batch(config, np.zeros((3, 3)), goals)
+    assert list(batch.reason) == ["reached", CONTROLLER_ERROR, "reached"]
+    assert "returned NaN or infinity for robot 1 of 3" in batch.detail[1]
+    plugin = _plugin(tmp_path, "raise")
+    config = config.updated({"control": {"law": f"{plugin}:Broken"}})
+    batch = run_batch(config, np.zeros((3, 3)), goals)
+    assert list(batch.reason) == [CONTROLLER_ERROR] * 3  # which robot raised: unknown
