@@ -279,40 +279,34 @@ def test_a_bench_goes_on_past_the_broken_case(tmp_path: Path) -> None:
             "kinematic", "-j", "2", "--out", str(out)]  # fmt: skip
     done = _posectl(*args, cwd=tmp_path)
     text = _check_many(done, out, 1)
-    assert "broken_raise.py:Broken / behind: controller broken" in text
+    assert "defaults / behind: controller broken" in text
     rows = {line.split(",")[1]: line for line in (out / "cases.csv").read_text().splitlines()[1:]}
     assert ",True,reached," in rows["ahead"] and ",True,reached," in rows["left"]
     assert f",False,{CONTROLLER_ERROR}," in rows["behind"]
 
 
 @pytest.mark.parametrize("where", ["local", "dask"])
-def test_a_sweep_goes_on_past_the_broken_runs(tmp_path: Path, where: str) -> None:
+def test_a_sweep_goes_on_past_the_broken_runs(
+    tmp_path: Path, where: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     plugin = _plugin(tmp_path, "raise")
     (tmp_path / "cases.csv").write_text(CASES)
     out = tmp_path / "sweep"
-    args = [
-        "sweep",
-        "--law",
-        f"{plugin}:Broken",
-        "--cases",
-        "cases.csv",
-        "--backend",
-        "kinematic",
-        "--grid",
-        "e_tol=0.02:0.04:2",
-        "--chunk-runs",
-        "2",
-        "--out",
-        str(out),
-    ]
+    args = ["sweep", "--law", f"{plugin}:Broken", "--cases", str(tmp_path / "cases.csv"),
+            "--backend", "kinematic", "--grid", "e_tol=0.02:0.04:2", "--chunk-runs", "2",
+            "--out", str(out)]  # fmt: skip
     if where == "local":
         done = _posectl(*args, "-j", "2", cwd=tmp_path)
-    else:
+    else:  # an in-process cluster, as the other Dask tests start one; the command here too
         distributed = pytest.importorskip("distributed")
+        from posectl.cli import main
+
         with distributed.LocalCluster(
             n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
         ) as cluster:
-            done = _posectl(*args, "--scheduler", cluster.scheduler_address, cwd=tmp_path)
+            status = main([*args, "--scheduler", cluster.scheduler_address])
+        said = capsys.readouterr()
+        done = subprocess.CompletedProcess(args, status, said.out, said.err)
     text = _check_many(done, out, 2)  # the case behind at each of the two points
     assert "point 0 case behind: controller broken" in text
     runs = (out / "runs.csv").read_text().splitlines()
