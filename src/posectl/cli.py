@@ -21,6 +21,7 @@ import click
 from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
 from . import console
+from .cli_controller import check_controller_command, new_controller_command
 from .cli_doctor import doctor_command
 from .config import Config, RunSettings
 from .console import ProgressLine
@@ -346,6 +347,8 @@ from .bench.command import bench_command  # noqa: E402 - it builds on the option
 
 cli.add_command(bench_command())
 cli.add_command(doctor_command)
+cli.add_command(check_controller_command)
+cli.add_command(new_controller_command)
 from .sweep.command import sweep_command  # noqa: E402 - as bench_command
 
 cli.add_command(sweep_command())

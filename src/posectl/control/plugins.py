@@ -47,6 +47,7 @@ from .laws import LAWS, Law
 __all__ = [
     "ENTRY_POINT_GROUP",
     "NoGains",
+    "failure_line",
     "installed_laws",
     "known_law",
     "law_of_class",
@@ -204,7 +205,9 @@ def _import_file(path: Path, spec: str, where: str) -> ModuleType:
         sys.modules.pop(name, None)
         if not isinstance(exc, Exception):
             raise
-        raise ConfigError(f"{where} {spec!r}: importing it failed: {_failure(exc, path)}") from None
+        raise ConfigError(
+            f"{where} {spec!r}: importing it failed: {failure_line(exc, path)}"
+        ) from None
     return module
 
 
@@ -214,15 +217,15 @@ def _import_module(module_name: str, spec: str, where: str) -> ModuleType:
     except ModuleNotFoundError as exc:
         if exc.name is not None and module_name.startswith(exc.name):
             raise ConfigError(f"{where} {spec!r}: no module named {exc.name!r}") from None
-        raise ConfigError(f"{where} {spec!r}: importing it failed: {_failure(exc)}") from None
+        raise ConfigError(f"{where} {spec!r}: importing it failed: {failure_line(exc)}") from None
     except Exception as exc:
-        raise ConfigError(f"{where} {spec!r}: importing it failed: {_failure(exc)}") from None
+        raise ConfigError(f"{where} {spec!r}: importing it failed: {failure_line(exc)}") from None
 
 
-def _failure(exc: BaseException, path: Path | None = None) -> str:
-    """``Type: message (file, line N)`` of an exception raised while importing: the line
-    in ``path`` (the user's file) where there is one, else the innermost outside posectl
-    and importlib."""
+def failure_line(exc: BaseException, path: Path | None = None) -> str:
+    """``Type: message (file, line N)`` of an exception raised in a user's code: the
+    innermost line in ``path`` (the user's file) where there is one, else the innermost
+    outside posectl and importlib."""
     where = ""
     if isinstance(exc, SyntaxError) and exc.filename:
         where = f" ({Path(exc.filename).name}, line {exc.lineno})"

@@ -20,9 +20,9 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from ...checklist import FAIL, PASS, SKIP, Check
 from ...errors import BackendError
 from ...geometry import wrap_angle
 from ...robot import P3DX, DiffDriveRobot
@@ -35,38 +35,11 @@ if TYPE_CHECKING:
 
 __all__ = ["Check", "diagnose", "release_stepping"]
 
-PASS, FAIL, SKIP = "✓", "✗", "–"
 GEOMETRY_TOLERANCE = 0.05  # relative: R and L within 5 % of the preset pass
 WHEEL_TEST_RAD_S = (2.0, 1.0)  # right, left, for WHEEL_TEST_S: forward, turning left
 WHEEL_TEST_S = 0.5
 WHEEL_SPEED_TOLERANCE = 0.10  # relative: measured joint speed within 10 % of commanded
 STEPPING_STEPS = 5
-
-
-@dataclass(frozen=True)
-class Check:
-    """One line of the doctor's report.
-
-    Attributes
-    ----------
-    mark : str
-        ``✓`` passed, ``✗`` failed, ``–`` not run (and why is said).
-    name : str
-        What was checked.
-    detail : str
-        What was found, and for a failure what to do.
-    """
-
-    mark: str
-    name: str
-    detail: str
-
-    @property
-    def failed(self) -> bool:
-        return self.mark == FAIL
-
-    def line(self) -> str:
-        return f"{self.mark} {self.name}: {self.detail}"
 
 
 def diagnose(settings: CoppeliaSimSettings, preset: DiffDriveRobot = P3DX) -> Iterator[Check]:
