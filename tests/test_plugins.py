@@ -213,3 +213,27 @@ def test_a_plugin_runs_in_the_bench_workers(tmp_path: Path) -> None:
         assert [run.metrics.reason for run in runs] == ["reached", "reached"]
     slow, fast = (sum(r.metrics.time_to_goal_s for r in result.of(s.label)) for s in settings[::-1])
     assert slow > fast  # k_v reached the workers' controllers
+
+
+def test_a_sweep_point_of_a_plugin_is_made_in_a_process_that_never_saw_it(
+    tmp_path: Path,
+) -> None:
+    import pickle
+
+    from posectl.sweep.axes import parse_axes
+
+    spec = f"{_plugin(tmp_path)}:Proportional"
+    base = load_config(overrides={"control": {"law": spec}})
+    axes = parse_axes(["prop.k_v=0.3:0.9:2"], [])
+    sent = tmp_path / "chunk.pickle"
+    sent.write_bytes(pickle.dumps((base, axes)))  # what a worker is sent: plain values
+    code = (
+        "import pickle, sys\n"
+        "from posectl.sweep.axes import point_config\n"
+        "base, axes = pickle.loads(open(sys.argv[1], 'rb').read())\n"
+        "print(point_config(base, axes, [0.9]).gains())\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code, str(sent)], capture_output=True,
+                          text=True, timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "Proportional.Gains(k_v=0.9, k_w=2.0)"

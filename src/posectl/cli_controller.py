@@ -33,11 +33,14 @@ def check_controller_command(spec: str, config_file: Path | None) -> int:
     plug-in's name (as --law). Exit status 0 when every check passed, 1 when one failed,
     2 for a SPEC that cannot be loaded.
     """
-    from .config import load_config
+    from .config import load_config, read_toml
     from .control.check import check_controller
     from .jobs import control_setup
 
-    config = load_config(config_file, {"control": {"law": spec}})
+    law = {"control": {"law": spec}}  # first, so that the file's [control.NAME] is known
+    config = load_config(overrides=law)
+    if config_file is not None:
+        config = config.updated(read_toml(config_file), source=str(config_file)).updated(law)
     failed = False
     setup = control_setup(config, config.robot.description(), dt=0.05)
     for check in check_controller(config.control.law, setup, config.gains()):
