@@ -80,12 +80,12 @@ def compiled_columns(
     """
     from ..jobs import kernel_params
 
-    law, params, constants = kernel_params(configs)
+    form, params, constants = kernel_params(configs)
     n = len(cases)
     settings = loop_settings(configs)
     starts, goals = case_poses(cases)
     began = time.perf_counter()
-    table = run_robots(law.form, starts, goals, params, settings, constants)
+    table = run_robots(form, starts, goals, params, settings, constants)
     elapsed = time.perf_counter() - began
     out = {name: table[:, k] for k, name in enumerate(OUTPUTS)}
     steps = out["steps"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..config import Config, section_settings
+from ..config import known_sections, section_settings, short_section
 from ..errors import ConfigError
 from ..options import CONFIG_OPTIONS, build_config
 
@@ -31,17 +31,19 @@ def command_line_overrides(values: dict[str, Any]) -> dict[str, dict[str, Any]]:
 def _keys() -> dict[str, list[str]]:
     """``{key: [sections holding it]}`` over the whole configuration."""
     keys: dict[str, list[str]] = {}
-    for section in Config().to_dict():
+    for section in known_sections():
         for key, _, _ in section_settings(section):
             keys.setdefault(key, []).append(section)
     return keys
 
 
 def resolve_key(name: str, where: str) -> tuple[str, str]:
-    """``(section, key)`` of the setting ``name`` (``section.key``, or a key that belongs
-    to one section only); a one-line ConfigError starting with ``where`` otherwise."""
+    """``(section, key)`` of the setting ``name`` (``section.key``, ``NAME.key`` for a
+    law's ``[control.NAME]``, or a key that belongs to one section only); a one-line
+    ConfigError starting with ``where`` otherwise."""
     if "." in name:
         section, _, key = name.rpartition(".")  # control.polar.k_rho: [control.polar]
+        section = short_section(section)
         if (section, key) in {(s, k) for k, sections in _keys().items() for s in sections}:
             return section, key
         raise ConfigError(f"{where}: unknown setting {name!r}; see `posectl config`")
