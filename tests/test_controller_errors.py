@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import os
 import subprocess
 import sys
 from dataclasses import replace
@@ -329,3 +330,23 @@ def test_run_batch_gives_each_robot_its_reason(tmp_path: Path) -> None:
     config = config.updated({"control": {"law": f"{plugin}:Broken"}})
     batch = run_batch(config, np.zeros((3, 3)), goals)
     assert list(batch.reason) == [CONTROLLER_ERROR] * 3  # which robot raised: unknown
+
+
+def test_a_plugin_that_cannot_be_built_is_one_line(tmp_path: Path) -> None:
+    plugin = tmp_path / "unbuilt.py"
+    plugin.write_text(PLUGIN.replace("self.setup = setup", "self.setup = setup.no_such_field"))
+    cache = tmp_path / "cache"
+    done = subprocess.run(
+        [*POSECTL, "run", "--law", f"{plugin}:Broken", "--backend", "kinematic", "--out",
+         str(tmp_path / "run")], capture_output=True, text=True, cwd=tmp_path, timeout=600,
+        env={**os.environ, "POSECTL_CACHE": str(cache)},
+    )  # fmt: skip
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    [line] = done.stderr.splitlines()
+    assert line.startswith(
+        f"posectl: error: controller {plugin}:Broken ({plugin}:{_line_in(plugin, 'no_such')}) "
+        "raised AttributeError: "
+    )
+    [report] = cache.glob("controller-error-*.txt")
+    assert line.endswith(f"when built (Class(setup)); traceback in {report}")
+    assert "Traceback (most recent call last)" in report.read_text()

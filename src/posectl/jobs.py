@@ -31,8 +31,8 @@ from .config import Config
 from .control.checks import ProgressChecker
 from .control.common import ControlSetup
 from .control.contract import Controller, ControllerBase, KernelForm
-from .control.guard import ControllerError
-from .control.laws import Law
+from .control.guard import ControllerError, construction_error
+from .control.laws import LAWS, Law
 from .control.plugins import resolve_law
 from .crash import is_internal, write_controller_report
 from .errors import (
@@ -165,6 +165,21 @@ def kernel_params(
     return form, params, constants
 
 
+def _built(config: Config, plant: Backend) -> Controller:
+    """:func:`make_controller` for ``plant``; a controller of one's own whose construction
+    raises is a one-line ConfigError (exit 2) naming its file and line, its traceback in
+    a report (:func:`posectl.crash.write_controller_report`), not on the terminal."""
+    try:
+        return make_controller(config, plant.robot, plant)
+    except Exception as exc:
+        if is_internal(exc) and config.control.law not in LAWS:  # posectl's own: a bug
+            error = construction_error(exc, config.control.law)
+            report = write_controller_report([("", error)])
+            said = f"; traceback in {report}" if report is not None else ""
+            raise ConfigError(f"{error}{said}") from None
+        raise
+
+
 def make_progress(config: Config, controller: Controller | None = None) -> ProgressChecker | None:
     """The divergence detection of ``config.run`` (None when disabled); its stall clock
     pauses while ``controller`` turns on the spot (its ``paused_modes``)."""
@@ -223,7 +238,7 @@ def run(
     owned = backend is None
     plant = make_backend(config) if backend is None else backend
     try:
-        controller = make_controller(config, plant.robot, plant)
+        controller = _built(config, plant)
         scene_goal = plant.scene_goal()
         result = drive(
             plant,
@@ -282,7 +297,7 @@ def run_batch(
                 f"the {plant.name} backend simulates {plant.max_robots} robot(s): got "
                 f"{len(start_poses)} starts; use the kinematic or mujoco backend for batches"
             )
-        controller = make_controller(config, plant.robot, plant)
+        controller = _built(config, plant)
         return drive_batch(
             plant,
             controller,

@@ -34,7 +34,14 @@ from ..errors import PosectlError
 from .checks import CONTROLLER_ERROR
 from .contract import Command, Controller, end_rows
 
-__all__ = ["CONTROLLER_ERROR", "ControllerError", "StepGuard", "is_builtin"]
+__all__ = [
+    "CONTROLLER_ERROR",
+    "ControllerError",
+    "StepGuard",
+    "construction_error",
+    "contract_problem",
+    "is_builtin",
+]
 
 _POSECTL = Path(__file__).resolve().parents[1]
 """posectl's package folder: frames in it are posectl's, not the controller's."""
@@ -60,7 +67,8 @@ class ControllerError(PosectlError):
     line : int
         That frame's line (0 when not known).
     step : int
-        The control step at which it broke (0: the first, or ``reset``).
+        The control step at which it broke (0: the first, or ``reset``; -1: when it
+        was built).
     problem : str
         What it did (``raised ZeroDivisionError: division by zero``).
     details : str
@@ -86,10 +94,8 @@ class ControllerError(PosectlError):
         return f"{self.file}:{self.line}" if self.line else self.file
 
     def __str__(self) -> str:
-        return (
-            f"controller {self.controller} ({self.location}) {self.problem} "
-            f"at control step {self.step}"
-        )
+        when = f" at control step {self.step}" if self.step >= 0 else ""
+        return f"controller {self.controller} ({self.location}) {self.problem}{when}"
 
 
 def is_builtin(controller: Controller) -> bool:
@@ -119,12 +125,21 @@ def _theirs(filename: str) -> bool:
     return not any(path.is_relative_to(root) for root in (_POSECTL, *_LIBRARIES))
 
 
-def _raised_at(exc: BaseException, controller: Controller) -> tuple[str, int]:
+def _raised_at(exc: BaseException) -> tuple[str, int] | None:
     """The innermost frame of the controller's own code in ``exc``'s traceback."""
     for frame in reversed(traceback.extract_tb(exc.__traceback__)):
         if _theirs(frame.filename):
             return frame.filename, frame.lineno or 0
-    return _definition(controller)
+    return None
+
+
+def construction_error(exc: BaseException, spec: str) -> ControllerError:
+    """The error of the controller of one's own ``spec`` (``--law``) whose construction
+    raised ``exc``."""
+    file, line = _raised_at(exc) or (spec, 0)
+    said = " ".join(str(exc).split())
+    problem = f"raised {type(exc).__qualname__}: {said} when built (Class(setup))"
+    return ControllerError(spec, file, line, -1, problem, "".join(traceback.format_exception(exc)))
 
 
 @dataclass
@@ -144,7 +159,7 @@ class StepGuard:
         if exc is None:
             file, line = _definition(self.controller)
             return ControllerError(_name(self.controller), file, line, step, problem)
-        file, line = _raised_at(exc, self.controller)
+        file, line = _raised_at(exc) or _definition(self.controller)
         details = "".join(traceback.format_exception(exc))
         return ControllerError(_name(self.controller), file, line, step, problem, details)
 
@@ -180,7 +195,7 @@ class StepGuard:
         """
         command = self._call(step, "step", poses, goals)
         n = len(poses)
-        problem = _contract_problem(command, n, self.controller)
+        problem = contract_problem(command, n, self.controller)
         if problem:
             raise self.failed(step, f"returned {problem}")
         bad = ~(
@@ -200,7 +215,7 @@ class StepGuard:
         return end_rows(command, bad, bad, self.controller.columns, stop), bad, error
 
 
-def _contract_problem(command: Any, n: int, controller: Controller) -> str:
+def contract_problem(command: Any, n: int, controller: Controller) -> str:
     """What in ``command`` breaks the contract for ``n`` robots of ``controller``, or ""."""
     if not isinstance(command, Command):
         return f"a {type(command).__qualname__}, not a posectl Command"
