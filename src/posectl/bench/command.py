@@ -265,11 +265,16 @@ def _print_setting(aggregate: SettingAggregate) -> None:
 def _print_card(ranked: list[Grade]) -> None:
     from .grading import CARD_COLUMNS, RANKING_RULE
 
-    table = Table(title=Text(f"report card ({RANKING_RULE})"), title_justify="left")
-    for index, name in enumerate(CARD_COLUMNS):
-        table.add_column(name, justify="left" if index in (1, 2) else "right")
+    # the terminal's card: the narrow columns (report.md and report.html have them all)
+    shown = (0, 1, 3, 5, 7, 8, 9)
+    table = Table(title=Text(f"report card: {RANKING_RULE}"), title_justify="left")
+    for index in shown:
+        table.add_column(CARD_COLUMNS[index], justify="left" if index == 1 else "right",
+                         overflow="fold")  # fmt: skip
     for grade in ranked:
-        table.add_row(*(Text(cell) for cell in grade.cells()))
+        cells = grade.cells()
+        cells[1] += "" if grade.graded else " (reference)"
+        table.add_row(*(Text(cells[index]) for index in shown))
     console.out.print(table)
 
 
