@@ -16,6 +16,11 @@ when the command has written something there, else into the cache folder
 its first file leaves no folder behind and an earlier result that ``--overwrite``
 would replace stays whole.
 
+A controller of one's own that breaks is not a bug in posectl: its runs end with
+``controller-error`` (:mod:`posectl.control.guard`) and its tracebacks go to a report of
+their own (:func:`write_controller_report`, ``controller-error-TIME-PID.txt``, written
+where an internal error's report would be).
+
 It sits above the record (it writes through its atomic helpers) and below the jobs,
 the bench, the sweep and their workers, which all import it.
 """
