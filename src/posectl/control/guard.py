@@ -19,6 +19,7 @@ errors are posectl's bugs, :mod:`posectl.crash`), and their hot path stays as it
 from __future__ import annotations
 
 import inspect
+import math
 import os
 import socket
 import sysconfig
@@ -181,11 +182,11 @@ class StepGuard:
 
     def step(
         self, poses: NDArray[np.float64], goals: NDArray[np.float64], step: int
-    ) -> tuple[Command, NDArray[np.bool_], ControllerError | None]:
+    ) -> tuple[Command, NDArray[np.bool_] | None, ControllerError | None]:
         """``controller.step(poses, goals)`` at control step ``step``, checked.
 
         Returns the command (its non-finite rows replaced by a stop), the robots whose
-        rows were not finite, and the error that names them (None when all were).
+        rows were not finite and the error that names them (None and None when all were).
 
         Raises
         ------
@@ -198,12 +199,16 @@ class StepGuard:
         problem = contract_problem(command, n, self.controller)
         if problem:
             raise self.failed(step, f"returned {problem}")
+        total = (command.wheels.sum() + command.v.sum() + command.omega.sum()
+                 + command.time_scale.sum())  # fmt: skip
+        if math.isfinite(total):  # the usual step: a NaN or infinity anywhere makes it so
+            return command, None, None
         bad = ~(
             np.isfinite(command.wheels).all(axis=1) & np.isfinite(command.v)
             & np.isfinite(command.omega) & np.isfinite(command.time_scale)
         )  # fmt: skip
-        if not np.count_nonzero(bad):
-            return command, bad, None
+        if not np.count_nonzero(bad):  # finite values whose sum overflowed
+            return command, None, None
         rows = np.flatnonzero(bad)
         which = "robot" if len(rows) == 1 else "robots"
         shown = ", ".join(map(str, rows[:5])) + (", …" if len(rows) > 5 else "")
