@@ -138,3 +138,20 @@ def test_one_law_alone_is_the_ordinary_bench(tmp_path: Path) -> None:
     written = write_report_card(tmp_path / "out", bench, aggregate_bench(bench), ["polar"])
     assert [g.label for g in written] == ["polar"]
     assert (tmp_path / "out" / "report.html").is_file()
+
+
+@pytest.mark.parametrize(
+    ("args", "said"),
+    [(["--law", "nosuch"], "posectl: error: --law 'nosuch': unknown; expected one of lecture"),
+     (["--law", "polar", "--against", "lecture", "--setting", "k1=0.8"],
+      "posectl: error: --setting with --against or several --law: give every controller")],
+)  # fmt: skip
+def test_bad_grading_input_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], said: str
+) -> None:
+    from posectl.cli import main
+
+    status = main(["bench", *args, "--backend", "kinematic", "--out", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert status == 2 and err.startswith(said) and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "b").exists()  # refused before the folder was claimed

@@ -138,6 +138,7 @@ def _bench(
     simulator failure, 3 an internal error, 130 interrupted.
     """
     from ..backends import control_period
+    from ..control.plugins import resolve_law
     from ..crash import broken_runs, reported_in
     from ..guards import check_step_budget
     from ..jobs import config_warnings
@@ -150,6 +151,8 @@ def _bench(
 
     chosen = resolve_suite(suite, cases_file)
     base = load_config(config_file)
+    for law in laws:  # each named as the user gave it: one line naming --law
+        resolve_law(law, "--law")
     forced = command_line_overrides(values)
     graded = len(laws) > 1 or bool(against)
     if graded and specs:
