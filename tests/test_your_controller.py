@@ -28,7 +28,7 @@ def test_every_built_in_law_keeps_the_contract(name: str) -> None:
 
 BREAKS = [
     # (what the template's text is changed to, the check that fails, words of its advice)
-    (('modes = ("drive", "turn", "reached", "stop")', 'modes = ("drive", "turn", "reached")'),
+    (('modes = ("translate", "rotate", "reached", "stop")', 'modes = ("translate", "rotate", "reached")'),
      "modes", "stop missing from modes"),
     (("{\"rho\": rho, \"alpha\": alpha})", "{\"rho\": rho})"),
      "shapes at N = 1", "give one (N,) array for each name in columns"),

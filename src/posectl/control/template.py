@@ -122,9 +122,10 @@ class __CLASS__(ControllerBase):
     """Turn towards the goal while driving to it, then turn to the goal heading."""
 
     name = "__NAME__"  # the --law name and the config section [control.__NAME__]
-    modes = ("drive", "turn", "reached", "stop")  # "turn" pauses nothing: see below
+    # the regimes: translate and rotate count for the bench's regime switches, and the
+    # stall check waits while in "rotate" (turning on the spot gets no closer)
+    modes = ("translate", "rotate", "reached", "stop")
     columns = ("rho", "alpha")  # my own trace columns (m, rad)
-    paused_modes = ("turn",)  # the stall check waits while turning on the spot
 
     @dataclass(frozen=True)
     class Gains:
@@ -160,8 +161,7 @@ class __CLASS__(ControllerBase):
         phi_r, phi_l = twist_to_wheels(v, omega, robot.wheel_radius, robot.half_track)
         # one factor for both wheels keeps the path's curvature within the wheel limit
         scale = common_scale(phi_r, phi_l, setup.wheel_speed_max_rad_s)
-        mode = np.where(done, self.modes.index("reached"),
-                        np.where(at_goal, self.modes.index("turn"), self.modes.index("drive")))
+        mode = np.where(done, 2, np.where(at_goal, 1, 0))  # indices into modes
         # command() zeroes the wheels where done and computes v and omega of the wheels
         return command(phi_r * scale, phi_l * scale, robot, mode, done, scale,
                        {"rho": rho, "alpha": alpha})
