@@ -31,17 +31,18 @@ from .config import Config
 from .control.checks import ProgressChecker
 from .control.common import ControlSetup
 from .control.contract import Controller, ControllerBase, KernelForm
+from .control.guard import ControllerError
 from .control.laws import Law
 from .control.plugins import resolve_law
-from .crash import is_internal
+from .crash import is_internal, write_controller_report
 from .errors import (
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
     EXIT_NOT_REACHED,
     EXIT_OK,
     EXIT_USAGE,
-    BackendError,
     ConfigError,
+    PosectlError,
     sigterm_as_interrupt,
 )
 from .guards import resolution_warnings
@@ -324,6 +325,9 @@ class FolderRun:
         The files written.
     missing : dict of str to str
         The files that could not be written, with the cause.
+    report : Path or None
+        The report of the controller that broke the run (reason ``controller-error``:
+        its traceback, :func:`posectl.crash.write_controller_report`), else None.
     """
 
     result: RunResult
@@ -331,6 +335,7 @@ class FolderRun:
     folder: Path
     files: list[Path]
     missing: dict[str, str]
+    report: Path | None = None
 
     def _repr_html_(self) -> str:
         """How a notebook shows the run: its summary as written and its figure."""
@@ -346,7 +351,7 @@ class FolderRun:
             return EXIT_USAGE
         if self.result.reason == "interrupted":
             return EXIT_INTERRUPTED
-        if isinstance(self.result.exception, BackendError):
+        if isinstance(self.result.exception, PosectlError):  # a simulator, a controller
             return self.result.exception.exit_code
         if is_internal(self.result.exception):
             return EXIT_INTERNAL
@@ -430,7 +435,11 @@ def run_to_folder(
 
         if not export_into(folder, folder.folder, folder.folder / DEFAULT_NAMES[fmt], fmt):
             note_missing(folder, summary)
-    return FolderRun(result, summary, folder.folder, list(folder.written), folder.missing_names())
+    report = None
+    if isinstance(result.exception, ControllerError):  # its traceback: a file, not the terminal
+        report = write_controller_report([("", result.exception)], folder)
+    return FolderRun(result, summary, folder.folder, list(folder.written), folder.missing_names(),
+                     report)  # fmt: skip
 
 
 def _run_batch_compiled(
@@ -443,8 +452,7 @@ def _run_batch_compiled(
     import time
 
     from .backends.kinematic import from_config
-    from .compiled import OUTPUTS, REASONS, executor_ready, loop_settings, run_robots
-    from .geometry import distance_m, end_errors
+    from .compiled import OUTPUTS, REASONS, end_details, executor_ready, loop_settings, run_robots
 
     if not executor_ready(config) or config.run.realtime:
         return None
@@ -457,17 +465,7 @@ def _run_batch_compiled(
     out = {name: table[:, k] for k, name in enumerate(OUTPUTS)}
     reasons = np.array(REASONS, dtype=object)[out["reason"].astype(np.int64)]
     final = np.column_stack([out["x"], out["y"], out["yaw"]])
-    limit = config.run.time_limit
-    detail = [""] * n
-    checker = ProgressChecker(config.run.diverge_factor, config.run.stall_time)
-    state = checker.reset(end_errors(starts, goals)[0])  # as drive_batch's
-    state.best, state.since = out["best_m"], out["since_s"]
-    distance = distance_m(goals[:, 0] - final[:, 0], goals[:, 1] - final[:, 1])
-    for i in range(n):
-        if reasons[i] == "timeout":
-            detail[i] = f"time limit {limit:g} s reached"
-        elif reasons[i] == "diverged":
-            detail[i] = checker.why(state, bool(out["grew"][i]), float(distance[i]), i)
+    detail = end_details(table, starts, goals, [config] * n)
     plant = from_config(config)
     return BatchResult(
         reason=reasons.astype(str), detail=detail, time_s=out["end_time_s"],

@@ -13,6 +13,7 @@ It knows only the two contracts: :class:`~posectl.backends.base.Backend` and
 from __future__ import annotations
 
 import contextlib
+import html
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -23,8 +24,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .backends.base import Backend, RunEnded, as_poses
-from .control.checks import DIVERGED, REACHED, TIMEOUT, ProgressChecker, run_end
+from .control.checks import (
+    CONTROLLER_ERROR,
+    DIVERGED,
+    REACHED,
+    TIMEOUT,
+    ProgressChecker,
+    run_end,
+)
 from .control.contract import Command, Controller
+from .control.guard import ControllerError, StepGuard, is_builtin
 from .errors import BackendError
 from .geometry import Pose, distance_m, end_errors
 from .record.trace import BatchTrace, Trace
@@ -32,11 +41,24 @@ from .robot import DiffDriveRobot
 
 __all__ = ["END_REASONS", "BatchResult", "LoopStep", "RunResult", "drive", "drive_batch"]
 
-END_REASONS = ("reached", "timeout", "diverged", "interrupted", "error")
+END_REASONS = ("reached", "timeout", "diverged", "interrupted", "error", CONTROLLER_ERROR)
 """The loop's own end reasons; backends add theirs (``simulation-stopped``,
 ``connection-lost``)."""
 
 FloatArray = NDArray[np.float64]
+
+HTML_VIEWS: dict[type, Callable[[Any], str]] = {}
+"""How a notebook shows each result class, as HTML: filled by the layer that draws
+(``posectl/__init__.py`` registers :mod:`posectl.views.notebook`'s views), so that the
+loop, below the views, draws nothing and imports nothing of them."""
+
+
+def result_html(result: object) -> str:
+    """``result`` as the HTML its registered view draws (its escaped repr without one)."""
+    view = HTML_VIEWS.get(type(result))
+    if view is None:
+        return f"<pre>{html.escape(repr(result))}</pre>"
+    return view(result)
 
 
 @dataclass(frozen=True, slots=True)
@@ -149,15 +171,8 @@ class RunResult:
         return float(end_errors(self.final.as_row(), self.goal.as_row())[1][0])
 
     def _repr_html_(self) -> str:
-        """How a notebook shows the run: :func:`posectl.views.notebook.run_html` of its
-        summary and trace (the views draw; the result only hands itself over)."""
-        from .record.summary import summarize
-        from .views.notebook import run_html
-
-        control = self.config.get("control") or {}
-        summary = summarize(self, formulation=str(control.get("formulation", "?")),
-                            config=self.config, version="")  # fmt: skip
-        return run_html(self.trace, summary)
+        """How a notebook shows the run (the view registered in :data:`HTML_VIEWS`)."""
+        return result_html(self)
 
 
 @dataclass
@@ -217,12 +232,8 @@ class BatchResult:
         return np.asarray(end_errors(self.final, self.goal)[1])
 
     def _repr_html_(self) -> str:
-        """How a notebook shows the batch: end reasons and times
-        (:func:`posectl.views.notebook.batch_html`; the views draw)."""
-        from .views.notebook import batch_html
-
-        return batch_html(self.reason, self.time_s, self.steps, detail=self.detail,
-                          backend=self.backend, wall_time_s=self.wall_time_s)  # fmt: skip
+        """How a notebook shows the batch (the view registered in :data:`HTML_VIEWS`)."""
+        return result_html(self)
 
     def run(self, index: int = 0) -> RunResult:
         """Robot ``index``'s run as a :class:`RunResult`."""
@@ -313,6 +324,9 @@ def drive_batch(
     failure: tuple[str, str] | None = None
     truth: FloatArray | None = None
     iteration = 0  # control steps advanced
+    # a controller of one's own is watched: what it breaks ends its runs (control.guard)
+    guard = None if is_builtin(controller) else StepGuard(controller)
+    broken: NDArray[np.bool_] | None = None
     try:
         backend.reset(starts)
         start_poses = np.array(backend.ground_truth(), dtype=float)
@@ -324,8 +338,11 @@ def drive_batch(
         if len(goal_poses) != len(start_poses):
             raise ValueError(f"{len(goal_poses)} goals for {len(start_poses)} robots")
         ends = _Ends.of(start_poses)
-        controller.reset(goal_poses)
-        stop_mode = controller.modes.index("stop")
+        if guard is None:
+            controller.reset(goal_poses)
+            stop_mode = controller.modes.index("stop")
+        else:
+            stop_mode = guard.reset(goal_poses)
         zeroed = _stop_columns(controller)
         checks = _Checks(progress, controller.modes, start_poses, goal_poses, backend.dt)
         if record:
@@ -340,13 +357,24 @@ def drive_batch(
             poses, t = backend.localize(), backend.time
             truth = backend.ground_truth()  # read now: where a robot ends, its final pose
             extras = backend.extras()
-            command = controller.step(poses, goal_poses)
+            if guard is None:
+                command = controller.step(poses, goal_poses)
+            else:  # its rows of NaN are stops, their robots end here
+                command, broken, broke = guard.step(poses, goal_poses, iteration)
             live = ends.live
             code = checks.end(poses, command, t, time_limit)
-            reached = (code == REACHED) & live
-            diverged = (code == DIVERGED) & live
-            timed_out = (code == TIMEOUT) & live
+            going = live
+            if broken is not None and np.count_nonzero(broken & live):
+                broken = broken & live
+                going = live & ~broken
+                ends.say(broken, CONTROLLER_ERROR, str(broke))
+                exception = exception or broke
+            reached = (code == REACHED) & going
+            diverged = (code == DIVERGED) & going
+            timed_out = (code == TIMEOUT) & going
             ending = reached | diverged | timed_out
+            if going is not live:
+                ending = ending | ~going & live
             if np.count_nonzero(diverged):
                 checks.say_why(diverged, ends)
             if np.count_nonzero(timed_out):
@@ -382,6 +410,8 @@ def drive_batch(
         failure = (ended.reason, str(ended))
     except BackendError as error:
         failure, exception = (error.reason, str(error)), error
+    except ControllerError as error:  # every robot of the call: which one broke is unknown
+        failure, exception = (CONTROLLER_ERROR, str(error)), error
     except Exception as error:
         failure, exception = ("error", f"{type(error).__name__}: {error}"), error
     if failure is not None:
