@@ -8,8 +8,8 @@ every case under one setting per ``--law`` (the controllers graded) and per
 ``report.md`` and as ``report.html`` (one self-contained page, figures embedded).
 
 The card ranks every setting by :data:`RANKING_RULE` and shows, for each, the success
-rate, the mean and median time / T_LB (:mod:`posectl.bench.bounds`), the median path
-ratio and the smoothness (median RMS jerk of v and ω, :mod:`posectl.bench.metrics`);
+rate, the mean and median time / T_LB (:mod:`posectl.evaluate.bounds`), the median path
+ratio and the smoothness (median RMS jerk of v and ω, :mod:`posectl.evaluate.metrics`);
 then each case a graded controller did not reach, with its reason and its figure
 (:func:`posectl.bench.plots.paths_figure` of that one run).
 """
@@ -28,10 +28,11 @@ import numpy as np
 
 from ..config import Config
 from ..errors import ConfigError
+from ..evaluate.metrics import CaseResult
+from ..evaluate.runs import unique_safe_names
 from ..record.outdir import ResultFiles, result_files
 from .aggregate import BenchRecord, SettingAggregate
-from .metrics import CaseResult
-from .report import comparison_rows, unique_safe_names, write_bench
+from .report import comparison_rows, write_bench
 from .settings import BenchSetting, named_variants, parse_setting
 
 __all__ = [
@@ -62,7 +63,7 @@ CARD_COLUMNS = (
 )  # fmt: skip
 """The report card's columns, in order: time over T_LB over the cases reached, the
 median path over the straight line, and the smoothness: the median RMS jerk of the sent
-v and ω (:data:`posectl.bench.metrics.METRICS`)."""
+v and ω (:data:`posectl.evaluate.metrics.METRICS`)."""
 
 
 @dataclass(frozen=True)
