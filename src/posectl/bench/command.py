@@ -120,6 +120,7 @@ def _bench(
     Exit status: 0 every run reached its goal, 1 some did not, 2 bad input or
     simulator failure, 3 an internal error, 130 interrupted.
     """
+    from ..control.plugins import resolve_law
     from ..evaluate.runs import capped_jobs
     from . import parse_settings, resolve_suite
     from .grading import grading_settings
@@ -127,6 +128,8 @@ def _bench(
 
     chosen = resolve_suite(suite, cases_file)
     base = load_config(config_file)
+    for law in laws:  # each named as the user gave it: one line naming --law
+        resolve_law(law, "--law")
     forced = command_line_overrides(values)
     graded = len(laws) > 1 or bool(against)
     if graded and specs:
@@ -193,11 +196,16 @@ def _print_setting(aggregate: SettingAggregate) -> None:
 def _print_card(ranked: list[Grade]) -> None:
     from .grading import CARD_COLUMNS, RANKING_RULE
 
-    table = Table(title=Text(f"report card ({RANKING_RULE})"), title_justify="left")
-    for index, name in enumerate(CARD_COLUMNS):
-        table.add_column(name, justify="left" if index in (1, 2) else "right")
+    # the terminal's card: the narrow columns (report.md and report.html have them all)
+    shown = (0, 1, 3, 5, 7, 8, 9)
+    table = Table(title=Text(f"report card: {RANKING_RULE}"), title_justify="left")
+    for index in shown:
+        table.add_column(CARD_COLUMNS[index], justify="left" if index == 1 else "right",
+                         overflow="fold")  # fmt: skip
     for grade in ranked:
-        table.add_row(*(Text(cell) for cell in grade.cells()))
+        cells = grade.cells()
+        cells[1] += "" if grade.graded else " (reference)"
+        table.add_row(*(Text(cells[index]) for index in shown))
     console.out.print(table)
 
 
