@@ -201,7 +201,7 @@ def test_an_installed_entry_point_and_a_module_run_from_the_command_line(tmp_pat
 
 
 def test_a_plugin_runs_in_the_bench_workers(tmp_path: Path) -> None:
-    from posectl.bench.execute import run_bench
+    from posectl.bench import run_bench
     from posectl.bench.suites import resolve_suite
 
     spec = f"{_plugin(tmp_path)}:Proportional"
