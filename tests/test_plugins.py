@@ -201,8 +201,7 @@ def test_an_installed_entry_point_and_a_module_run_from_the_command_line(tmp_pat
 
 
 def test_a_plugin_runs_in_the_bench_workers(tmp_path: Path) -> None:
-    from posectl.bench import run_bench
-    from posectl.bench.suites import resolve_suite
+    from posectl.bench import resolve_suite, run_bench
 
     spec = f"{_plugin(tmp_path)}:Proportional"
     base = load_config(overrides={"run": {"backend": "kinematic"}})
