@@ -12,7 +12,7 @@ from typing import Any
 
 import click
 
-from .config import Config, load_config, parse_pose_text, setting_of
+from .config import Config, Setting, load_config, parse_pose_text, setting_of
 from .errors import ConfigError
 
 __all__ = [
@@ -20,6 +20,7 @@ __all__ = [
     "SCENE_OPTIONS",
     "Option",
     "build_config",
+    "cluster_options",
     "config_options",
     "options_of",
 ]
@@ -131,16 +132,67 @@ def _parse_option(option: Option, text: str) -> Any:
     if setting.kind == "pose":
         return list(parse_pose_text(text, option.flag))
     if setting.kind in ("float", "int"):
-        try:
-            number: float = float(text)
-        except ValueError:
-            raise ConfigError(
-                f"{option.flag} {text!r}: not a number; expected {setting.allowed()}"
-            ) from None
-        if setting.kind == "int" and number.is_integer():
-            return setting.check(int(number), option.flag, text)
-        return setting.check(number, option.flag, text)
+        return _parse_number(setting, option.flag, text)
     return setting.check(text, option.flag, text)
+
+
+def _parse_number(setting: Setting, flag: str, text: str) -> Any:
+    """The number ``text`` of ``flag``, checked against ``setting``, or a ConfigError."""
+    try:
+        number: float = float(text)
+    except ValueError:
+        raise ConfigError(f"{flag} {text!r}: not a number; expected {setting.allowed()}") from None
+    if setting.kind == "int" and number.is_integer():
+        return setting.check(int(number), flag, text)
+    return setting.check(number, flag, text)
+
+
+def cluster_options(sends: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """A decorator adding ``--scheduler``, ``--scheduler-timeout`` and ``--worker-wait``
+    (:mod:`posectl.distributed`) to a command that sends ``sends`` (``the chunks``) to a
+    Dask cluster; the two times come as ``scheduler_timeout_s`` and ``worker_wait_s``."""
+    from .distributed import (
+        SCHEDULER_TIMEOUT,
+        SCHEDULER_TIMEOUT_S,
+        WORKER_WAIT,
+        WORKER_WAIT_S,
+        check_address,
+    )
+
+    def address(context: click.Context, parameter: click.Parameter, text: str | None) -> Any:
+        if text is not None:
+            check_address(text)  # a bad address before anything is planned
+        return text
+
+    def seconds(setting: Setting, flag: str, default_s: float) -> Any:
+        def parse(context: click.Context, parameter: click.Parameter, text: str | None) -> float:
+            return default_s if text is None else float(_parse_number(setting, flag, text))
+
+        return parse
+
+    def decorate(command: Callable[..., Any]) -> Callable[..., Any]:
+        command = click.option(
+            "--worker-wait", "worker_wait_s", default=None, metavar="SECONDS",
+            callback=seconds(WORKER_WAIT, "--worker-wait", WORKER_WAIT_S),
+            help="With --scheduler: when the cluster has no worker left, wait this long "
+            "for one, then stop as on Ctrl-C (what finished is written, exit 130). "
+            f"Default {WORKER_WAIT_S:g} s.",
+        )(command)  # fmt: skip
+        command = click.option(
+            "--scheduler-timeout", "scheduler_timeout_s", default=None, metavar="SECONDS",
+            callback=seconds(SCHEDULER_TIMEOUT, "--scheduler-timeout", SCHEDULER_TIMEOUT_S),
+            help="Seconds to reach the scheduler and hear its Dask handshake; else one "
+            f"line and exit 2 before any run. Default {SCHEDULER_TIMEOUT_S:g} s.",
+        )(command)  # fmt: skip
+        return click.option(
+            "--scheduler", default=None, metavar="ADDRESS", callback=address,
+            help=f"Send {sends} to the Dask scheduler at ADDRESS (tcp://host:8786) instead "
+            "of local processes; needs posectl[dask]. The tasks of a worker that dies run "
+            "again on the others (up to 3 deaths a task: the scheduler's "
+            "distributed.scheduler.allowed-failures).",
+        )(command)  # fmt: skip
+
+    return decorate
 
 
 def build_config(

@@ -10,6 +10,7 @@ internal error (:mod:`posectl.crash`); 130 interrupted.
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,7 +24,7 @@ from .. import console
 from ..config import load_config
 from ..console import ProgressLine
 from ..errors import sigterm_as_interrupt
-from ..options import CONFIG_OPTIONS, build_config, options_of
+from ..options import CONFIG_OPTIONS, build_config, cluster_options, options_of
 from .settings import named_variants
 
 if TYPE_CHECKING:
@@ -79,9 +80,7 @@ def bench_command() -> click.Command:
     @click.option("--jobs", "-j", type=click.IntRange(min=1), default=None,
                   help="Worker processes. Default: one per CPU; 1 runs everything in this "
                   "process.")  # fmt: skip
-    @click.option("--scheduler", default=None, metavar="ADDRESS",
-                  help="Send the runs to the Dask scheduler at ADDRESS (tcp://host:8786) "
-                  "instead of local processes; needs posectl[dask].")  # fmt: skip
+    @cluster_options("the runs")
     @click.option("--out", "out_dir", type=str, default=None,
                   help="Results folder: new or empty (docs/results.md). Default: a new "
                   "timestamped folder under runs/bench/.")  # fmt: skip
@@ -106,6 +105,8 @@ def _bench(
     specs: tuple[str, ...],
     jobs: int | None,
     scheduler: str | None,
+    scheduler_timeout_s: float,
+    worker_wait_s: float,
     out_dir: str | None,
     overwrite: bool,
     traces: bool,
@@ -124,6 +125,7 @@ def _bench(
     """
     from ..backends import control_period
     from ..crash import reported_in
+    from ..distributed import connect, quiet_logs
     from ..guards import check_step_budget
     from ..jobs import config_warnings
     from ..record.outdir import OutputFolder
@@ -152,6 +154,7 @@ def _bench(
     with (
         OutputFolder.claim(out_dir, kind="bench", overwrite=overwrite) as folder,
         reported_in(folder),
+        quiet_logs() if scheduler is not None else contextlib.nullcontext(),
     ):
         out = folder.folder
         total = len(settings) * len(chosen.cases)
@@ -159,9 +162,7 @@ def _bench(
             folder.prepare()  # the workers write the traces: the earlier result goes first
         client = None
         if scheduler is not None:  # before any run: a cluster that does not answer is one line
-            from ..distributed import connect
-
-            client = connect(scheduler)
+            client = connect(scheduler, scheduler_timeout_s)
         try:  # SIGTERM ends the bench as Ctrl-C does (its workers ended, exit 130)
             with sigterm_as_interrupt(), _Progress(total, quiet) as progress:
 
@@ -179,6 +180,7 @@ def _bench(
                     trace_dir=out / "runs" if traces else None,
                     on_result=finished,
                     client=client,
+                    worker_wait_s=worker_wait_s,
                 )
         finally:
             if client is not None:

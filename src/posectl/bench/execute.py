@@ -32,6 +32,7 @@ from ..backends import make_backend
 from ..cases import Case
 from ..config import Config
 from ..crash import InWorker, raise_internal
+from ..distributed import WORKER_WAIT_S
 from ..errors import PosectlError
 from ..guards import quiet_numerics
 from ..jobs import run
@@ -243,6 +244,7 @@ def run_bench(
     trace_dir: Path | None = None,
     on_result: ProgressCallback | None = None,
     client: Any = None,
+    worker_wait_s: float = WORKER_WAIT_S,
 ) -> BenchResult:
     """Run every case of ``suite`` under every setting.
 
@@ -261,13 +263,17 @@ def run_bench(
     client : distributed.Client or None
         A client of a Dask cluster (:func:`posectl.distributed.connect`): the runs
         of embedded simulators are sent there as tasks instead of to local processes.
+    worker_wait_s : float or None
+        With ``client``: seconds to wait for a worker when the cluster has none, then
+        :class:`~posectl.distributed.ClusterLost`.
 
     Raises
     ------
     ConfigError, BackendError
         A setting whose backend cannot be built (checked before any run).
     KeyboardInterrupt
-        A run was interrupted (Ctrl-C); runs not started are cancelled.
+        A run was interrupted (Ctrl-C), or the cluster lost
+        (:class:`~posectl.distributed.ClusterLost`); runs not started are cancelled.
     Exception
         An internal error (:mod:`posectl.crash`; from a worker, an
         :class:`~posectl.crash.InternalError`); runs not started are cancelled.
@@ -313,7 +319,8 @@ def run_bench(
     if pooled and client is not None:
         from ..distributed import run_on_cluster
 
-        run_on_cluster(client, run_case, pooled, lambda t, r: finished(r, t), window=2 * workers)
+        run_on_cluster(client, run_case, pooled, lambda t, r: finished(r, t), window=2 * workers,
+                       worker_wait_s=worker_wait_s)  # fmt: skip
     elif pooled:
         _run_pooled(pooled, workers, finished)
     pooled_indices = {task.index for task in pooled}

@@ -10,6 +10,7 @@ all the same); 2 bad input; 130 interrupted (what finished is written).
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import shlex
 import sys
@@ -39,7 +40,7 @@ or is an axis: ``--grid seed=0:9:10``)."""
 
 def sweep_command() -> click.Command:
     """The ``posectl sweep`` command (cli.py adds it: ``cli.add_command(sweep_command())``)."""
-    from ..options import CONFIG_OPTIONS, options_of
+    from ..options import CONFIG_OPTIONS, cluster_options, options_of
 
     common = options_of([o for o in CONFIG_OPTIONS if (o.section, o.key) not in _LEFT_OUT])
 
@@ -84,9 +85,7 @@ def sweep_command() -> click.Command:
         default=None,
         help="Local worker processes. Default: one per CPU; 1 runs here.",
     )
-    @click.option("--scheduler", default=None, metavar="ADDRESS",
-                  help="Send the chunks to the Dask scheduler at ADDRESS (tcp://host:8786) "
-                  "instead of local processes; needs posectl[dask].")  # fmt: skip
+    @cluster_options("the chunks")
     @click.option(
         "--chunk-runs",
         type=click.IntRange(min=1),
@@ -129,6 +128,8 @@ def _sweep(
     engine: str,
     jobs: int | None,
     scheduler: str | None,
+    scheduler_timeout_s: float,
+    worker_wait_s: float,
     chunk_runs: int | None,
     max_runs: int,
     dry_run: bool,
@@ -156,6 +157,7 @@ def _sweep(
     from ..bench.suites import resolve_suite
     from ..config import load_config
     from ..crash import raise_internal, reported_in
+    from ..distributed import connect, quiet_logs
     from ..record.outdir import OutputFolder
     from . import plan_sweep, write_outputs
     from .execute import execute_sweep
@@ -198,12 +200,11 @@ def _sweep(
     with (
         OutputFolder.claim(out_dir, kind="sweep", overwrite=overwrite) as folder,
         reported_in(folder),
+        quiet_logs() if scheduler is not None else contextlib.nullcontext(),
     ):
         client = None
         if scheduler is not None:  # a cluster that does not answer is found before any run
-            from ..distributed import connect
-
-            client = connect(scheduler)
+            client = connect(scheduler, scheduler_timeout_s)
         out = folder.folder
         sink = ResultSink(folder, plan.axes, plan.points, [c.name for c in chosen.cases],
                           parquet=parquet_available())  # fmt: skip
@@ -216,6 +217,7 @@ def _sweep(
                     jobs=jobs,
                     scheduler=scheduler,
                     client=client,
+                    worker_wait_s=worker_wait_s,
                     on_chunk=lambda result: progress.update(sink.done, began),
                 )
         finally:

@@ -21,6 +21,7 @@ from typing import Any
 from ..bench.execute import capped_jobs
 from ..bench.hygiene import die_with_parent, pool_context
 from ..crash import InWorker, is_internal
+from ..distributed import SCHEDULER_TIMEOUT_S, WORKER_WAIT_S
 from .chunks import ChunkResult, run_chunk
 from .plan import Chunk, SweepPlan
 from .sink import ResultSink
@@ -43,8 +44,10 @@ class SweepRun:
     wall_time_s : float
         Wall-clock time of the runs, s.
     stopped_by : str
-        ``interrupted`` (Ctrl-C) or ``terminated (SIGTERM)`` when that ended it before
-        every chunk finished; else empty.
+        ``interrupted`` (Ctrl-C), ``terminated (SIGTERM)`` or the line of a lost Dask
+        cluster (``no Dask worker for 30 s at ADDRESS``,
+        :class:`~posectl.distributed.ClusterLost`) when that ended it before every chunk
+        finished; else empty.
     error : Exception or None
         The internal error that ended it before every chunk finished
         (:func:`posectl.crash.is_internal`; from a worker, an
@@ -84,6 +87,8 @@ def execute_sweep(
     jobs: int | None = None,
     scheduler: str | None = None,
     client: Any = None,
+    scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S,
+    worker_wait_s: float = WORKER_WAIT_S,
     on_chunk: ChunkCallback | None = None,
 ) -> SweepRun:
     """Run every chunk of ``plan`` into ``sink``.
@@ -103,6 +108,11 @@ def execute_sweep(
     client : distributed.Client or None
         A client of that scheduler already connected (:func:`posectl.distributed.connect`),
         closed here when the sweep ends.
+    scheduler_timeout_s : float
+        Seconds to connect to ``scheduler`` when ``client`` is None.
+    worker_wait_s : float
+        Seconds to wait for a worker when the cluster has none; then the sweep ends as
+        on Ctrl-C (:class:`~posectl.distributed.ClusterLost`, its line in ``stopped_by``).
     on_chunk : callable or None
         Called here after each chunk is in the sink (progress).
     """
@@ -117,7 +127,7 @@ def execute_sweep(
     if scheduler is not None:
         from ..distributed import connect, run_on_cluster, workers_of
 
-        client = client or connect(scheduler)
+        client = client or connect(scheduler, scheduler_timeout_s)
         workers = workers_of(client)
         where = f"Dask cluster {scheduler} ({workers} thread{'' if workers == 1 else 's'})"
     else:
@@ -126,9 +136,8 @@ def execute_sweep(
     try:
         if scheduler is not None:
             try:
-                run_on_cluster(
-                    client, run_chunk, plan.chunks(), lambda _, r: take(r), window=2 * workers
-                )
+                run_on_cluster(client, run_chunk, plan.chunks(), lambda _, r: take(r),
+                               window=2 * workers, worker_wait_s=worker_wait_s)  # fmt: skip
             finally:
                 client.close()
         elif workers == 1:
@@ -136,7 +145,7 @@ def execute_sweep(
                 take(run_chunk(chunk))
         else:
             _run_local(plan, workers, take)
-    except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (errors.Terminated)
+    except KeyboardInterrupt as stop:  # Ctrl-C, SIGTERM (errors.Terminated), ClusterLost
         stopped_by = str(stop) or "interrupted"
     except Exception as failure:  # a bug: the sweep ends as on Ctrl-C, the caller raises it
         if not is_internal(failure):

@@ -44,6 +44,7 @@ from typing import Any
 from ..bench.suites import Suite
 from ..config import Config
 from ..crash import describe, raise_internal
+from ..distributed import SCHEDULER_TIMEOUT_S, WORKER_WAIT_S
 from ..errors import ConfigError
 from ..record.outdir import OutputFolder, ResultFiles
 from ..version import versions
@@ -345,6 +346,8 @@ def run_sweep(
     *,
     jobs: int | None = None,
     scheduler: str | None = None,
+    scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S,
+    worker_wait_s: float = WORKER_WAIT_S,
     plots: bool = True,
     trace_points: Sequence[int] = (),
     command_line: str = "",
@@ -355,13 +358,16 @@ def run_sweep(
     ``out`` is claimed first (a new or empty folder, or an earlier posectl result
     with ``overwrite``); :class:`~posectl.record.outdir.WriteError` when a file could
     not be written (the others are). An internal error (:mod:`posectl.crash`) ends the
-    sweep as Ctrl-C does: what finished is written, then it is raised."""
+    sweep as Ctrl-C does: what finished is written, then it is raised. With
+    ``scheduler``, :func:`~posectl.sweep.execute.execute_sweep` tells the two times."""
     check_disk(Path(out), plan.size)
     with OutputFolder.claim(out, kind="sweep", overwrite=overwrite) as folder:
         names = [case.name for case in plan.suite.cases]
         sink = ResultSink(folder, plan.axes, plan.points, names, parquet=parquet_available())
         try:
-            ran = execute_sweep(plan, sink, jobs=jobs, scheduler=scheduler)
+            ran = execute_sweep(plan, sink, jobs=jobs, scheduler=scheduler,
+                                scheduler_timeout_s=scheduler_timeout_s,
+                                worker_wait_s=worker_wait_s)  # fmt: skip
         finally:
             aggregates = sink.finish()  # what finished is kept, whatever ended the sweep
         checks = gain_check(plan)
