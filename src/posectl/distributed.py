@@ -172,10 +172,8 @@ def _open(address: str, host: str, port: int, deadline: float, timeout_s: float)
     ``deadline``; a one-line ConfigError otherwise."""
     delay_s = 0.01
     while True:
-        left_s = deadline - time.monotonic()
         try:
-            if left_s <= 0:
-                raise TimeoutError
+            left_s = max(deadline - time.monotonic(), 1e-3)  # the last try after a refusal
             return socket.create_connection((host, port), timeout=left_s)
         except socket.gaierror as exc:
             raise ConfigError(
@@ -183,8 +181,9 @@ def _open(address: str, host: str, port: int, deadline: float, timeout_s: float)
                 "the address of a running Dask scheduler, e.g. tcp://host:8786"
             ) from None
         except ConnectionRefusedError:
-            if time.monotonic() + delay_s < deadline:
-                time.sleep(delay_s)  # a scheduler that is starting: Dask tries again too
+            left_s = deadline - time.monotonic()
+            if left_s > 0:
+                time.sleep(min(delay_s, left_s))  # a scheduler starting: Dask tries again too
                 delay_s = min(2 * delay_s, 0.5)
                 continue
             cause = "connection refused"
@@ -308,10 +307,12 @@ def run_on_cluster(
                 except (FutureCancelledError, FuturesCancelledError) as cancelled:
                     raise _cancelled(cancelled, address) from None
                 except KilledWorker as killed:
+                    deaths = killed.allowed_failures + 1
                     raise ClusterLost(
-                        f"Dask task {killed.task} was running on {killed.allowed_failures + 1} "
-                        f"workers that died (distributed.scheduler.allowed-failures = "
-                        f"{killed.allowed_failures}) at {address}"
+                        f"Dask task {killed.task} was running on {deaths} "
+                        f"worker{'s' if deaths > 1 else ''} that died (the scheduler's "
+                        f"distributed.scheduler.allowed-failures is {killed.allowed_failures}) "
+                        f"at {address}"
                     ) from None
                 future.release()
                 on_result(item, result)
