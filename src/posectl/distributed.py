@@ -63,13 +63,17 @@ WORKER_WAIT_S = 30.0
 """Default of ``--worker-wait``, s."""
 
 SCHEDULER_TIMEOUT = Setting(
-    "float", "s", "Seconds to reach the Dask scheduler and hear its handshake.",
-    minimum=0.0, exclusive=True, maximum=3600.0,
+    "float", "s", "Seconds to reach the scheduler and hear its Dask handshake; else one "
+    "line and exit 2, before any run.", minimum=0.0, exclusive=True, maximum=3600.0,
 )  # fmt: skip
+"""``--scheduler-timeout``: what it accepts and its help."""
+
 WORKER_WAIT = Setting(
-    "float", "s", "Seconds to wait for a Dask worker when the cluster has none, then stop "
-    "as on Ctrl-C.", minimum=0.0, exclusive=True, maximum=86400.0,
+    "float", "s", "With --scheduler: when the cluster has no worker left, wait this long for "
+    "one, then stop as on Ctrl-C (what finished is written, exit 130).",
+    minimum=0.0, exclusive=True, maximum=86400.0,
 )  # fmt: skip
+"""``--worker-wait``: what it accepts and its help."""
 
 _HEADER = struct.Struct("Q")
 """The length prefix of a Dask message on TCP (``distributed.comm.tcp``)."""
@@ -150,13 +154,15 @@ def _hear_handshake(address: str, host: str, port: int, deadline: float, timeout
     connection = _open(address, host, port, deadline, timeout_s)
     with connection:
         header = _receive(connection, _HEADER.size, deadline)
-        if header is None or len(header) < _HEADER.size:
+        if header is None:
             raise refuse(
                 f"accepted the connection but sent no Dask handshake in {timeout_s:g} s "
                 "(--scheduler-timeout): not a Dask scheduler, or a stalled one"
-                if header is None or not header
-                else f"sent {header!r} and closed the connection: not a Dask handshake"
             )
+        if not header:
+            raise refuse("closed the connection without a Dask handshake")
+        if len(header) < _HEADER.size:
+            raise refuse(f"sent {header!r}, not a Dask handshake (not a Dask scheduler)")
         (size,) = _HEADER.unpack(header)
         if not 0 < size <= _HANDSHAKE_MAX_BYTES:
             raise refuse(f"answered {header!r}, not a Dask handshake (not a Dask scheduler)")

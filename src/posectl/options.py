@@ -174,15 +174,12 @@ def cluster_options(sends: str) -> Callable[[Callable[..., Any]], Callable[..., 
         command = click.option(
             "--worker-wait", "worker_wait_s", default=None, metavar="SECONDS",
             callback=seconds(WORKER_WAIT, "--worker-wait", WORKER_WAIT_S),
-            help="With --scheduler: when the cluster has no worker left, wait this long "
-            "for one, then stop as on Ctrl-C (what finished is written, exit 130). "
-            f"Default {WORKER_WAIT_S:g} s.",
+            help=f"{WORKER_WAIT.help} Default {WORKER_WAIT_S:g} s.",
         )(command)  # fmt: skip
         command = click.option(
             "--scheduler-timeout", "scheduler_timeout_s", default=None, metavar="SECONDS",
             callback=seconds(SCHEDULER_TIMEOUT, "--scheduler-timeout", SCHEDULER_TIMEOUT_S),
-            help="Seconds to reach the scheduler and hear its Dask handshake; else one "
-            f"line and exit 2 before any run. Default {SCHEDULER_TIMEOUT_S:g} s.",
+            help=f"{SCHEDULER_TIMEOUT.help} Default {SCHEDULER_TIMEOUT_S:g} s.",
         )(command)  # fmt: skip
         return click.option(
             "--scheduler", default=None, metavar="ADDRESS", callback=address,
