@@ -156,6 +156,7 @@ def test_a_server_that_answers_junk_is_one_line(
         ("--worker-wait", "inf"),
         ("--worker-wait", "0"),
         ("--scheduler", "http://127.0.0.1:8786"),
+        ("--scheduler", "tcp://127.0.0.1:port"),
         ("--scheduler", "tcp://127.0.0.1"),
     ],
 )

@@ -98,16 +98,19 @@ def connect(address: str, timeout_s: float = SCHEDULER_TIMEOUT_S) -> Any:
 
     A refused connection is tried again until the time is up (a scheduler that is
     starting); a server that stays silent or answers something other than a Dask
-    handshake is refused without waiting for more.
+    handshake is refused without waiting for more. Other schemes Dask knows
+    (``inproc://`` of a cluster in this process, ``tls://``, ``ws://``, ``ucx://``) go to
+    ``Client`` unchecked: their handshake is not plain bytes on a socket.
     """
     timeout_s = SCHEDULER_TIMEOUT.check(timeout_s, "--scheduler-timeout")
-    host, port = check_address(address)
+    tcp = check_address(address)
     from distributed import Client
 
-    _hear_handshake(address, host, port, time.monotonic() + timeout_s, timeout_s)
+    if tcp is not None:
+        _hear_handshake(address, *tcp, time.monotonic() + timeout_s, timeout_s)
     try:
         return Client(address, timeout=timeout_s)
-    except Exception as exc:  # any failure here is the far end's (the handshake was one)
+    except Exception as exc:  # any failure here is the far end's (the address is checked)
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ConfigError(
             f"--scheduler {address!r}: no Dask scheduler answered ({message}); expected "
@@ -115,12 +118,13 @@ def connect(address: str, timeout_s: float = SCHEDULER_TIMEOUT_S) -> Any:
         ) from None
 
 
-def check_address(address: str) -> tuple[str, int]:
-    """Host and port of the ``tcp://`` scheduler address ``address`` (the scheme whose
-    handshake posectl checks), or a one-line ConfigError: not such an address, or
+def check_address(address: str) -> tuple[str, int] | None:
+    """Host and port of the ``tcp://`` scheduler address ``address`` (None for another
+    scheme Dask knows), or a one-line ConfigError: not such an address, or
     dask.distributed not installed."""
     try:
         from distributed.comm.addressing import parse_address, parse_host_port
+        from distributed.comm.registry import get_backend
     except ImportError:
         raise ConfigError(
             f"--scheduler {address!r}: dask.distributed is not installed; "
@@ -130,11 +134,13 @@ def check_address(address: str) -> tuple[str, int]:
     expected = "expected tcp://host:port, e.g. tcp://127.0.0.1:8786"
     try:
         scheme, location = parse_address(address)
+        get_backend(scheme)
+        if scheme != "tcp":
+            return None
         host, port = parse_host_port(location)
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"--scheduler {address!r}: {exc}; {expected}") from None
-    if scheme != "tcp":
-        raise ConfigError(f"--scheduler {address!r}: {scheme}://, not tcp://; {expected}")
+        problem = "its port is not a number" if "int()" in str(exc) else str(exc)
+        raise ConfigError(f"--scheduler {address!r}: {problem}; {expected}") from None
     if not host or not 0 < port < 65536:
         raise ConfigError(f"--scheduler {address!r}: no host or port; {expected}")
     return host, port
