@@ -24,7 +24,7 @@ from ..config import load_config
 from ..console import ProgressLine
 from ..errors import ConfigError
 from ..evaluate.options import command_line_overrides
-from ..options import CONFIG_OPTIONS, options_of
+from ..options import CONFIG_OPTIONS, cluster_options, options_of
 from .settings import named_variants
 
 if TYPE_CHECKING:
@@ -74,9 +74,7 @@ def bench_command() -> click.Command:
     @click.option("--jobs", "-j", type=click.IntRange(min=1), default=None,
                   help="Worker processes. Default: one per CPU; 1 runs everything in this "
                   "process.")  # fmt: skip
-    @click.option("--scheduler", default=None, metavar="ADDRESS",
-                  help="Send the runs to the Dask scheduler at ADDRESS (tcp://host:8786) "
-                  "instead of local processes; needs posectl[dask].")  # fmt: skip
+    @cluster_options("the runs")
     @click.option("--out", "out_dir", type=str, default=None,
                   help="Results folder: new or empty (docs/results.md). Default: a new "
                   "timestamped folder under runs/bench/.")  # fmt: skip
@@ -103,6 +101,8 @@ def _bench(
     against: tuple[str, ...],
     jobs: int | None,
     scheduler: str | None,
+    scheduler_timeout_s: float,
+    worker_wait_s: float,
     out_dir: str | None,
     overwrite: bool,
     traces: bool,
@@ -152,7 +152,8 @@ def _bench(
         console.note(capped)
     with _Progress(len(settings) * len(chosen.cases), quiet) as progress:
         job = bench_to_folder(chosen, settings, out_dir, overwrite=overwrite, jobs=workers,
-                              scheduler=scheduler, traces=traces, plots=not no_plots,
+                              scheduler=scheduler, scheduler_timeout_s=scheduler_timeout_s,
+                              worker_wait_s=worker_wait_s, traces=traces, plots=not no_plots,
                               graded=laws if graded else (),
                               on_result=progress.update)  # fmt: skip
     bench = job.bench

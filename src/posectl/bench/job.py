@@ -15,6 +15,7 @@ and put back where it stood after the run.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..backends import make_backend
 from ..config import Config
+from ..distributed import SCHEDULER_TIMEOUT_S, WORKER_WAIT_S
 from ..evaluate.batch import compiled_results, compiled_runs_ready
 from ..evaluate.metrics import CaseResult
 from ..evaluate.runs import (
@@ -118,6 +120,7 @@ def run_bench(
     trace_dir: Path | None = None,
     on_result: ProgressCallback | None = None,
     client: Any = None,
+    worker_wait_s: float = WORKER_WAIT_S,
     paths: bool = True,
 ) -> BenchResult:
     """Run every case of ``suite`` under every setting.
@@ -137,6 +140,9 @@ def run_bench(
     client : distributed.Client or None
         A client of a Dask cluster (:func:`posectl.distributed.connect`): the runs
         of embedded simulators are sent there as tasks instead of to local processes.
+    worker_wait_s : float
+        With ``client``: seconds to wait for a worker when the cluster has none, then
+        :class:`~posectl.distributed.ClusterLost`.
     paths : bool
         Keep each run's ground-truth path (:attr:`CaseResult.path`, for the figures).
         Without paths (and without ``trace_dir``), the cases of a setting on the
@@ -149,7 +155,8 @@ def run_bench(
     ConfigError, BackendError
         A setting whose backend cannot be built (checked before any run).
     KeyboardInterrupt
-        A run was interrupted (Ctrl-C); runs not started are cancelled.
+        A run was interrupted (Ctrl-C), or the cluster lost
+        (:class:`~posectl.distributed.ClusterLost`); runs not started are cancelled.
     Exception
         An internal error (:mod:`posectl.crash`; from a worker, an
         :class:`~posectl.crash.InternalError`); runs not started are cancelled.
@@ -211,7 +218,8 @@ def run_bench(
     if pooled and client is not None:
         from ..distributed import run_on_cluster
 
-        run_on_cluster(client, run_case, pooled, lambda t, r: finished(r, t), window=2 * workers)
+        run_on_cluster(client, run_case, pooled, lambda t, r: finished(r, t), window=2 * workers,
+                       worker_wait_s=worker_wait_s)  # fmt: skip
     elif pooled:
         run_pooled(pooled, workers, finished)
     pooled_indices = {task.index for task in pooled}
@@ -307,6 +315,8 @@ def bench_to_folder(
     overwrite: bool = False,
     jobs: int | None = None,
     scheduler: str | None = None,
+    scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S,
+    worker_wait_s: float = WORKER_WAIT_S,
     traces: bool = False,
     plots: bool = True,
     graded: Sequence[str] = (),
@@ -330,6 +340,11 @@ def bench_to_folder(
         Worker processes (:func:`run_bench`).
     scheduler : str or None
         Send the runs to the Dask scheduler at this address (``tcp://host:8786``).
+    scheduler_timeout_s : float
+        Seconds to connect to ``scheduler`` (its handshake heard), else a one-line error.
+    worker_wait_s : float
+        Seconds to wait for a Dask worker when the cluster has none; then the bench ends
+        as on Ctrl-C (:class:`~posectl.distributed.ClusterLost`).
     traces : bool
         Also keep every run's ``summary.json`` and ``trace.csv`` under ``runs/``.
     plots : bool
@@ -366,16 +381,20 @@ def bench_to_folder(
             reported_in(folder),
         ):
             return bench_to_folder(suite, settings, folder, jobs=jobs, scheduler=scheduler,
+                                   scheduler_timeout_s=scheduler_timeout_s,
+                                   worker_wait_s=worker_wait_s,
                                    traces=traces, plots=plots, graded=graded,
                                    on_result=on_result)  # fmt: skip
     folder = out
     if traces:
         folder.prepare()  # the workers write the traces: the earlier result goes first
     client = None
+    quiet = contextlib.ExitStack()
     if scheduler is not None:  # before any run: a cluster that does not answer is one line
-        from ..distributed import connect
+        from ..distributed import connect, quiet_logs
 
-        client = connect(scheduler)
+        quiet.enter_context(quiet_logs())
+        client = connect(scheduler, scheduler_timeout_s)
 
     def finished(result: CaseResult, done: int, total: int) -> None:
         # listed as they come: an interrupted bench leaves its traces listed
@@ -389,10 +408,12 @@ def bench_to_folder(
         with sigterm_as_interrupt():
             bench = run_bench(suite, settings, jobs=jobs,
                               trace_dir=folder.folder / "runs" if traces else None,
-                              on_result=finished, client=client, paths=plots)  # fmt: skip
+                              on_result=finished, client=client, worker_wait_s=worker_wait_s,
+                              paths=plots)  # fmt: skip
     finally:
         if client is not None:
             client.close()
+        quiet.close()
     aggregates = aggregate_bench(bench)
     figures: list[Path] = []
     if plots:

@@ -10,6 +10,7 @@ all the same); 2 bad input; 130 interrupted (what finished is written).
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import shlex
 import sys
@@ -39,7 +40,7 @@ or is an axis: ``--grid seed=0:9:10``)."""
 
 def sweep_command() -> click.Command:
     """The ``posectl sweep`` command (cli.py adds it: ``cli.add_command(sweep_command())``)."""
-    from ..options import CONFIG_OPTIONS, options_of
+    from ..options import CONFIG_OPTIONS, cluster_options, options_of
 
     common = options_of([o for o in CONFIG_OPTIONS if (o.section, o.key) not in _LEFT_OUT])
 
@@ -84,9 +85,7 @@ def sweep_command() -> click.Command:
         default=None,
         help="Local worker processes. Default: one per CPU; 1 runs here.",
     )
-    @click.option("--scheduler", default=None, metavar="ADDRESS",
-                  help="Send the chunks to the Dask scheduler at ADDRESS (tcp://host:8786) "
-                  "instead of local processes; needs posectl[dask].")  # fmt: skip
+    @cluster_options("the chunks")
     @click.option(
         "--chunk-runs",
         type=click.IntRange(min=1),
@@ -129,6 +128,8 @@ def _sweep(
     engine: str,
     jobs: int | None,
     scheduler: str | None,
+    scheduler_timeout_s: float,
+    worker_wait_s: float,
     chunk_runs: int | None,
     max_runs: int,
     dry_run: bool,
@@ -153,6 +154,7 @@ def _sweep(
     """
     from ..config import load_config
     from ..crash import raise_internal, reported_in
+    from ..distributed import quiet_logs
     from ..evaluate.options import command_line_overrides
     from ..evaluate.runs import capped_jobs
     from ..evaluate.suites import resolve_suite
@@ -191,11 +193,14 @@ def _sweep(
     with (
         OutputFolder.claim(out_dir, kind="sweep", overwrite=overwrite) as folder,
         reported_in(folder),
+        quiet_logs() if scheduler is not None else contextlib.nullcontext(),
     ):
         out = folder.folder
         with _Progress(plan.runs, quiet) as progress:
             result = sweep_to_folder(
-                plan, folder, jobs=jobs, scheduler=scheduler, plots=not no_plots,
+                plan, folder, jobs=jobs, scheduler=scheduler,
+                scheduler_timeout_s=scheduler_timeout_s, worker_wait_s=worker_wait_s,
+                plots=not no_plots,
                 trace_points=trace_points, command_line=shlex.join(["posectl", *sys.argv[1:]]),
                 on_progress=progress.update,
             )  # fmt: skip

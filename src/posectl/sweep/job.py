@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from ..distributed import SCHEDULER_TIMEOUT_S, WORKER_WAIT_S
 from ..errors import ConfigError
 from ..record.outdir import OutputFolder
 from .plan import SweepPlan
@@ -37,6 +38,8 @@ def sweep_to_folder(
     overwrite: bool = False,
     jobs: int | None = None,
     scheduler: str | None = None,
+    scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S,
+    worker_wait_s: float = WORKER_WAIT_S,
     plots: bool = True,
     trace_points: Sequence[int] = (),
     command_line: str = "",
@@ -58,6 +61,12 @@ def sweep_to_folder(
         Local worker processes (at most one per CPU); None for one per CPU.
     scheduler : str or None
         Send the chunks to the Dask scheduler at this address (``tcp://host:8786``).
+    scheduler_timeout_s : float
+        Seconds to connect to ``scheduler`` (its handshake heard), else a one-line error.
+    worker_wait_s : float
+        Seconds to wait for a Dask worker when the cluster has none; then the sweep ends
+        as on Ctrl-C, its line in ``result.ran.stopped_by``
+        (:class:`~posectl.distributed.ClusterLost`).
     plots : bool
         Draw the figures.
     trace_points : sequence of int
@@ -87,7 +96,9 @@ def sweep_to_folder(
             OutputFolder.claim(out, kind="sweep", overwrite=overwrite) as folder,
             reported_in(folder),
         ):
-            result = sweep_to_folder(plan, folder, jobs=jobs, scheduler=scheduler, plots=plots,
+            result = sweep_to_folder(plan, folder, jobs=jobs, scheduler=scheduler,
+                                     scheduler_timeout_s=scheduler_timeout_s,
+                                     worker_wait_s=worker_wait_s, plots=plots,
                                      trace_points=trace_points, command_line=command_line,
                                      on_progress=on_progress)  # fmt: skip
             folder.check()
@@ -98,13 +109,14 @@ def sweep_to_folder(
     if scheduler is not None:  # a cluster that does not answer is found before any run
         from ..distributed import connect
 
-        client = connect(scheduler)
+        client = connect(scheduler, scheduler_timeout_s)
     names = [case.name for case in plan.suite.cases]
     sink = ResultSink(folder, plan.axes, plan.points, names, parquet=parquet_available())
     try:
         with sigterm_as_interrupt():
             ran = execute_sweep(
                 plan, sink, jobs=jobs, scheduler=scheduler, client=client,
+                worker_wait_s=worker_wait_s,
                 on_chunk=None if on_progress is None else lambda _: on_progress(sink.done),
             )  # fmt: skip
     finally:
