@@ -224,10 +224,9 @@ def _end(started: subprocess.Popen[str]) -> tuple[int, str]:
 
 
 def test_a_sweep_that_loses_a_worker_finishes_every_run(tmp_path: Path) -> None:
-    from posectl.bench.metrics import MACHINE_DEPENDENT
-
     from posectl import load_config
     from posectl.bench import resolve_suite
+    from posectl.evaluate.metrics import MACHINE_DEPENDENT
     from posectl.sweep import plan_sweep, run_sweep
 
     with _cluster() as (_, client):

@@ -145,7 +145,7 @@ def run_bench(
         :class:`~posectl.distributed.ClusterLost`.
     paths : bool
         Keep each run's ground-truth path (:attr:`CaseResult.path`, for the figures).
-        Without paths (and without ``trace_dir``), the cases of a setting on the
+        Without paths (and without ``trace_dir`` or ``client``), the cases of a setting on the
         kinematic backend run here, all at once, in the compiled executor where numba
         is installed (:mod:`posectl.evaluate.batch`: the same metrics to rounding, the
         path of shape (0, 2)); with them, each case is a run of its own.
@@ -180,7 +180,7 @@ def run_bench(
     )
     compiled = (
         ()
-        if paths or trace_dir is not None
+        if paths or trace_dir is not None or client is not None  # a cluster takes every run
         else tuple(
             setting.label
             for s, setting in enumerate(settings)

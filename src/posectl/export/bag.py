@@ -29,7 +29,7 @@ from ..record.readback import check_trace_csv, read_summary
 from ..record.summary import RunSummary
 from ..record.trace import Trace
 from ..robot import DiffDriveRobot
-from .names import DEFAULT_NAMES, FORMATS
+from .names import COLUMNS_KEY, CONFIG_KEY, DEFAULT_NAMES, FORMATS, SUMMARY_KEY
 from .topics import LATCHED, PER_ROW, TOPICS, TYPESTORE, Messages, stamp_ns
 from .urdf import p3dx_urdf
 
@@ -42,17 +42,6 @@ __all__ = [
     "export_run",
     "write_bag",
 ]
-
-SUMMARY_KEY = "posectl.summary"
-"""The ``custom_data`` key of the run's summary (``summary.json`` as one line of JSON,
-without its configuration)."""
-
-CONFIG_KEY = "posectl.config"
-"""The ``custom_data`` key of the run's configuration (one line of JSON)."""
-
-COLUMNS_KEY = "posectl.columns"
-"""The ``custom_data`` key of the trace's columns (comma-separated): whether the wheel
-speeds in ``/joint_states`` were measured (``phi_r_meas``) or are the ones sent."""
 
 PLAN_POSES = 4096
 """The most poses of ``/plan``: every k-th row, k doubling as the run grows, and the

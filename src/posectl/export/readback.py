@@ -28,7 +28,7 @@ from ..record.files import RunFiles
 from ..record.summary import RunSummary
 from ..record.trace import Trace
 from ..robot import P3DX, DiffDriveRobot
-from .bag import COLUMNS_KEY, CONFIG_KEY, SUMMARY_KEY
+from .names import COLUMNS_KEY, CONFIG_KEY, SUMMARY_KEY
 from .urdf import BASE_FRAME, WHEEL_JOINTS, wheels_of_urdf
 
 __all__ = ["is_recording", "load_recording"]
