@@ -201,8 +201,8 @@ def test_an_installed_entry_point_and_a_module_run_from_the_command_line(tmp_pat
 
 
 def test_a_plugin_runs_in_the_bench_workers(tmp_path: Path) -> None:
-    from posectl.bench.execute import run_bench
-    from posectl.bench.suites import resolve_suite
+    from posectl.bench.job import run_bench
+    from posectl.evaluate.suites import resolve_suite
 
     spec = f"{_plugin(tmp_path)}:Proportional"
     base = load_config(overrides={"run": {"backend": "kinematic"}})
@@ -237,3 +237,9 @@ def test_a_sweep_point_of_a_plugin_is_made_in_a_process_that_never_saw_it(
                           text=True, timeout=600)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "Proportional.Gains(k_v=0.9, k_w=2.0)"
+
+
+def test_a_setting_names_the_gains_of_the_law_the_command_line_forces(tmp_path: Path) -> None:
+    spec = f"{_plugin(tmp_path, name='forced')}:Proportional"
+    setting = parse_setting("forced.k_v=0.4", Config(), {"control": {"law": spec}})
+    assert setting.config.control.law == spec and setting.config.gains().k_v == 0.4

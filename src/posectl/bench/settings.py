@@ -145,6 +145,9 @@ def parse_setting(
     text = spec.strip()
     if not text:
         raise ConfigError("--setting '': empty; expected a .toml file, KEY=VALUE or a name")
+    law = (forced or {}).get("control", {}).get("law")
+    if law is not None:  # first too, so that the setting may name its [control.NAME]
+        base = base.updated({"control": {"law": law}})
     if text.lower().endswith(".toml"):
         path = Path(text)
         config = base.updated(read_toml(path), source=str(path))
