@@ -19,6 +19,7 @@ errors are posectl's bugs, :mod:`posectl.crash`), and their hot path stays as it
 from __future__ import annotations
 
 import inspect
+import math
 import os
 import socket
 import sysconfig
@@ -32,9 +33,16 @@ from numpy.typing import NDArray
 
 from ..errors import PosectlError
 from .checks import CONTROLLER_ERROR
-from .contract import Command, Controller
+from .contract import Command, Controller, end_rows
 
-__all__ = ["CONTROLLER_ERROR", "ControllerError", "StepGuard", "is_builtin"]
+__all__ = [
+    "CONTROLLER_ERROR",
+    "ControllerError",
+    "StepGuard",
+    "construction_error",
+    "contract_problem",
+    "is_builtin",
+]
 
 _POSECTL = Path(__file__).resolve().parents[1]
 """posectl's package folder: frames in it are posectl's, not the controller's."""
@@ -60,7 +68,8 @@ class ControllerError(PosectlError):
     line : int
         That frame's line (0 when not known).
     step : int
-        The control step at which it broke (0: the first, or ``reset``).
+        The control step at which it broke (0: the first, or ``reset``; -1: when it
+        was built).
     problem : str
         What it did (``raised ZeroDivisionError: division by zero``).
     details : str
@@ -86,10 +95,8 @@ class ControllerError(PosectlError):
         return f"{self.file}:{self.line}" if self.line else self.file
 
     def __str__(self) -> str:
-        return (
-            f"controller {self.controller} ({self.location}) {self.problem} "
-            f"at control step {self.step}"
-        )
+        when = f" at control step {self.step}" if self.step >= 0 else ""
+        return f"controller {self.controller} ({self.location}) {self.problem}{when}"
 
 
 def is_builtin(controller: Controller) -> bool:
@@ -119,12 +126,21 @@ def _theirs(filename: str) -> bool:
     return not any(path.is_relative_to(root) for root in (_POSECTL, *_LIBRARIES))
 
 
-def _raised_at(exc: BaseException, controller: Controller) -> tuple[str, int]:
+def _raised_at(exc: BaseException) -> tuple[str, int] | None:
     """The innermost frame of the controller's own code in ``exc``'s traceback."""
     for frame in reversed(traceback.extract_tb(exc.__traceback__)):
         if _theirs(frame.filename):
             return frame.filename, frame.lineno or 0
-    return _definition(controller)
+    return None
+
+
+def construction_error(exc: BaseException, spec: str) -> ControllerError:
+    """The error of the controller of one's own ``spec`` (``--law``) whose construction
+    raised ``exc``."""
+    file, line = _raised_at(exc) or (spec, 0)
+    said = " ".join(str(exc).split())
+    problem = f"raised {type(exc).__qualname__}: {said} when built (Class(setup))"
+    return ControllerError(spec, file, line, -1, problem, "".join(traceback.format_exception(exc)))
 
 
 @dataclass
@@ -144,7 +160,7 @@ class StepGuard:
         if exc is None:
             file, line = _definition(self.controller)
             return ControllerError(_name(self.controller), file, line, step, problem)
-        file, line = _raised_at(exc, self.controller)
+        file, line = _raised_at(exc) or _definition(self.controller)
         details = "".join(traceback.format_exception(exc))
         return ControllerError(_name(self.controller), file, line, step, problem, details)
 
@@ -166,11 +182,11 @@ class StepGuard:
 
     def step(
         self, poses: NDArray[np.float64], goals: NDArray[np.float64], step: int
-    ) -> tuple[Command, NDArray[np.bool_], ControllerError | None]:
+    ) -> tuple[Command, NDArray[np.bool_] | None, ControllerError | None]:
         """``controller.step(poses, goals)`` at control step ``step``, checked.
 
         Returns the command (its non-finite rows replaced by a stop), the robots whose
-        rows were not finite, and the error that names them (None when all were).
+        rows were not finite and the error that names them (None and None when all were).
 
         Raises
         ------
@@ -180,24 +196,31 @@ class StepGuard:
         """
         command = self._call(step, "step", poses, goals)
         n = len(poses)
-        problem = _contract_problem(command, n, self.controller)
+        problem = contract_problem(command, n, self.controller)
         if problem:
             raise self.failed(step, f"returned {problem}")
+        total = (command.wheels.sum() + command.v.sum() + command.omega.sum()
+                 + command.time_scale.sum())  # fmt: skip
+        if math.isfinite(total):  # the usual step: a NaN or infinity anywhere makes it so
+            return command, None, None
         bad = ~(
             np.isfinite(command.wheels).all(axis=1) & np.isfinite(command.v)
             & np.isfinite(command.omega) & np.isfinite(command.time_scale)
         )  # fmt: skip
-        if not np.count_nonzero(bad):
-            return command, bad, None
+        if not np.count_nonzero(bad):  # finite values whose sum overflowed
+            return command, None, None
         rows = np.flatnonzero(bad)
         which = "robot" if len(rows) == 1 else "robots"
         shown = ", ".join(map(str, rows[:5])) + (", …" if len(rows) > 5 else "")
         error = self.failed(step, f"returned NaN or infinity for {which} {shown} of {n}")
         stop = self.controller.modes.index("stop")
-        return _stopped(command, bad, stop), bad, error
+        # their rows a stop: nothing undefined reaches the simulator or the record
+        command = replace(command, done=command.done & ~bad,
+                          time_scale=np.where(bad, 1.0, command.time_scale))  # fmt: skip
+        return end_rows(command, bad, bad, self.controller.columns, stop), bad, error
 
 
-def _contract_problem(command: Any, n: int, controller: Controller) -> str:
+def contract_problem(command: Any, n: int, controller: Controller) -> str:
     """What in ``command`` breaks the contract for ``n`` robots of ``controller``, or ""."""
     if not isinstance(command, Command):
         return f"a {type(command).__qualname__}, not a posectl Command"
@@ -226,22 +249,3 @@ def _contract_problem(command: Any, n: int, controller: Controller) -> str:
             got: Any = getattr(value, "shape", type(value).__qualname__)
             return f"column {name!r} of shape {got}, expected ({n},)"
     return ""
-
-
-def _stopped(command: Command, bad: NDArray[np.bool_], stop: int) -> Command:
-    """``command`` with the ``bad`` robots' rows a stop (zero wheels, rates, columns)."""
-    keep = ~bad
-
-    def zero(values: Any) -> Any:
-        return np.where(keep, values, 0.0)
-
-    return replace(
-        command,
-        wheels=np.where(keep[:, None], command.wheels, 0.0),
-        v=zero(command.v),
-        omega=zero(command.omega),
-        mode=np.where(bad, stop, command.mode).astype(np.int8),
-        done=command.done & keep,
-        time_scale=np.where(keep, command.time_scale, 1.0),
-        columns={name: zero(values) for name, values in command.columns.items()},
-    )
