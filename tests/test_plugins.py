@@ -242,3 +242,11 @@ def test_a_setting_names_the_gains_of_the_law_the_command_line_forces(tmp_path: 
     spec = f"{_plugin(tmp_path, name='forced')}:Proportional"
     setting = parse_setting("forced.k_v=0.4", Config(), {"control": {"law": spec}})
     assert setting.config.control.law == spec and setting.config.gains().k_v == 0.4
+
+
+def test_a_plugin_setting_differs_by_its_gains_not_their_defaults(tmp_path: Path) -> None:
+    from posectl.bench.settings import differences
+
+    spec = f"{_plugin(tmp_path)}:Proportional"
+    setting = parse_setting(f"law={spec}+prop.k_w=3", Config())
+    assert differences(setting.config) == {"control.law": spec, "control.prop.k_w": 3.0}

@@ -47,7 +47,6 @@ BASE_LABEL = "defaults"
 when none is given."""
 
 _JOIN = "+"
-_ABSENT = object()
 
 
 @dataclass(frozen=True)
@@ -196,9 +195,11 @@ def differences(config: Config, base: Config | None = None) -> dict[str, Any]:
     reference = (base or Config()).to_dict()
     out: dict[str, Any] = {}
     for section, table in config.to_dict().items():
+        # a plug-in's section, which the base has not: against the plug-in's defaults
+        known = reference.get(section) or {k: d for k, _, d in section_settings(section)}
         for key, value in table.items():
             if section == "run" and key in ("start", "goal"):
                 continue
-            if reference.get(section, {}).get(key, _ABSENT) != value:
+            if known[key] != value:
                 out[f"{section}.{key}"] = value
     return out
