@@ -236,3 +236,17 @@ def test_a_sweep_point_of_a_plugin_is_made_in_a_process_that_never_saw_it(
                           text=True, timeout=600)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "Proportional.Gains(k_v=0.9, k_w=2.0)"
+
+
+def test_a_setting_names_the_gains_of_the_law_the_command_line_forces(tmp_path: Path) -> None:
+    spec = f"{_plugin(tmp_path, name='forced')}:Proportional"
+    setting = parse_setting("forced.k_v=0.4", Config(), {"control": {"law": spec}})
+    assert setting.config.control.law == spec and setting.config.gains().k_v == 0.4
+
+
+def test_a_plugin_setting_differs_by_its_gains_not_their_defaults(tmp_path: Path) -> None:
+    from posectl.bench.settings import differences
+
+    spec = f"{_plugin(tmp_path)}:Proportional"
+    setting = parse_setting(f"law={spec}+prop.k_w=3", Config())
+    assert differences(setting.config) == {"control.law": spec, "control.prop.k_w": 3.0}

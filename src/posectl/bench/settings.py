@@ -47,7 +47,6 @@ BASE_LABEL = "defaults"
 when none is given."""
 
 _JOIN = "+"
-_ABSENT = object()
 
 
 @dataclass(frozen=True)
@@ -145,6 +144,9 @@ def parse_setting(
     text = spec.strip()
     if not text:
         raise ConfigError("--setting '': empty; expected a .toml file, KEY=VALUE or a name")
+    law = (forced or {}).get("control", {}).get("law")
+    if law is not None:  # first too, so that the setting may name its [control.NAME]
+        base = base.updated({"control": {"law": law}})
     if text.lower().endswith(".toml"):
         path = Path(text)
         config = base.updated(read_toml(path), source=str(path))
@@ -193,9 +195,11 @@ def differences(config: Config, base: Config | None = None) -> dict[str, Any]:
     reference = (base or Config()).to_dict()
     out: dict[str, Any] = {}
     for section, table in config.to_dict().items():
+        # a plug-in's section, which the base has not: against the plug-in's defaults
+        known = reference.get(section) or {k: d for k, _, d in section_settings(section)}
         for key, value in table.items():
             if section == "run" and key in ("start", "goal"):
                 continue
-            if reference.get(section, {}).get(key, _ABSENT) != value:
+            if known[key] != value:
                 out[f"{section}.{key}"] = value
     return out
