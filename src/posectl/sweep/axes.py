@@ -22,7 +22,6 @@ line, raised before anything runs.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -260,23 +259,12 @@ def axis_points(axes: Sequence[Axis], samples: int = 0, seed: int = 0) -> NDArra
 
     Grid axes are crossed (the first varies slowest); each grid point is crossed with
     ``samples`` draws of the random axes (seeded by ``seed``, the same draws for
-    every grid point).
+    every grid point). All of them at once: :class:`posectl.sweep.points.Points`
+    makes any range of them on demand.
     """
-    grids = [axis.grid() for axis in axes if not axis.random]
-    randoms = [axis for axis in axes if axis.random]
-    crossed = list(itertools.product(*grids))  # [()] without grid axes: one point
-    grid_points = np.array(crossed, dtype=float).reshape(len(crossed), len(grids))
-    if randoms:
-        uniform = np.random.default_rng(seed).random((samples, len(randoms)))
-        draws = np.column_stack([axis.draw(uniform[:, i]) for i, axis in enumerate(randoms)])
-    else:
-        draws = np.zeros((1, 0))
-    points = np.empty((len(grid_points) * len(draws), len(axes)))
-    grid_columns = [i for i, axis in enumerate(axes) if not axis.random]
-    random_columns = [i for i, axis in enumerate(axes) if axis.random]
-    points[:, grid_columns] = np.repeat(grid_points, len(draws), axis=0)
-    points[:, random_columns] = np.tile(draws, (len(grid_points), 1))
-    return points
+    from .points import Points
+
+    return np.asarray(Points(axes, samples, seed))
 
 
 def point_overrides(axes: Sequence[Axis], values: Sequence[float]) -> dict[str, dict[str, Any]]:

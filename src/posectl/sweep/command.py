@@ -158,7 +158,9 @@ def _sweep(
     from ..crash import raise_internal, reported_in
     from ..record.outdir import OutputFolder
     from . import plan_sweep, write_outputs
+    from .columnar import signals_held
     from .execute import execute_sweep
+    from .figures import figures_skipped
     from .run import check_disk
     from .sink import ResultSink, parquet_available
 
@@ -208,6 +210,11 @@ def _sweep(
         sink = ResultSink(folder, plan.axes, plan.points, [c.name for c in chosen.cases],
                           parquet=parquet_available())  # fmt: skip
         began = time.perf_counter()
+
+        def say(what: str) -> None:  # progress while the files are written
+            if not quiet:
+                console.err.print(f"posectl sweep: {what} …", markup=False)
+
         try:
             with sigterm_as_interrupt(), _Progress(plan.runs, quiet) as progress:
                 ran = execute_sweep(
@@ -219,24 +226,37 @@ def _sweep(
                     on_chunk=lambda result: progress.update(sink.done, began),
                 )
         finally:
-            aggregates = sink.finish()  # runs.csv renamed: what finished is kept
-        written = write_outputs(
-            folder,
-            plan,
-            aggregates,
-            ran,
-            sink,
-            command_line=shlex.join(["posectl", *sys.argv[1:]]),
-            plots=not no_plots,
-            trace_points=trace_points if ran.complete else (),
+            with signals_held(drop=True):  # a second Ctrl-C does not cut the files short
+                say("writing " + " and ".join(sink.file_names))
+                aggregates = sink.finish()  # runs.csv renamed: what finished is kept
+        with signals_held(drop=True):
+            written = write_outputs(
+                folder,
+                plan,
+                aggregates,
+                ran,
+                sink,
+                command_line=shlex.join(["posectl", *sys.argv[1:]]),
+                plots=not no_plots,
+                trace_points=trace_points if ran.complete else (),
+                progress=say,
+            )
+        skipped = figures_skipped(plan) if not no_plots and aggregates else ""
+        if skipped and not quiet:
+            console.note(skipped)
+        incomplete = (
+            f", {len(sink.incomplete)} incomplete (their runs in runs.csv; sweep.json names them)"
+            if sink.incomplete
+            else ""
         )
         if not quiet:
             console.result(
-                f"posectl sweep: {sink.done} of {plan.runs} runs ({len(plan.points)} points x "
+                f"posectl sweep: {sink.written} of {plan.runs} runs ({len(plan.points)} points x "
                 f"{len(chosen.cases)} cases, {plan.engine} engine{_one_by_one(plan, sink)}) in "
                 f"{ran.wall_time_s:.1f} s "
-                f"on {ran.where}: {sink.done / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
-                f"{sum(a.reached for a in aggregates)} reached; results in {out} "
+                f"on {ran.where}: {sink.written / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
+                f"{sink.reached} reached; {len(aggregates)} points complete{incomplete}; "
+                f"results in {out} "
                 f"({', '.join(p.relative_to(out).as_posix() for p in written[:12])}"
                 f"{', …' if len(written) > 12 else ''})"
             )
@@ -244,8 +264,8 @@ def _sweep(
         raise_internal(ran.error)  # a bug: its report here, one line, exit 3 (posectl.crash)
     if ran.interrupted:
         console.err.print(
-            f"posectl: {ran.stopped_by}: {sink.done} of {plan.runs} runs finished and are written "
-            f"to {out}",
+            f"posectl: {ran.stopped_by}: {sink.written} of {plan.runs} runs finished and are "
+            f"written to {out}",
             markup=False,
         )
         return 130

@@ -205,7 +205,7 @@ def draw_map(
                 cells.set_linewidth(0.0)
                 cells.set_hatch(hatch)
     else:
-        x, y = plan.points[:, 0], plan.points[:, 1]
+        x, y = np.asarray(plan.points)[:, 0], np.asarray(plan.points)[:, 1]
         mappable = ax.scatter(x, y, c=values, cmap=cmap, s=28, norm=norm)
         for regime, marker in _MARKERS.items():
             chosen = kinds == regime
@@ -258,8 +258,9 @@ def _lines(
     plan: SweepPlan, aggregates: Sequence[PointAggregate], regimes: Sequence[str], path: Path
 ) -> None:
     axis = plan.axes[0]
-    order = np.argsort(plan.points[:, 0], kind="stable")
-    xs = plan.points[order, 0]
+    xs = np.asarray(plan.points)[:, 0]
+    order = np.argsort(xs, kind="stable")
+    xs = xs[order]
     kinds = np.array(list(regimes), dtype=object)[order]
     by_point = {a.point: a for a in aggregates}
     panels = len(LINE_METRICS) + 1
@@ -298,6 +299,32 @@ def _lines(
         figure.savefig(path, dpi=100)
     finally:
         plt.close(figure)
+
+
+MAX_CELLS = 200
+"""Most values per axis a heatmap draws (a cell of 2 to 3 pixels at its size)."""
+
+MAX_SCATTERED, MAX_LINE = 40_000, 10_000
+"""Most points a map of random axes, and a line plot, draws."""
+
+
+def figures_skipped(plan: SweepPlan) -> str:
+    """Why the sweep's figures are not drawn ("" when they are): more points than a
+    figure can show (:data:`MAX_CELLS` per heatmap axis, :data:`MAX_SCATTERED` points
+    of random axes, :data:`MAX_LINE` on a line), which would take minutes to draw."""
+    points = len(plan.points)
+    if len(plan.axes) == 2 and not any(a.random for a in plan.axes):
+        large = [f"{a.name} has {a.count:,}" for a in plan.axes if a.count > MAX_CELLS]
+        if large:
+            return (
+                f"no heatmap: {' and '.join(large)} values, more than the {MAX_CELLS} a "
+                "heatmap shows per axis"
+            )
+    elif len(plan.axes) == 2 and points > MAX_SCATTERED:
+        return f"no map: {points:,} points, more than the {MAX_SCATTERED:,} a map shows"
+    elif len(plan.axes) == 1 and points > MAX_LINE:
+        return f"no line plot: {points:,} points, more than the {MAX_LINE:,} a line shows"
+    return ""
 
 
 def _to(draw: Callable[..., None], path: Path) -> None:

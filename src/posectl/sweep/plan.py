@@ -21,6 +21,7 @@ from ..bench.suites import Suite
 from ..cases import Case
 from ..config import Config
 from .axes import Axis
+from .points import Points
 
 __all__ = ["ENGINES", "RUN_FILE_BYTES", "Chunk", "PlanSize", "SweepPlan", "format_bytes"]
 
@@ -133,8 +134,8 @@ class SweepPlan:
     ----------
     axes : tuple of Axis
         The settings varied.
-    points : ndarray, shape (P, len(axes))
-        The axis values of each point.
+    points : Points
+        The axis values of each point, made on demand (shape (P, len(axes))).
     suite : Suite
         The cases every point runs.
     base : Config
@@ -146,7 +147,7 @@ class SweepPlan:
     """
 
     axes: tuple[Axis, ...]
-    points: NDArray[np.float64]
+    points: Points
     suite: Suite
     base: Config
     engine: str
@@ -179,7 +180,7 @@ class SweepPlan:
                 start,
                 stop,
                 first,
-                self.points[first : last + 1].copy(),
+                self.points.rows(first, last + 1),
                 self.base,
                 self.axes,
                 self.suite.cases,

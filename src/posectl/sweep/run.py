@@ -36,10 +36,12 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ..bench.suites import Suite
 from ..config import Config
@@ -47,10 +49,12 @@ from ..crash import describe, raise_internal
 from ..errors import ConfigError
 from ..record.outdir import OutputFolder, ResultFiles
 from ..version import versions
-from .axes import Axis, axis_points, parse_axes, point_config, point_count
+from .axes import Axis, parse_axes, point_config, point_count
+from .columnar import signals_held
 from .execute import SweepRun, execute_sweep
 from .plan import PlanSize, SweepPlan, format_bytes
-from .predicted import measured_against_predicted, predicted_regime
+from .points import Points
+from .predicted import NO_WARNING, measured_against_predicted, predicted_regime
 from .sink import AGGREGATED, PointAggregate, ResultSink, parquet_available
 
 __all__ = [
@@ -62,6 +66,7 @@ __all__ = [
     "best_points",
     "calibrate",
     "check_disk",
+    "check_points",
     "gain_check",
     "plan_sweep",
     "predicted_regimes",
@@ -201,9 +206,7 @@ def plan_sweep(
         configuration is not valid, a backend a sweep does not run on, an engine that
         does not fit the backend.
     """
-    from ..backends import control_period
     from ..bench.execute import capped_jobs, case_config
-    from ..guards import check_step_budget
 
     backend = base.run.backend
     if backend not in SWEEP_BACKENDS:
@@ -218,36 +221,84 @@ def plan_sweep(
             f"the sweep is {size.describe()}: more than --max-runs {max_runs:,}; narrow the "
             f"axes or the suite, or give --max-runs {size.runs}"
         )
-    points = axis_points(axes, samples or 0, seed)
+    points = Points(axes, samples or 0, seed)
     for case in suite.cases:  # each case's poses checked as run and bench check them
         case_config(base, case)
-    for values in points:  # every point's configuration is checked before any run,
-        config = point_config(base, axes, values)  # its step budget too, as run's
-        label = ", ".join(f"{a.name} = {v:g}" for a, v in zip(axes, values, strict=True))
-        check_step_budget(config, control_period(config), f"the sweep's point {label}: ")
+    check_points(base, points)
     chosen = _engine_for(backend, engine)
     workers = capped_jobs(jobs)[0]
     per_chunk = chunk_runs or max(1, min(_CHUNK_RUNS[chosen], math.ceil(size.runs / (4 * workers))))
     return SweepPlan(axes, points, suite, base, chosen, per_chunk)
 
 
-def gain_check(plan: SweepPlan) -> list[list[str]]:
-    """Per point, what the gain check (:func:`posectl.jobs.config_warnings`) predicts:
-    one sentence per reason the settings are outside the safe range."""
+_BUDGET_FREE = ("control",)
+"""Sections the step budget does not read (:func:`posectl.guards.check_step_budget`:
+``[run]`` time limit and step cap, and the backend's control period)."""
+
+
+def check_points(base: Config, points: Points) -> None:
+    """Check every point's whole configuration as run checks it, walking the points a
+    block at a time.
+
+    Each setting's bounds hold at every point: an axis checks its FIRST and LAST,
+    and its values stay between them (:func:`~posectl.sweep.axes.parse_axis`). Left is
+    the step budget, across settings; it reads no ``[control]`` setting, so it is
+    checked once per distinct combination of the other axes' values (once for a map
+    of gains; per point where a random axis sets the time limit or the period).
+    """
+    from ..backends import control_period
+    from ..guards import check_step_budget
+
+    axes = points.axes
+    budget = [i for i, a in enumerate(axes) if not {s for s, _ in a.places} <= {*_BUDGET_FREE}]
+    seen: set[tuple[float, ...]] = set()
+    for block in points.blocks():
+        for values in np.unique(block[:, budget], axis=0) if budget else block[:1, budget]:
+            key = tuple(values.tolist())
+            if key in seen:
+                continue
+            seen.add(key)
+            chosen = [axes[i] for i in budget]
+            config = point_config(base, chosen, key)
+            label = ", ".join(f"{a.name} = {v:g}" for a, v in zip(chosen, key, strict=True))
+            check_step_budget(config, control_period(config), f"the sweep's point {label}: ")
+
+
+def gain_check(plan: SweepPlan, points: Sequence[int] | None = None) -> list[list[str]]:
+    """Per point (each of ``points``, or every point), what the gain check
+    (:func:`posectl.jobs.config_warnings`) predicts: one sentence per reason the
+    settings are outside the safe range."""
     from ..backends import control_period
     from ..jobs import config_warnings
 
-    configs = [point_config(plan.base, plan.axes, v) for v in plan.points]
+    chosen = range(len(plan.points)) if points is None else points
+    configs = [point_config(plan.base, plan.axes, plan.points[p]) for p in chosen]
     return [config_warnings(config, control_period(config)) for config in configs]
 
 
-def predicted_regimes(plan: SweepPlan, checks: Sequence[Sequence[str]]) -> list[str]:
-    """Per point, the regime the gain check predicts (:func:`predicted_regime`) from
-    its sentences ``checks`` (:func:`gain_check`)."""
+def predicted_regimes(
+    plan: SweepPlan, checks: Sequence[Sequence[str]], points: Sequence[int] | None = None
+) -> list[str]:
+    """Per point (each of ``points``, or every point), the regime the gain check predicts
+    (:func:`predicted_regime`) from its sentences ``checks`` (:func:`gain_check`)."""
+    chosen = range(len(plan.points)) if points is None else points
     return [
-        predicted_regime(point_config(plan.base, plan.axes, values), check)
-        for values, check in zip(plan.points, checks, strict=True)
+        predicted_regime(point_config(plan.base, plan.axes, plan.points[p]), check)
+        for p, check in zip(chosen, checks, strict=True)
     ]
+
+
+def measured_regimes(
+    plan: SweepPlan, points: Sequence[int], checks: Sequence[Sequence[str]] | None = None
+) -> tuple[list[list[str]], list[str]]:
+    """The gain check's sentences at each of ``points`` (taken from ``checks``, per point
+    of the plan, where given), and the predicted regime of every point of the plan
+    (:data:`NO_WARNING` at the others: only the points measured are checked)."""
+    said = gain_check(plan, points) if checks is None else [list(checks[p]) for p in points]
+    regimes = [NO_WARNING] * len(plan.points)
+    for point, regime in zip(points, predicted_regimes(plan, said, points), strict=True):
+        regimes[point] = regime
+    return said, regimes
 
 
 def best_points(aggregates: Sequence[PointAggregate], count: int = 10) -> list[PointAggregate]:
@@ -364,14 +415,20 @@ def run_sweep(
             ran = execute_sweep(plan, sink, jobs=jobs, scheduler=scheduler)
         finally:
             aggregates = sink.finish()  # what finished is kept, whatever ended the sweep
-        checks = gain_check(plan)
-        files = write_outputs(
-            folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
-            trace_points=trace_points if ran.complete else (), checks=checks,
-        )  # fmt: skip
+        with signals_held(drop=True):  # a second Ctrl-C does not cut the files short
+            files = write_outputs(
+                folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
+                trace_points=trace_points if ran.complete else (),
+            )  # fmt: skip
         folder.check()
         raise_internal(ran.error)
-    return SweepResult(plan, aggregates, ran, sink.done, files, predicted_regimes(plan, checks))
+    done = [a.point for a in aggregates]
+    regimes = [NO_WARNING] * len(plan.points)
+    for point, regime in zip(
+        done, predicted_regimes(plan, gain_check(plan, done), done), strict=True
+    ):
+        regimes[point] = regime
+    return SweepResult(plan, aggregates, ran, sink.done, files, regimes)
 
 
 def write_outputs(
@@ -385,20 +442,32 @@ def write_outputs(
     plots: bool = True,
     trace_points: Sequence[int] = (),
     checks: Sequence[Sequence[str]] | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Write points.csv, best.csv, sweep.json, the figures, report.html and the traces
     asked for into ``files`` (each atomically; one that fails is counted missing
     there); the files written (``runs.csv`` first). ``checks``: the gain check's
-    sentences per point (:func:`gain_check`) where the caller has them."""
-    checks = gain_check(plan) if checks is None else checks
-    unstable = [bool(c) for c in checks]
-    regimes = predicted_regimes(plan, checks)
+    sentences per point (:func:`gain_check`) where the caller has them; ``progress``
+    is told what is being written, step by step. Only the points whose runs are all
+    in are aggregated; ``sweep.json`` names the others (``incomplete_points``), whose
+    runs stay in the runs files. Figures of more points than they can show are
+    skipped, with the reason in ``sweep.json`` (:func:`~posectl.sweep.figures.figures_skipped`)."""
+    done = [a.point for a in aggregates]  # the gain check of the points measured only
+    say = (lambda _: None) if progress is None else progress
+    say(f"gain check of {len(done):,} points")
+    checks, regimes = measured_regimes(plan, done, checks)
+    unstable = {p: bool(c) for p, c in zip(done, checks, strict=True)}
     header = point_columns(plan.axes)
+    say(f"writing {POINTS_CSV}")
     rows = [point_row(a, unstable[a.point], regimes[a.point]) for a in aggregates]
     files.attempt(POINTS_CSV, lambda temp: _write_csv(temp, header, rows))
     best = best_points(aggregates)
     best_rows = [point_row(a, unstable[a.point], regimes[a.point]) for a in best]
     files.attempt(BEST_CSV, lambda temp: _write_csv(temp, header, best_rows))
+    incomplete = sorted(sink.incomplete)
+    from .figures import figures_skipped
+
+    skipped = figures_skipped(plan) if plots and aggregates else ""
     info = {
         "command": command_line,
         "versions": versions(),
@@ -413,6 +482,17 @@ def write_outputs(
         "cases": len(plan.suite.cases),
         "runs": plan.runs,
         "runs_done": sink.done,
+        "runs_written": sink.written,
+        "runs_reached": sink.reached,
+        "points_complete": len(aggregates),
+        "incomplete_points": incomplete,
+        "runs_of_incomplete_points": (
+            f"{sink.written - len(aggregates) * len(plan.suite.cases)} runs of "
+            f"{len(incomplete)} incomplete points are in runs.csv and runs.parquet, "
+            "not in points.csv"
+            if incomplete
+            else ""
+        ),
         "interrupted": ran.interrupted,
         "internal_error": None if ran.error is None else describe(ran.error),
         "where": ran.where,
@@ -426,16 +506,19 @@ def write_outputs(
         "chunk_compute_s": sink.compute_s,
         "gain_check": sorted({w for c in checks for w in c}),
         "measured_against_predicted": measured_against_predicted(aggregates, regimes),
+        "figures_skipped": skipped,
         "configuration": plan.base.to_dict(),
     }
     files.text(SWEEP_JSON, json.dumps(_json_ready(info), indent=2) + "\n")
     figures: list[Path] = []
-    if plots and aggregates:
+    if plots and aggregates and not skipped:
         from .figures import write_figures
 
+        say("drawing the figures")
         figures = write_figures(files, plan, aggregates, regimes)
     from .report import write_report
 
+    say("writing report.html")
     write_report(files, plan, aggregates, best, regimes, info, figures)
     if trace_points:
         write_traces(files, plan, trace_points)

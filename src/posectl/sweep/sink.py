@@ -15,6 +15,16 @@ looks complete and is not, and the files are listed in the folder's manifest lik
 every other result file (docs/results.md). A write that fails while streaming (a
 full disk) stops the streaming; the file is then counted as missing, not renamed.
 
+Both files are written by columnar writers, a chunk at a time (:mod:`posectl.sweep.
+columnar`): pyarrow's CSV and Parquet writers, or NumPy's formatting of whole columns
+where pyarrow is not installed. A chunk goes into both files, its runs counted, with
+Ctrl-C and SIGTERM held off (:func:`posectl.sweep.columnar.signals_held`): an
+interrupt lands between chunks, so both files always hold the same runs.
+
+A point is aggregated only when all its runs are in; an interrupted sweep's runs of
+points left incomplete stay in the runs files (they finished), are named in
+:attr:`ResultSink.incomplete` (``sweep.json``), and are in no aggregate.
+
 ``runs.csv`` (and ``runs.parquet`` where pyarrow is installed)
     One row per run: ``run``, ``point``, the axis values, ``case``, then every
     column of :data:`~posectl.sweep.columns.RUN_COLUMNS`; an empty CSV cell is a
@@ -23,20 +33,20 @@ full disk) stops the streaming; the file is then counted as missing, not renamed
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..bench.metrics import MACHINE_DEPENDENT, METRICS
-from ..record.outdir import ResultFiles, os_cause, temp_path
+from ..record.outdir import ResultFiles, temp_path
 from .axes import Axis
 from .chunks import RUN_COLUMNS, ChunkResult
+from .columnar import RunsWriter, signals_held
+from .points import Points
 
 __all__ = [
     "AGGREGATED",
@@ -120,20 +130,6 @@ def run_header(axes: Sequence[Axis]) -> list[str]:
     return ["run", "point", *(axis.name for axis in axes), "case", *(n for n, _ in RUN_COLUMNS)]
 
 
-def _cells(values: NDArray[np.generic]) -> list[Any]:
-    """One column as CSV cells: floats exactly (repr), "" where not finite; true/false."""
-    if values.dtype == np.bool_:
-        flags: list[Any] = np.where(values, "true", "false").tolist()
-        return flags
-    if values.dtype.kind == "f":
-        cells = list(map(repr, values.tolist()))
-        for index in np.flatnonzero(~np.isfinite(values)):
-            cells[index] = ""
-        return cells
-    plain: list[Any] = values.tolist()
-    return plain
-
-
 class ResultSink:
     """Collects chunk results in any order; writes and aggregates them in run order.
 
@@ -145,7 +141,7 @@ class ResultSink:
         them.
     axes : sequence of Axis
         The sweep's axes.
-    points : ndarray, shape (P, len(axes))
+    points : Points or ndarray, shape (P, len(axes))
         Their values at each point.
     case_names : sequence of str
         The suite's case names, in order.
@@ -157,7 +153,7 @@ class ResultSink:
         self,
         files: ResultFiles,
         axes: Sequence[Axis],
-        points: NDArray[np.float64],
+        points: Points | NDArray[np.float64],
         case_names: Sequence[str],
         *,
         parquet: bool,
@@ -177,55 +173,55 @@ class ResultSink:
         self.files = files
         files.prepare()  # an earlier result being replaced goes before the streaming starts
         files.folder.mkdir(parents=True, exist_ok=True)
+        self.reached = 0  # runs written that reached
+        self.written = 0  # runs written (to every runs file still streaming)
+        self.incomplete: list[int] = []  # points with some runs in, not all (set by finish)
         self._streamed = temp_path(files.folder / RUNS_CSV)
-        self._broken: dict[str, str] = {}  # streamed file: why it stopped
-        self._file: IO[str] = self._streamed.open("w", newline="", encoding="utf-8")
-        self._csv = csv.writer(self._file)
-        self._csv.writerow(run_header(self.axes))
-        self._parquet: Any = None
         self._parquet_streamed = temp_path(files.folder / RUNS_PARQUET) if parquet else None
+        self._broken: dict[str, str] = {}  # streamed file: why it stopped
+        self._writer = RunsWriter(
+            self._streamed, self._parquet_streamed, run_header(self.axes), self._broken
+        )
         self.parquet_path: Path | None = None  # set when runs.parquet is written
 
+    @property
+    def file_names(self) -> list[str]:
+        """The runs files being streamed (``runs.csv``, and ``runs.parquet``)."""
+        return [RUNS_CSV, *([RUNS_PARQUET] if self._writer.parquet else [])]
+
     def add(self, result: ChunkResult) -> None:
-        """Take one chunk's result; write it, and any that wait for it, in order."""
-        self.done += result.stop - result.start
-        self.robot_steps += result.robot_steps
-        self.one_by_one += result.one_by_one
-        self.compute_s += result.elapsed_s
-        self.workers.add(result.worker)
-        self._early[result.start] = result
-        while self._next in self._early:
-            chunk = self._early.pop(self._next)
-            self._write(chunk)
-            self._next = chunk.stop
-        self._stream(RUNS_CSV, self._file.flush)  # what finished is on disk
-        self._aggregate(complete_before=self._next)
+        """Take one chunk's result; write it, and any that wait for it, in order (Ctrl-C
+        and SIGTERM held off meanwhile: they land between chunks)."""
+        with signals_held():
+            self.done += result.stop - result.start
+            self.robot_steps += result.robot_steps
+            self.one_by_one += result.one_by_one
+            self.compute_s += result.elapsed_s
+            self.workers.add(result.worker)
+            self._early[result.start] = result
+            while self._next in self._early:
+                chunk = self._early.pop(self._next)
+                self._write(chunk)
+                self._next = chunk.stop
+            self._writer.flush()  # what finished is on disk
+            self._aggregate(complete_before=self._next)
 
     def finish(self) -> list[PointAggregate]:
-        """Write the chunks that finished early, aggregate every point left, close the
-        files; the aggregates of every point with a finished run, in point order."""
-        for start in sorted(self._early):
-            self._write(self._early.pop(start))
-        self._aggregate(complete_before=None)
-        self._stream(RUNS_CSV, self._file.close)
-        self._keep(RUNS_CSV, self._streamed)
-        if self._parquet is not None:
-            self._stream(RUNS_PARQUET, self._parquet.close)
-        began = self._parquet is not None or RUNS_PARQUET in self._broken  # no run: no file
-        if began and self._keep(RUNS_PARQUET, self._parquet_streamed):
-            self.parquet_path = self.files.folder / RUNS_PARQUET
-        self.aggregates.sort(key=lambda a: a.point)
+        """Write the chunks that finished early, aggregate every point whose runs are
+        all in (the others are :attr:`incomplete`), close the files; the aggregates, in
+        point order."""
+        with signals_held():
+            for start in sorted(self._early):
+                self._write(self._early.pop(start))
+            self._aggregate(complete_before=None)
+            self._writer.close()
+            self._keep(RUNS_CSV, self._streamed)
+            if self._writer.parquet_began and self._keep(RUNS_PARQUET, self._parquet_streamed):
+                self.parquet_path = self.files.folder / RUNS_PARQUET
+            elif self._parquet_streamed is not None:
+                self._parquet_streamed.unlink(missing_ok=True)  # no run: no file
+            self.aggregates.sort(key=lambda a: a.point)
         return self.aggregates
-
-    def _stream(self, name: str, write: Any, *args: Any) -> None:
-        """``write(*args)`` on the streamed file ``name``, unless it failed before; a
-        failure stops that file (the sweep goes on: the aggregates still count)."""
-        if name in self._broken:
-            return
-        try:
-            write(*args)
-        except Exception as exc:
-            self._broken[name] = os_cause(exc)
 
     def _keep(self, name: str, streamed: Path | None) -> bool:
         """Rename the complete streamed file to ``name`` (listed in the manifest); or
@@ -243,29 +239,15 @@ class ResultSink:
         cases = len(self.case_names)
         points = runs // cases
         table: dict[str, NDArray[np.generic]] = {"run": runs, "point": points}
+        values = self.points[points] if len(runs) else np.empty((0, len(self.axes)))
         for i, axis in enumerate(self.axes):
-            table[axis.name] = self.points[points, i]
+            table[axis.name] = values[:, i]
         table["case"] = self.case_names[runs % cases]
         table.update({name: chunk.columns[name] for name, _ in RUN_COLUMNS})
-        rows = zip(*(_cells(values) for values in table.values()), strict=True)
-        self._stream(RUNS_CSV, self._csv.writerows, rows)
-        if self._parquet_streamed is not None:
-            self._stream(RUNS_PARQUET, self._write_parquet, table)
+        self._writer.write(table)
+        self.written += len(runs)
+        self.reached += int(np.count_nonzero(chunk.columns["reached"]))
         self._open.append((points, chunk.columns))
-
-    def _write_parquet(self, table: dict[str, NDArray[np.generic]]) -> None:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        batch = pa.table(
-            {
-                name: pa.array(values.tolist() if values.dtype == object else values)
-                for name, values in table.items()
-            }
-        )
-        if self._parquet is None:
-            self._parquet = pq.ParquetWriter(self._parquet_streamed, batch.schema)
-        self._parquet.write_table(batch)
 
     def _aggregate(self, complete_before: int | None) -> None:
         """Aggregate the points all of whose runs are written (every point written when
@@ -284,9 +266,11 @@ class ResultSink:
         bounds = np.searchsorted(points, np.arange(points[0], limit + 1))
         for offset, point in enumerate(range(int(points[0]), int(limit))):
             low, high = bounds[offset], bounds[offset + 1]
-            if high > low:
+            if high - low == cases:  # all its runs are in
                 part = {name: values[low:high] for name, values in columns.items()}
                 self.aggregates.append(aggregate_point(point, self.points[point], part))
+            elif high > low:  # some (an interrupted sweep's end): named, not aggregated
+                self.incomplete.append(point)
         keep = points >= limit
         left = {name: values[keep] for name, values in columns.items()}
         self._open = [(points[keep], left)] if keep.any() else []
