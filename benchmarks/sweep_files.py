@@ -82,8 +82,8 @@ def main() -> None:
         sizes = {p.name: p.stat().st_size for p in (Path(folder) / "sweep").iterdir()}
     loop_cpu, steps = loop_alone_cpu_s(plan)
     assert steps == info["robot_steps"], (steps, info["robot_steps"])
-    print(f"{plan.runs:,} runs, {steps:,} robot-steps, one process "
-          f"(peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB)")  # fmt: skip
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"{plan.runs:,} runs, {steps:,} robot-steps, one process (peak RSS {peak_mb:.0f} MB)")
     print(f"sweep, files included: {sweep_cpu:.2f} s CPU ({sweep_wall:.2f} s wall), "
           f"{steps / sweep_cpu / 1e6:.1f} M robot-steps per CPU second")  # fmt: skip
     print(f"compiled loop alone:   {loop_cpu:.2f} s CPU, "

@@ -80,14 +80,22 @@ class RunsWriter:
     broken : dict of str to str
         Filled with ``file name: cause`` for a file whose writing failed (a full
         disk); that file is written no further, the other goes on.
+    arrow : bool or None
+        Write with pyarrow (None: where it is installed); False: NumPy, CSV alone.
     """
 
     def __init__(
-        self, csv_path: Path, parquet_path: Path | None, header: list[str], broken: dict[str, str]
+        self,
+        csv_path: Path,
+        parquet_path: Path | None,
+        header: list[str],
+        broken: dict[str, str],
+        *,
+        arrow: bool | None = None,
     ) -> None:
         self.header = header
         self.broken = broken
-        self.arrow = _arrow_available()
+        self.arrow = _arrow_available() if arrow is None else arrow
         self._parquet_path = parquet_path if self.arrow else None
         self._parquet: Any = None
         self._csv: Any = None
@@ -106,6 +114,8 @@ class RunsWriter:
 
     def write(self, table: Columns) -> None:
         """Append one batch: ``{column: array}``, the columns of :attr:`header`."""
+        if not len(next(iter(table.values()), ())):
+            return  # no rows (and no types to give the columns)
         if self.arrow:
             self._guard("runs.csv", self._arrow_csv, table)
             if self._parquet_path is not None:

@@ -264,41 +264,44 @@ def check_points(base: Config, points: Points) -> None:
             check_step_budget(config, control_period(config), f"the sweep's point {label}: ")
 
 
-def gain_check(plan: SweepPlan, points: Sequence[int] | None = None) -> list[list[str]]:
-    """Per point (each of ``points``, or every point), what the gain check
-    (:func:`posectl.jobs.config_warnings`) predicts: one sentence per reason the
-    settings are outside the safe range."""
-    from ..backends import control_period
-    from ..jobs import config_warnings
-
-    chosen = range(len(plan.points)) if points is None else points
-    configs = [point_config(plan.base, plan.axes, plan.points[p]) for p in chosen]
-    return [config_warnings(config, control_period(config)) for config in configs]
+def gain_check(plan: SweepPlan) -> list[list[str]]:
+    """Per point, what the gain check (:func:`posectl.jobs.config_warnings`) predicts:
+    one sentence per reason the settings are outside the safe range (every point of
+    the plan: :func:`measured_regimes` takes those measured only)."""
+    return list(measured_regimes(plan, range(len(plan.points))).checks.values())
 
 
-def predicted_regimes(
-    plan: SweepPlan, checks: Sequence[Sequence[str]], points: Sequence[int] | None = None
-) -> list[str]:
-    """Per point (each of ``points``, or every point), the regime the gain check predicts
-    (:func:`predicted_regime`) from its sentences ``checks`` (:func:`gain_check`)."""
-    chosen = range(len(plan.points)) if points is None else points
+def predicted_regimes(plan: SweepPlan, checks: Sequence[Sequence[str]]) -> list[str]:
+    """Per point, the regime the gain check predicts (:func:`predicted_regime`) from
+    its sentences ``checks`` (:func:`gain_check`)."""
     return [
         predicted_regime(point_config(plan.base, plan.axes, plan.points[p]), check)
-        for p, check in zip(chosen, checks, strict=True)
+        for p, check in zip(range(len(plan.points)), checks, strict=True)
     ]
 
 
-def measured_regimes(
-    plan: SweepPlan, points: Sequence[int], checks: Sequence[Sequence[str]] | None = None
-) -> tuple[list[list[str]], list[str]]:
-    """The gain check's sentences at each of ``points`` (taken from ``checks``, per point
-    of the plan, where given), and the predicted regime of every point of the plan
-    (:data:`NO_WARNING` at the others: only the points measured are checked)."""
-    said = gain_check(plan, points) if checks is None else [list(checks[p]) for p in points]
+@dataclass(frozen=True)
+class Predicted:
+    """What the gain check says at the points measured: ``checks`` its sentences per
+    point (``{point: sentences}``), ``regimes`` the predicted regime of every point
+    of the plan (:data:`NO_WARNING` at those not measured)."""
+
+    checks: dict[int, list[str]]
+    regimes: list[str]
+
+
+def measured_regimes(plan: SweepPlan, points: Sequence[int]) -> Predicted:
+    """The gain check at each of ``points`` (one configuration each), and the regimes."""
+    from ..backends import control_period
+    from ..jobs import config_warnings
+
+    checks: dict[int, list[str]] = {}
     regimes = [NO_WARNING] * len(plan.points)
-    for point, regime in zip(points, predicted_regimes(plan, said, points), strict=True):
-        regimes[point] = regime
-    return said, regimes
+    for point in points:
+        config = point_config(plan.base, plan.axes, plan.points[point])
+        checks[point] = config_warnings(config, control_period(config))
+        regimes[point] = predicted_regime(config, checks[point])
+    return Predicted(checks, regimes)
 
 
 def best_points(aggregates: Sequence[PointAggregate], count: int = 10) -> list[PointAggregate]:
@@ -415,20 +418,15 @@ def run_sweep(
             ran = execute_sweep(plan, sink, jobs=jobs, scheduler=scheduler)
         finally:
             aggregates = sink.finish()  # what finished is kept, whatever ended the sweep
+        predicted = measured_regimes(plan, [a.point for a in aggregates])
         with signals_held(drop=True):  # a second Ctrl-C does not cut the files short
             files = write_outputs(
                 folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
-                trace_points=trace_points if ran.complete else (),
+                trace_points=trace_points if ran.complete else (), predicted=predicted,
             )  # fmt: skip
         folder.check()
         raise_internal(ran.error)
-    done = [a.point for a in aggregates]
-    regimes = [NO_WARNING] * len(plan.points)
-    for point, regime in zip(
-        done, predicted_regimes(plan, gain_check(plan, done), done), strict=True
-    ):
-        regimes[point] = regime
-    return SweepResult(plan, aggregates, ran, sink.done, files, regimes)
+    return SweepResult(plan, aggregates, ran, sink.done, files, predicted.regimes)
 
 
 def write_outputs(
@@ -441,13 +439,13 @@ def write_outputs(
     command_line: str,
     plots: bool = True,
     trace_points: Sequence[int] = (),
-    checks: Sequence[Sequence[str]] | None = None,
+    predicted: Predicted | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Write points.csv, best.csv, sweep.json, the figures, report.html and the traces
     asked for into ``files`` (each atomically; one that fails is counted missing
-    there); the files written (``runs.csv`` first). ``checks``: the gain check's
-    sentences per point (:func:`gain_check`) where the caller has them; ``progress``
+    there); the files written (``runs.csv`` first). ``predicted``: the gain check at
+    the aggregated points (:func:`measured_regimes`) where the caller has it; ``progress``
     is told what is being written, step by step. Only the points whose runs are all
     in are aggregated; ``sweep.json`` names the others (``incomplete_points``), whose
     runs stay in the runs files. Figures of more points than they can show are
@@ -455,8 +453,9 @@ def write_outputs(
     done = [a.point for a in aggregates]  # the gain check of the points measured only
     say = (lambda _: None) if progress is None else progress
     say(f"gain check of {len(done):,} points")
-    checks, regimes = measured_regimes(plan, done, checks)
-    unstable = {p: bool(c) for p, c in zip(done, checks, strict=True)}
+    predicted = measured_regimes(plan, done) if predicted is None else predicted
+    regimes = predicted.regimes
+    unstable = {p: bool(predicted.checks[p]) for p in done}
     header = point_columns(plan.axes)
     say(f"writing {POINTS_CSV}")
     rows = [point_row(a, unstable[a.point], regimes[a.point]) for a in aggregates]
@@ -504,7 +503,7 @@ def write_outputs(
         "robot_steps": sink.robot_steps,
         "runs_one_by_one": sink.one_by_one,
         "chunk_compute_s": sink.compute_s,
-        "gain_check": sorted({w for c in checks for w in c}),
+        "gain_check": sorted({w for c in predicted.checks.values() for w in c}),
         "measured_against_predicted": measured_against_predicted(aggregates, regimes),
         "figures_skipped": skipped,
         "configuration": plan.base.to_dict(),

@@ -102,27 +102,66 @@ class PointAggregate:
         return self.reached / self.runs if self.runs else math.nan
 
 
-def _percentiles(values: NDArray[np.float64]) -> tuple[float, float, float]:
-    finite = values[np.isfinite(values)]
-    if not len(finite):
-        return (math.nan, math.nan, math.nan)
-    p10, p50, p90 = np.percentile(finite, PERCENTILES)
-    return float(p10), float(p50), float(p90)
+def row_percentiles(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """p10, median and p90 of each row of ``values`` over its finite entries, shape
+    ``(rows, 3)`` (NaN for a row with none): NumPy's ``percentile`` (its linear method,
+    step by step, so the numbers are the same) on every row at once."""
+    ordered = np.sort(np.where(np.isfinite(values), values, np.nan), axis=1)  # NaN last
+    count = np.count_nonzero(np.isfinite(ordered), axis=1)[:, None]
+    quantiles = np.true_divide(np.asarray(PERCENTILES), 100)[None, :]
+    virtual = (count - 1) * quantiles
+    below = np.floor(virtual)
+    gamma = virtual - below
+    low = np.clip(below, 0, None).astype(np.int64)
+    high = np.clip(below + 1, 0, np.maximum(count - 1, 0)).astype(np.int64)
+    a = np.take_along_axis(ordered, low, axis=1)
+    b = np.take_along_axis(ordered, high, axis=1)
+    diff = b - a  # numpy's _lerp: from the nearer end
+    out = np.where(gamma >= 0.5, b - diff * (1 - gamma), a + diff * gamma)
+    out[count[:, 0] == 0] = np.nan
+    return out  # type: ignore[no-any-return]
+
+
+def aggregate_points(
+    first: int, values: NDArray[np.float64], columns: dict[str, NDArray[np.generic]]
+) -> list[PointAggregate]:
+    """The aggregates of points ``first``, ``first + 1``, ... (their axis values the rows
+    of ``values``) from the metric columns of all their runs, point after point, each
+    point the same number of runs."""
+    points = len(values)
+    if not points:
+        return []
+    runs = len(columns["reason"]) // points
+    reached = np.count_nonzero(np.asarray(columns["reached"]).reshape(points, runs), axis=1)
+    reasons = np.asarray(columns["reason"]).astype(str).reshape(points, runs)
+    stats = {
+        name: row_percentiles(np.asarray(columns[name], dtype=float).reshape(points, runs))
+        for name in AGGREGATED
+    }
+    out = []
+    for i in range(points):
+        named, counts = np.unique(reasons[i], return_counts=True)
+        out.append(
+            PointAggregate(
+                point=first + i,
+                values=tuple(float(v) for v in values[i]),
+                runs=runs,
+                reached=int(reached[i]),
+                reasons={str(r): int(c) for r, c in zip(named, counts, strict=True)},
+                stats={
+                    name: (float(s[i, 0]), float(s[i, 1]), float(s[i, 2]))
+                    for name, s in stats.items()
+                },
+            )
+        )
+    return out
 
 
 def aggregate_point(
     point: int, values: Sequence[float], columns: dict[str, NDArray[np.generic]]
 ) -> PointAggregate:
     """The aggregates of one point from the metric columns of its runs."""
-    reasons, counts = np.unique(columns["reason"].astype(str), return_counts=True)
-    return PointAggregate(
-        point=point,
-        values=tuple(float(v) for v in values),
-        runs=len(columns["reason"]),
-        reached=int(np.count_nonzero(columns["reached"])),
-        reasons={str(r): int(c) for r, c in zip(reasons, counts, strict=True)},
-        stats={name: _percentiles(np.asarray(columns[name], dtype=float)) for name in AGGREGATED},
-    )
+    return aggregate_points(point, np.asarray([values], dtype=float), columns)[0]
 
 
 def run_header(axes: Sequence[Axis]) -> list[str]:
@@ -264,16 +303,28 @@ class ResultSink:
         points = points[order]
         columns = {name: values[order] for name, values in columns.items()}
         bounds = np.searchsorted(points, np.arange(points[0], limit + 1))
-        for offset, point in enumerate(range(int(points[0]), int(limit))):
-            low, high = bounds[offset], bounds[offset + 1]
-            if high - low == cases:  # all its runs are in
-                part = {name: values[low:high] for name, values in columns.items()}
-                self.aggregates.append(aggregate_point(point, self.points[point], part))
-            elif high > low:  # some (an interrupted sweep's end): named, not aggregated
-                self.incomplete.append(point)
+        sizes = np.diff(bounds)
+        whole = np.flatnonzero(sizes == cases)  # all its runs are in
+        self.incomplete += [int(points[0]) + int(i) for i in np.flatnonzero(sizes % cases)]
+        for first, last in _runs_of(whole):  # consecutive complete points, at once
+            low, high = bounds[first], bounds[last + 1]
+            part = {name: values[low:high] for name, values in columns.items()}
+            start = int(points[0]) + int(first)
+            rows = self.points[np.arange(start, start + last - first + 1)]
+            self.aggregates += aggregate_points(start, rows, part)
         keep = points >= limit
         left = {name: values[keep] for name, values in columns.items()}
         self._open = [(points[keep], left)] if keep.any() else []
+
+
+def _runs_of(indices: NDArray[np.int64]) -> list[tuple[int, int]]:
+    """``(first, last)`` of each stretch of consecutive integers in sorted ``indices``."""
+    if not len(indices):
+        return []
+    breaks = np.flatnonzero(np.diff(indices) != 1)
+    firsts = np.concatenate([indices[:1], indices[breaks + 1]])
+    lasts = np.concatenate([indices[breaks], indices[-1:]])
+    return list(zip(firsts.tolist(), lasts.tolist(), strict=True))
 
 
 def parquet_available() -> bool:
