@@ -9,7 +9,6 @@ disk; waits are on files and processes, never fixed."""
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
@@ -20,8 +19,10 @@ import time
 from collections import Counter
 from pathlib import Path
 
+from _sweep_compare import rows
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_sweep import _group_members
 
 from posectl.sweep.sink import parquet_available
 
@@ -31,27 +32,11 @@ SWEEP = [sys.executable, "-m", "posectl.cli", "sweep", "--backend", "kinematic",
          "--chunk-runs", "5", "--no-plots"]  # fmt: skip
 
 
-def _rows(path: Path) -> list[dict[str, str]]:
-    with path.open(newline="") as file:
-        return list(csv.DictReader(file))
-
-
 def _lines(path: Path) -> int:
     try:
         return max(0, len(path.read_bytes().splitlines()) - 1)
     except OSError:  # renamed meanwhile: the sweep ended
         return 0
-
-
-def _group_alive(group: int) -> bool:
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if fields[0] != "Z" and int(fields[2]) == group:
-            return True
-    return False
 
 
 def _interrupted_sweep(out: Path, after: int, stop: signal.Signals) -> tuple[int, str, str]:
@@ -73,9 +58,9 @@ def _interrupted_sweep(out: Path, after: int, stop: signal.Signals) -> tuple[int
             process.send_signal(stop)
     stdout, stderr = process.communicate(timeout=120)
     deadline = time.monotonic() + 30.0
-    while _group_alive(process.pid) and time.monotonic() < deadline:
+    while _group_members(process.pid) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert not _group_alive(process.pid), "a worker outlived the sweep"
+    assert _group_members(process.pid) == [], "a worker outlived the sweep"
     return process.returncode, stdout, stderr
 
 
@@ -92,7 +77,7 @@ def test_an_interrupt_at_any_moment_leaves_files_that_agree(
         status, stdout, stderr = _interrupted_sweep(out, after, stop)
         assert status in (0, 1, 130), stderr
         assert "Traceback" not in stderr
-        runs = _rows(out / "runs.csv")
+        runs = rows(out / "runs.csv")
         ids = [int(row["run"]) for row in runs]
         assert ids == sorted(set(ids))
         if parquet_available():
@@ -103,12 +88,12 @@ def test_an_interrupt_at_any_moment_leaves_files_that_agree(
         reached = Counter(int(row["point"]) for row in runs if row["reached"] == "true")
         complete = sorted(p for p, n in per_point.items() if n == CASES)
         incomplete = sorted(p for p, n in per_point.items() if n < CASES)
-        points = _rows(out / "points.csv")
+        points = rows(out / "points.csv")
         assert [int(row["point"]) for row in points] == complete
         for row in points:
             point = int(row["point"])
             assert int(row["runs"]) == CASES and int(row["reached"]) == reached[point]
-        best = {row["point"] for row in _rows(out / "best.csv")}
+        best = {row["point"] for row in rows(out / "best.csv")}
         assert best <= {row["point"] for row in points}
         info = json.loads((out / "sweep.json").read_text())
         assert info["runs_done"] == info["runs_written"] == len(runs)

@@ -64,7 +64,7 @@ class Points:
         whole: NDArray[Any] = self.rows(0, self._count)
         return whole if dtype is None else whole.astype(dtype)
 
-    def __iter__(self) -> Iterator[NDArray[np.float64]]:
+    def __iter__(self) -> Iterator[Any]:
         for block in self.blocks():
             yield from iter(block)
 
