@@ -41,18 +41,23 @@ _STOPS = {signal.SIGINT, signal.SIGTERM}
 def signals_held(*, drop: bool = False) -> Iterator[None]:
     """Hold SIGINT and SIGTERM back while inside (in the main thread; elsewhere nothing
     changes): one that comes meanwhile acts when the block ends, or is dropped with
-    ``drop`` (the results are being written: a second Ctrl-C must not cut them)."""
+    ``drop`` (the results are being written: a second Ctrl-C must not cut them).
+
+    The handlers are swapped, not the signal mask: pyarrow writes from threads of its
+    own, which a mask on this thread does not cover, while Python runs every handler
+    here."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    before = signal.pthread_sigmask(signal.SIG_BLOCK, _STOPS)
+    came: list[int] = []
+    before = {stop: signal.signal(stop, lambda number, _: came.append(number)) for stop in _STOPS}
     try:
         yield
     finally:
-        handlers = {stop: signal.signal(stop, signal.SIG_IGN) for stop in _STOPS} if drop else {}
-        signal.pthread_sigmask(signal.SIG_SETMASK, before)  # a pending one acts (or not) now
-        for stop, handler in handlers.items():
-            signal.signal(stop, handler)
+        for stop, handler in before.items():  # None: set outside Python, the default
+            signal.signal(stop, signal.SIG_DFL if handler is None else handler)
+        if came and not drop:
+            signal.raise_signal(came[0])  # acts now, by the handler it would have met
 
 
 def csv_header(names: list[str]) -> str:
