@@ -5,6 +5,7 @@ kept, and the traceback goes to a report file (posectl.control.guard, posectl.cr
 
 from __future__ import annotations
 
+import csv
 import inspect
 import json
 import os
@@ -310,9 +311,8 @@ def test_a_sweep_goes_on_past_the_broken_runs(
         done = subprocess.CompletedProcess(args, status, said.out, said.err)
     text = _check_many(done, out, 2)  # the case behind at each of the two points
     assert "point 0 case behind: controller broken" in text
-    runs = (out / "runs.csv").read_text().splitlines()
-    header = runs[0].split(",")
-    reasons = [dict(zip(header, line.split(","), strict=False))["reason"] for line in runs[1:]]
+    with (out / "runs.csv").open(newline="") as file:
+        reasons = [row["reason"] for row in csv.DictReader(file)]
     assert sorted(reasons) == [CONTROLLER_ERROR] * 2 + ["reached"] * 4
 
 

@@ -33,8 +33,10 @@ POSECTL = [sys.executable, "-m", "posectl.cli"]
 SWEEP = ["sweep", "--backend", "kinematic", "--engine", "runs", "--grid", "k1=0.3:1.1:3",
          "--suite", "random:2:2", "--time-limit", "2", "--chunk-runs", "1",
          "--no-plots"]  # fmt: skip
+# --traces: each case a run of its own, sent to the cluster (without paths and traces the
+# bench runs a kinematic setting's cases here, at once, in the compiled executor)
 BENCH = ["bench", "--backend", "kinematic", "--suite", "random:4:2", "--time-limit", "2",
-         "--no-plots"]  # fmt: skip
+         "--no-plots", "--traces"]  # fmt: skip
 COMMANDS = {"sweep": SWEEP, "bench": BENCH}
 PATIENCE_S = 240.0
 """A bound on what must end (a hang fails the test instead of stalling the suite)."""

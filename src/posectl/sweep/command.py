@@ -160,6 +160,7 @@ def _sweep(
     from ..evaluate.suites import resolve_suite
     from ..record.outdir import OutputFolder
     from . import plan_sweep
+    from .figures import figures_skipped
     from .job import check_sweep, sweep_to_folder
 
     if samples is not None and samples < 1:
@@ -196,22 +197,36 @@ def _sweep(
         quiet_logs() if scheduler is not None else contextlib.nullcontext(),
     ):
         out = folder.folder
+
+        def say(what: str) -> None:  # progress while the files are written
+            if not quiet:
+                console.err.print(f"posectl sweep: {what} …", markup=False)
+
         with _Progress(plan.runs, quiet) as progress:
             result = sweep_to_folder(
                 plan, folder, jobs=jobs, scheduler=scheduler,
                 scheduler_timeout_s=scheduler_timeout_s, worker_wait_s=worker_wait_s,
                 plots=not no_plots,
                 trace_points=trace_points, command_line=shlex.join(["posectl", *sys.argv[1:]]),
-                on_progress=progress.update,
+                on_progress=progress.update, on_note=say,
             )  # fmt: skip
-        ran, done, written = result.ran, result.done, result.files
+        ran, written = result.ran, result.files
+        skipped = figures_skipped(plan) if not no_plots and result.aggregates else ""
+        if skipped and not quiet:
+            console.note(skipped)
+        incomplete = (
+            f", {len(result.incomplete)} incomplete (their runs in runs.csv; sweep.json names them)"
+            if result.incomplete
+            else ""
+        )
         if not quiet:
             console.result(
-                f"posectl sweep: {done} of {plan.runs} runs ({len(plan.points)} points x "
-                f"{len(chosen.cases)} cases, {plan.engine} engine{_one_by_one(result)}) in "
-                f"{ran.wall_time_s:.1f} s "
-                f"on {ran.where}: {done / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
-                f"{sum(a.reached for a in result.aggregates)} reached; results in {out} "
+                f"posectl sweep: {result.written} of {plan.runs} runs ({len(plan.points)} "
+                f"points x {len(chosen.cases)} cases, {plan.engine} engine"
+                f"{_one_by_one(result)}) in {ran.wall_time_s:.1f} s "
+                f"on {ran.where}: {result.written / max(ran.wall_time_s, 1e-9):,.0f} runs/s; "
+                f"{result.reached} reached; {len(result.aggregates)} points complete"
+                f"{incomplete}; results in {out} "
                 f"({', '.join(p.relative_to(out).as_posix() for p in written[:12])}"
                 f"{', …' if len(written) > 12 else ''})"
             )
@@ -221,8 +236,8 @@ def _sweep(
         raise_internal(ran.error)  # a bug: its report here, one line, exit 3 (posectl.crash)
     if ran.interrupted:
         console.err.print(
-            f"posectl: {ran.stopped_by}: {done} of {plan.runs} runs finished and are written "
-            f"to {out}",
+            f"posectl: {ran.stopped_by}: {result.written} of {plan.runs} runs finished and "
+            f"are written to {out}",
             markup=False,
         )
         return 130

@@ -10,8 +10,9 @@ from pathlib import Path
 from ..distributed import SCHEDULER_TIMEOUT_S, WORKER_WAIT_S
 from ..errors import ConfigError
 from ..record.outdir import OutputFolder
+from .columnar import signals_held
 from .plan import SweepPlan
-from .run import SweepResult, check_disk, gain_check, predicted_regimes, write_outputs
+from .run import SweepResult, check_disk, measured_regimes, write_outputs
 
 __all__ = ["check_sweep", "sweep_to_folder"]
 
@@ -44,6 +45,7 @@ def sweep_to_folder(
     trace_points: Sequence[int] = (),
     command_line: str = "",
     on_progress: Callable[[int], None] | None = None,
+    on_note: Callable[[str], None] | None = None,
 ) -> SweepResult:
     """Run ``plan`` and write every file into ``out``.
 
@@ -76,6 +78,9 @@ def sweep_to_folder(
         Recorded in ``sweep.json``.
     on_progress : callable or None
         Called with the runs done after each chunk.
+    on_note : callable or None
+        Called with what is being written once the runs are done (``writing runs.csv
+        and runs.parquet``), so that a long end is not silent.
 
     With a path, a file that cannot be written raises
     :class:`~posectl.record.outdir.WriteError` once the others are written, and an
@@ -100,7 +105,7 @@ def sweep_to_folder(
                                      scheduler_timeout_s=scheduler_timeout_s,
                                      worker_wait_s=worker_wait_s, plots=plots,
                                      trace_points=trace_points, command_line=command_line,
-                                     on_progress=on_progress)  # fmt: skip
+                                     on_progress=on_progress, on_note=on_note)  # fmt: skip
             folder.check()
             raise_internal(result.ran.error)
         return result
@@ -111,6 +116,11 @@ def sweep_to_folder(
 
         client = connect(scheduler, scheduler_timeout_s)
     names = [case.name for case in plan.suite.cases]
+
+    def note(what: str) -> None:
+        if on_note is not None:
+            on_note(what)
+
     sink = ResultSink(folder, plan.axes, plan.points, names, parquet=parquet_available())
     try:
         with sigterm_as_interrupt():
@@ -120,13 +130,18 @@ def sweep_to_folder(
                 on_chunk=None if on_progress is None else lambda _: on_progress(sink.done),
             )  # fmt: skip
     finally:
-        aggregates = sink.finish()  # runs.csv renamed: what finished is kept
-    checks = gain_check(plan)
-    files = write_outputs(
-        folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
-        trace_points=trace_points if ran.complete else (), checks=checks,
-    )  # fmt: skip
+        with signals_held(drop=True):  # a second Ctrl-C does not cut the files short
+            note("writing " + " and ".join(sink.file_names))
+            aggregates = sink.finish()  # runs.csv renamed: what finished is kept
+    predicted = measured_regimes(plan, [a.point for a in aggregates])
+    with signals_held(drop=True):
+        files = write_outputs(
+            folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
+            trace_points=trace_points if ran.complete else (), predicted=predicted,
+            progress=note,
+        )  # fmt: skip
     # the other runs went on; the tracebacks go to a report in the folder, not the terminal
     broken = broken_runs(sink.errors, sink.broken, folder) if sink.broken else ""
-    return SweepResult(plan, aggregates, ran, sink.done, files, predicted_regimes(plan, checks),
-                       sink.one_by_one, broken)  # fmt: skip
+    return SweepResult(plan, aggregates, ran, sink.done, files, predicted.regimes,
+                       sink.one_by_one, broken, sink.written, sink.reached,
+                       sorted(sink.incomplete))  # fmt: skip
