@@ -151,12 +151,12 @@ def engine_speed(config: Config, cases: tuple[Case, ...], repeats: int, referenc
                       robots)  # fmt: skip
         lecture, params, flags = kernel_params(batch.configs)
         settings = loop_settings(batch.configs)
-        run_robots(lecture.form, starts[:4], goals[:4], params[:4], settings[:4], flags)
+        run_robots(lecture, starts[:4], goals[:4], params[:4], settings[:4], flags)
         best = math.inf
         steps = 0.0
         for _ in range(repeats):
             start = time.process_time()
-            out = run_robots(lecture.form, starts, goals, params, settings, flags)
+            out = run_robots(lecture, starts, goals, params, settings, flags)
             best = min(best, time.process_time() - start)
             steps = float(out[:, 0].sum())
         rate = steps / best
@@ -190,7 +190,7 @@ def _worker_batch(robots: int, seed: int) -> tuple[int, float]:
     ``robots`` (``random:ROBOTS:SEED``) on one thread, every start settled anew; its
     control steps and the CPU seconds it took."""
     from posectl.backends.mujoco import clear_settled, from_config
-    from posectl.bench.execute import case_config
+    from posectl.evaluate.runs import case_config
     from posectl.jobs import run_batch
 
     base = load_config(overrides={"run": {"backend": "mujoco", "time_limit": 30.0}})
@@ -220,7 +220,7 @@ def mujoco_batch_against_single(single_suite: str, sizes: tuple[int, ...], repea
     import mujoco
 
     from posectl.backends.mujoco import GROUP_ROBOTS, clear_settled, from_config, settle
-    from posectl.bench.execute import case_config
+    from posectl.evaluate.runs import case_config
     from posectl.geometry import Pose
     from posectl.jobs import run, run_batch
     from posectl.sweep.mujoco_batch import BATCH_ROBOTS

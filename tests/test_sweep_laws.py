@@ -17,11 +17,11 @@ from _sweep_compare import rows as rows_of
 
 from posectl import load_config
 from posectl.bench import resolve_suite
-from posectl.bench.execute import case_config
 from posectl.cases import case_poses
 from posectl.cli import main
 from posectl.compiled import OUTPUTS, REASONS, executor_ready, loop_settings, run_robots
 from posectl.config import Config
+from posectl.evaluate.runs import case_config
 from posectl.jobs import kernel_params, run
 from posectl.sweep import plan_sweep, run_sweep
 from posectl.sweep.groups import Batch
@@ -73,10 +73,10 @@ def test_the_final_poses_equal_single_runs(law: str) -> None:
     configs = [config] * len(cases)
     assert executor_ready(config)
     batch = Batch(np.arange(len(cases)), configs, cases)
-    law_form, params, constants = kernel_params(batch.configs)
+    form, params, constants = kernel_params(batch.configs)
     starts, goals = case_poses(cases)
     settings = loop_settings(batch.configs)  # the time limit is _base's 20 s
-    out = run_robots(law_form.form, starts, goals, params, settings, constants)
+    out = run_robots(form, starts, goals, params, settings, constants)
     for i, case in enumerate(cases):
         single = run(case_config(config, case))
         assert REASONS[int(out[i, OUTPUTS.index("reason")])] == single.reason

@@ -21,9 +21,11 @@ import click
 from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
 from . import console
+from .cli_controller import check_controller_command, new_controller_command
 from .cli_doctor import doctor_command
 from .config import Config, RunSettings
 from .console import ProgressLine
+from .control.checks import CONTROLLER_ERROR
 from .crash import internal_error
 from .errors import (
     EXIT_INTERNAL,
@@ -178,6 +180,12 @@ def run_command(
         )
     elif isinstance(result.exception, BackendError):
         raise BackendError(f"{result.exception} (results written to {out})")
+    elif result.reason == CONTROLLER_ERROR:  # its traceback went to the report, not here
+        console.err.print(
+            f"posectl: {result.detail}; wheels stopped, results written to {out}"
+            + (f", traceback in {job.report}" if job.report is not None else ""),
+            markup=False,
+        )
     elif result.reason == "error":
         console.err.print(
             f"posectl: error: {result.detail} (results written to {out})", markup=False
@@ -346,6 +354,8 @@ from .bench.command import bench_command  # noqa: E402 - it builds on the option
 
 cli.add_command(bench_command())
 cli.add_command(doctor_command)
+cli.add_command(check_controller_command)
+cli.add_command(new_controller_command)
 from .sweep.command import sweep_command  # noqa: E402 - as bench_command
 
 cli.add_command(sweep_command())

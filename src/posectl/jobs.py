@@ -30,17 +30,19 @@ from .backends.base import as_poses
 from .config import Config
 from .control.checks import ProgressChecker
 from .control.common import ControlSetup
-from .control.contract import Controller, ControllerBase
+from .control.contract import Controller, ControllerBase, KernelForm
+from .control.guard import ControllerError, construction_error
 from .control.laws import LAWS, Law
-from .crash import is_internal
+from .control.plugins import resolve_law
+from .crash import is_internal, write_controller_report
 from .errors import (
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
     EXIT_NOT_REACHED,
     EXIT_OK,
     EXIT_USAGE,
-    BackendError,
     ConfigError,
+    PosectlError,
     sigterm_as_interrupt,
 )
 from .guards import resolution_warnings
@@ -118,7 +120,7 @@ def control_parts(
     from robot to robot (gains, tolerances, the wheel limit) becomes an array of shape
     (N,); the law, its parts' names, the robot and the plant must be the same."""
     each = [configs] if isinstance(configs, Config) else list(configs)
-    law = LAWS[_per_robot([config.control.law for config in each])]
+    law = resolve_law(_per_robot([config.control.law for config in each]), "[control] law")
     setup = _per_robot([control_setup(config, robot, plant) for config in each])
     gains = _per_robot([config.gains() for config in each])
     return law, setup, gains
@@ -136,27 +138,46 @@ def make_controller(
 
 def kernel_params(
     configs: Sequence[Config],
-) -> tuple[Law, NDArray[np.float64], dict[str, float]]:
-    """The law of N runs and its kernel's parameters for the compiled executor: shape
-    (N, len(form.params)), each run's from its own configuration (its robot, the
+) -> tuple[KernelForm, NDArray[np.float64], dict[str, float]]:
+    """The kernel's form of N runs' law and its parameters for the compiled executor:
+    shape (N, len(form.params)), each run's from its own configuration (its robot, the
     kinematic backend's control period: :func:`control_setup`, as ``posectl run``
     builds it), and the parameters named in ``form.compiled`` that every run shares,
-    to compile in (``{name: value}``)."""
-    law = LAWS[_per_robot([config.control.law for config in configs])]
+    to compile in (``{name: value}``). ValueError for a law without a kernel (a
+    plug-in: :func:`posectl.compiled.executor_ready` is False for it)."""
+    law = resolve_law(_per_robot([config.control.law for config in configs]), "[control] law")
+    form, of = law.form, law.params
+    if form is None or of is None:
+        raise ValueError(f"law {law.spec!r} has no compiled kernel; run it through drive_batch")
     known: dict[int, tuple[float, ...]] = {}  # the runs of a sweep's point share one Config
     rows = []
     for config in configs:
         if id(config) not in known:
             setup = control_setup(config, config.robot.description())
-            known[id(config)] = law.params(setup, config.gains())
+            known[id(config)] = of(setup, config.gains())
         rows.append(known[id(config)])
-    params = np.array(rows, dtype=float).reshape(len(rows), len(law.form.params))
+    params = np.array(rows, dtype=float).reshape(len(rows), len(form.params))
     constants = {}
-    for name in law.form.compiled:
-        column = params[:, law.form.params.index(name)]
+    for name in form.compiled:
+        column = params[:, form.params.index(name)]
         if len(column) and np.all(column == column[0]):
             constants[name] = float(column[0])
-    return law, params, constants
+    return form, params, constants
+
+
+def _built(config: Config, plant: Backend) -> Controller:
+    """:func:`make_controller` for ``plant``; a controller of one's own whose construction
+    raises is a one-line ConfigError (exit 2) naming its file and line, its traceback in
+    a report (:func:`posectl.crash.write_controller_report`), not on the terminal."""
+    try:
+        return make_controller(config, plant.robot, plant)
+    except Exception as exc:
+        if is_internal(exc) and config.control.law not in LAWS:  # posectl's own: a bug
+            error = construction_error(exc, config.control.law)
+            report = write_controller_report([("", error)])
+            said = f"; traceback in {report}" if report is not None else ""
+            raise ConfigError(f"{error}{said}") from None
+        raise
 
 
 def make_progress(config: Config, controller: Controller | None = None) -> ProgressChecker | None:
@@ -174,7 +195,7 @@ def config_warnings(config: Config, dt: float | None, plant: Backend | None = No
     None when not known yet: the configured backend's); each law has its own gain
     check (``Law.warnings``), which uses the plant's limits where ``plant`` is given."""
     robot = config.robot.description() if plant is None else plant.robot
-    warnings = LAWS[config.control.law].warnings(
+    warnings = resolve_law(config.control.law, "[control] law").warnings(
         config.gains(), control_setup(config, robot, plant, dt)
     )
     warnings += resolution_warnings(config)
@@ -217,7 +238,7 @@ def run(
     owned = backend is None
     plant = make_backend(config) if backend is None else backend
     try:
-        controller = make_controller(config, plant.robot, plant)
+        controller = _built(config, plant)
         scene_goal = plant.scene_goal()
         result = drive(
             plant,
@@ -276,7 +297,7 @@ def run_batch(
                 f"the {plant.name} backend simulates {plant.max_robots} robot(s): got "
                 f"{len(start_poses)} starts; use the kinematic or mujoco backend for batches"
             )
-        controller = make_controller(config, plant.robot, plant)
+        controller = _built(config, plant)
         return drive_batch(
             plant,
             controller,
@@ -319,6 +340,9 @@ class FolderRun:
         The files written.
     missing : dict of str to str
         The files that could not be written, with the cause.
+    report : Path or None
+        The report of the controller that broke the run (reason ``controller-error``:
+        its traceback, :func:`posectl.crash.write_controller_report`), else None.
     """
 
     result: RunResult
@@ -326,6 +350,7 @@ class FolderRun:
     folder: Path
     files: list[Path]
     missing: dict[str, str]
+    report: Path | None = None
 
     def _repr_html_(self) -> str:
         """How a notebook shows the run: its summary as written and its figure."""
@@ -341,7 +366,7 @@ class FolderRun:
             return EXIT_USAGE
         if self.result.reason == "interrupted":
             return EXIT_INTERRUPTED
-        if isinstance(self.result.exception, BackendError):
+        if isinstance(self.result.exception, PosectlError):  # a simulator, a controller
             return self.result.exception.exit_code
         if is_internal(self.result.exception):
             return EXIT_INTERNAL
@@ -425,7 +450,11 @@ def run_to_folder(
 
         if not export_into(folder, folder.folder, folder.folder / DEFAULT_NAMES[fmt], fmt):
             note_missing(folder, summary)
-    return FolderRun(result, summary, folder.folder, list(folder.written), folder.missing_names())
+    report = None
+    if isinstance(result.exception, ControllerError):  # its traceback: a file, not the terminal
+        report = write_controller_report([("", result.exception)], folder)
+    return FolderRun(result, summary, folder.folder, list(folder.written), folder.missing_names(),
+                     report)  # fmt: skip
 
 
 def _run_batch_compiled(
@@ -438,31 +467,20 @@ def _run_batch_compiled(
     import time
 
     from .backends.kinematic import from_config
-    from .compiled import OUTPUTS, REASONS, executor_ready, loop_settings, run_robots
-    from .geometry import distance_m, end_errors
+    from .compiled import OUTPUTS, REASONS, end_details, executor_ready, loop_settings, run_robots
 
     if not executor_ready(config) or config.run.realtime:
         return None
     began = time.perf_counter()
     n = len(starts)
     # every robot has the configuration's columns: worked out once, repeated
-    law, params, constants = kernel_params([config])
+    form, params, constants = kernel_params([config])
     settings = np.repeat(loop_settings([config]), n, axis=0)
-    table = run_robots(law.form, starts, goals, np.repeat(params, n, axis=0), settings, constants)
+    table = run_robots(form, starts, goals, np.repeat(params, n, axis=0), settings, constants)
     out = {name: table[:, k] for k, name in enumerate(OUTPUTS)}
     reasons = np.array(REASONS, dtype=object)[out["reason"].astype(np.int64)]
     final = np.column_stack([out["x"], out["y"], out["yaw"]])
-    limit = config.run.time_limit
-    detail = [""] * n
-    checker = ProgressChecker(config.run.diverge_factor, config.run.stall_time)
-    state = checker.reset(end_errors(starts, goals)[0])  # as drive_batch's
-    state.best, state.since = out["best_m"], out["since_s"]
-    distance = distance_m(goals[:, 0] - final[:, 0], goals[:, 1] - final[:, 1])
-    for i in range(n):
-        if reasons[i] == "timeout":
-            detail[i] = f"time limit {limit:g} s reached"
-        elif reasons[i] == "diverged":
-            detail[i] = checker.why(state, bool(out["grew"][i]), float(distance[i]), i)
+    detail = end_details(table, starts, goals, [config] * n)
     plant = from_config(config)
     return BatchResult(
         reason=reasons.astype(str), detail=detail, time_s=out["end_time_s"],

@@ -10,7 +10,6 @@ internal error (:mod:`posectl.crash`); 130 interrupted.
 
 from __future__ import annotations
 
-import contextlib
 import inspect
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,36 +22,23 @@ from rich.text import Text
 from .. import console
 from ..config import load_config
 from ..console import ProgressLine
-from ..errors import sigterm_as_interrupt
-from ..options import CONFIG_OPTIONS, build_config, cluster_options, options_of
+from ..errors import ConfigError
+from ..evaluate.options import command_line_overrides
+from ..options import CONFIG_OPTIONS, cluster_options, options_of
 from .settings import named_variants
 
 if TYPE_CHECKING:
-    from ..record.outdir import ResultFiles
+    from ..evaluate.metrics import CaseResult
     from .aggregate import SettingAggregate
-    from .execute import BenchResult
-    from .metrics import CaseResult
+    from .grading import Grade
 
-__all__ = ["bench_command", "command_line_overrides"]
+__all__ = ["bench_command"]
 
 _CASE_OWNED = (("run", "start"), ("run", "goal"))
 """Configuration options the bench leaves out: every case sets its own."""
 
-
-def command_line_overrides(values: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """``{section: {key: value}}`` of the configuration options given on the command
-    line, each checked as ``build_config`` checks it (one-line errors naming the flag)."""
-
-    overrides: dict[str, dict[str, Any]] = {}
-    for option in CONFIG_OPTIONS:
-        if values.get(option.param) is None:
-            continue
-        value = getattr(getattr(build_config(None, {option.param: values[option.param]}),
-                                option.section), option.key)  # fmt: skip
-        overrides.setdefault(option.section, {})[option.key] = (
-            list(value) if isinstance(value, tuple) else value
-        )
-    return overrides
+_OWN = (*_CASE_OWNED, ("control", "law"))
+"""... and those it declares itself (``--law``, repeatable: the controllers graded)."""
 
 
 def bench_command() -> click.Command:
@@ -61,7 +47,7 @@ def bench_command() -> click.Command:
 
     The common options come from :mod:`posectl.options`, as the other commands'.
     """
-    common = options_of([o for o in CONFIG_OPTIONS if (o.section, o.key) not in _CASE_OWNED])
+    common = options_of([o for o in CONFIG_OPTIONS if (o.section, o.key) not in _OWN])
 
     @click.command("bench", help=inspect.cleandoc(_bench.__doc__ or ""))
     @common
@@ -77,6 +63,14 @@ def bench_command() -> click.Command:
                   f"a named variant ({', '.join(named_variants())}), KEY=VALUE (k1=0.8, "
                   "kinematic.dt=0.02), or several joined by + (heading+k1=1.2). Default: the "
                   "configuration as given. Options given here apply to every setting.")  # fmt: skip
+    @click.option("--law", "laws", multiple=True, metavar="SPEC",
+                  help="The controller: a law's name, FILE.py:CLASS or package.module:CLASS. "
+                  "Repeat it, or give --against, to grade controllers side by side: one setting "
+                  "each, ranked in a report card (report.md, report.html).")  # fmt: skip
+    @click.option("--against", multiple=True, metavar="SPECS",
+                  help="References to grade the --law controllers against, separated by commas: "
+                  "law names or settings as --setting takes them (lecture,fastest,"
+                  "lecture+k1=0.5).")  # fmt: skip
     @click.option("--jobs", "-j", type=click.IntRange(min=1), default=None,
                   help="Worker processes. Default: one per CPU; 1 runs everything in this "
                   "process.")  # fmt: skip
@@ -103,6 +97,8 @@ def _bench(
     suite: str | None,
     cases_file: Path | None,
     specs: tuple[str, ...],
+    laws: tuple[str, ...],
+    against: tuple[str, ...],
     jobs: int | None,
     scheduler: str | None,
     scheduler_timeout_s: float,
@@ -118,93 +114,63 @@ def _bench(
     success, accuracy, time against the physical bound, path, smoothness.
 
     Writes cases.csv/.json (per case), aggregates.csv/.json and report.md (per
-    setting), paths-SETTING.png and histograms.png. See docs/bench.md.
+    setting), paths-SETTING.png and histograms.png; graded (--law twice, or --against),
+    a report card in report.md and report.html. See docs/bench.md.
 
     Exit status: 0 every run reached its goal, 1 some did not, 2 bad input or
     simulator failure, 3 an internal error, 130 interrupted.
     """
-    from ..backends import control_period
-    from ..crash import reported_in
-    from ..distributed import connect, quiet_logs
-    from ..guards import check_step_budget
-    from ..jobs import config_warnings
-    from ..record.outdir import OutputFolder
-    from . import aggregate_bench, parse_settings, resolve_suite, run_bench
-    from .execute import capped_jobs
-    from .report import write_bench
-    from .settings import identical_settings
+    from ..control.plugins import resolve_law
+    from ..evaluate.runs import capped_jobs
+    from . import parse_settings, resolve_suite
+    from .grading import grading_settings
+    from .job import bench_to_folder, setting_warnings
 
     chosen = resolve_suite(suite, cases_file)
     base = load_config(config_file)
-    settings = parse_settings(specs, base, command_line_overrides(values))
-    for setting in settings:
-        check_step_budget(
-            setting.config, control_period(setting.config), f"setting {setting.label!r}: "
+    for law in laws:  # each named as the user gave it: one line naming --law
+        resolve_law(law, "--law")
+    forced = command_line_overrides(values)
+    graded = len(laws) > 1 or bool(against)
+    if graded and specs:
+        raise ConfigError(
+            "--setting with --against or several --law: give every controller to grade "
+            "with --law and every reference with --against"
         )
+    if graded:
+        settings = grading_settings(laws, against, base, forced)
+    else:
+        if laws:  # one controller: every setting runs it, as any other option
+            forced = {**forced, "control": {**forced.get("control", {}), "law": laws[0]}}
+        settings = parse_settings(specs, base, forced)
+    warnings = setting_warnings(settings)  # refuses a setting of too many steps first
     if not quiet:
-        for first, second in identical_settings(settings):
-            console.warn(f"settings {first!r} and {second!r} are the same configuration")
-        for setting in settings:
-            for message in config_warnings(setting.config, control_period(setting.config)):
-                console.warn(f"setting {setting.label!r}: {message}")
+        for message in warnings:
+            console.warn(message)
     workers, capped = capped_jobs(jobs)
     if capped and not quiet:
         console.note(capped)
-    # The folder is claimed (checked, locked) before any run: nothing runs for nothing.
-    with (
-        OutputFolder.claim(out_dir, kind="bench", overwrite=overwrite) as folder,
-        reported_in(folder),
-        quiet_logs() if scheduler is not None else contextlib.nullcontext(),
-    ):
-        out = folder.folder
-        total = len(settings) * len(chosen.cases)
-        if traces:
-            folder.prepare()  # the workers write the traces: the earlier result goes first
-        client = None
-        if scheduler is not None:  # before any run: a cluster that does not answer is one line
-            client = connect(scheduler, scheduler_timeout_s)
-        try:  # SIGTERM ends the bench as Ctrl-C does (its workers ended, exit 130)
-            with sigterm_as_interrupt(), _Progress(total, quiet) as progress:
-
-                def finished(result: CaseResult, done: int, total: int) -> None:
-                    # listed as they come: an interrupted bench leaves its traces listed
-                    folder.record(result.files)
-                    for path, cause in result.missing:
-                        folder.fail(path, cause)
-                    progress.update(result, done, total)
-
-                bench = run_bench(
-                    chosen,
-                    settings,
-                    jobs=workers,
-                    trace_dir=out / "runs" if traces else None,
-                    on_result=finished,
-                    client=client,
-                    worker_wait_s=worker_wait_s,
-                )
-        finally:
-            if client is not None:
-                client.close()
-        aggregates = aggregate_bench(bench)
-        figures = [] if no_plots else _figures(folder, bench)
-        write_bench(folder, bench, aggregates, figures=figures)
-        if not quiet:
-            for aggregate in aggregates:
-                _print_setting(aggregate)
-            console.result(
-                f"posectl bench: {bench.suite.name}, {len(bench.results)} runs in "
-                f"{bench.wall_time_s:.1f} s with {bench.jobs} "
-                f"job{'s' if bench.jobs > 1 else ''}; results in {out}"
-            )
-        folder.check()  # a file that could not be written: one line, exit 2
-    return 0 if all(a.reached == a.cases for a in aggregates) else 1
-
-
-def _figures(folder: ResultFiles, bench: BenchResult) -> list[Path]:
-    """The figures written (a figure that fails is recorded as missing in ``folder``)."""
-    from .plots import write_figures
-
-    return write_figures(folder, bench)
+    with _Progress(len(settings) * len(chosen.cases), quiet) as progress:
+        job = bench_to_folder(chosen, settings, out_dir, overwrite=overwrite, jobs=workers,
+                              scheduler=scheduler, scheduler_timeout_s=scheduler_timeout_s,
+                              worker_wait_s=worker_wait_s, traces=traces, plots=not no_plots,
+                              graded=laws if graded else (),
+                              on_result=progress.update)  # fmt: skip
+    bench = job.bench
+    if not quiet:
+        for aggregate in job.aggregates:
+            _print_setting(aggregate)
+        if job.card:
+            _print_card(job.card)
+        console.result(
+            f"posectl bench: {bench.suite.name}, {len(bench.results)} runs in "
+            f"{bench.wall_time_s:.1f} s with {bench.jobs} "
+            f"job{'s' if bench.jobs > 1 else ''}; results in {job.folder}"
+        )
+    if job.broken:  # the other runs went on; the tracebacks are in a report, not here
+        console.err.print(job.broken, markup=False)
+    job.check()  # a file that could not be written: one line, exit 2
+    return job.exit_status
 
 
 def _print_setting(aggregate: SettingAggregate) -> None:
@@ -226,6 +192,22 @@ def _print_setting(aggregate: SettingAggregate) -> None:
             + ", ".join(f"{name} ({reason})" for name, reason in aggregate.not_reached),
             markup=False,
         )
+
+
+def _print_card(ranked: list[Grade]) -> None:
+    from .grading import CARD_COLUMNS, RANKING_RULE
+
+    # the terminal's card: the narrow columns (report.md and report.html have them all)
+    shown = (0, 1, 3, 5, 7, 8, 9)
+    table = Table(title=Text(f"report card: {RANKING_RULE}"), title_justify="left")
+    for index in shown:
+        table.add_column(CARD_COLUMNS[index], justify="left" if index == 1 else "right",
+                         overflow="fold")  # fmt: skip
+    for grade in ranked:
+        cells = grade.cells()
+        cells[1] += "" if grade.graded else " (reference)"
+        table.add_row(*(Text(cells[index]) for index in shown))
+    console.out.print(table)
 
 
 class _Progress(ProgressLine):

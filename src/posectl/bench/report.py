@@ -4,12 +4,12 @@ report, and each setting's configuration as TOML.
 ``cases.csv`` / ``cases.json``
     One record per (setting, case): the case's start and goal, the start and goal
     the run had (``run_...``: the ground truth after the reset, the goal it drove
-    to), then every field of :class:`~posectl.bench.metrics.CaseMetrics`. An empty
+    to), then every field of :class:`~posectl.evaluate.metrics.CaseMetrics`. An empty
     CSV cell (JSON null) is a metric not defined for that run (time to goal of a run
     that did not reach).
 ``aggregates.csv`` / ``aggregates.json``
     One record per setting: cases, reached, success rate, and the median and 90th
-    percentile of every metric of :data:`~posectl.bench.metrics.METRICS`; the JSON
+    percentile of every metric of :data:`~posectl.evaluate.metrics.METRICS`; the JSON
     adds the suite, the settings' specs and configurations, and the end reasons.
 ``report.md``
     The comparison table (settings as columns), one table per setting, figures.
@@ -23,17 +23,17 @@ from __future__ import annotations
 import csv
 import json
 import math
-import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..evaluate.metrics import METRICS, CaseMetrics, Metric
+from ..evaluate.runs import unique_safe_names
 from ..geometry import Pose
 from ..record.outdir import ResultFiles, result_files
 from ..record.summary import _json_safe
 from ..version import __version__
 from .aggregate import BenchRecord, SettingAggregate
-from .metrics import METRICS, CaseMetrics, Metric
 from .settings import BenchSetting, differences
 
 __all__ = [
@@ -44,12 +44,11 @@ __all__ = [
     "REPORT_MD",
     "aggregate_records",
     "case_records",
+    "comparison_rows",
     "external_notes",
     "markdown_report",
-    "safe_name",
     "setting_file_names",
     "setting_rows",
-    "unique_safe_names",
     "write_bench",
 ]
 
@@ -60,28 +59,6 @@ SETTINGS_DIR = "settings"
 
 _POSE_COLUMNS = ("start_x", "start_y", "start_yaw_deg", "goal_x", "goal_y", "goal_yaw_deg")
 _RUN_POSE_COLUMNS = tuple(f"run_{name}" for name in _POSE_COLUMNS)
-
-
-def safe_name(text: str) -> str:
-    """``text`` made safe as a file or folder name (letters, digits, ``._=+-``)."""
-    return re.sub(r"[^A-Za-z0-9._=+-]+", "_", text).strip(".") or "_"
-
-
-def unique_safe_names(texts: Sequence[str]) -> list[str]:
-    """:func:`safe_name` of each text, made unique (compared case-blind, as some file
-    systems do) by a suffix ``-2``, ``-3``, ...: cases ``a/b`` and ``a_b`` get folders
-    ``a_b`` and ``a_b-2`` instead of one overwriting the other."""
-    taken: set[str] = set()
-    names = []
-    for text in texts:
-        name = base = safe_name(text)
-        index = 1
-        while name.lower() in taken:
-            index += 1
-            name = f"{base}-{index}"
-        taken.add(name.lower())
-        names.append(name)
-    return names
 
 
 def setting_file_names(settings: tuple[BenchSetting, ...]) -> dict[str, str]:
@@ -195,12 +172,27 @@ def external_notes(bench: BenchRecord) -> list[str]:
     ]
 
 
+def comparison_rows(aggregates: Sequence[SettingAggregate]) -> list[list[str]]:
+    """The side-by-side comparison: a row per metric (reached first), a cell per
+    setting, ``median (p90)``."""
+    rows = [["reached"] + [f"{a.reached}/{a.cases} ({a.success_rate:.0%})" for a in aggregates]]
+    for metric in METRICS:
+        row = [metric.title + _unit(metric)]
+        for aggregate in aggregates:
+            stat = aggregate.stats[metric.name]
+            row.append(f"{metric.show(stat.median)} ({metric.show(stat.p90)})")
+        rows.append(row)
+    return rows
+
+
 def markdown_report(
     bench: BenchRecord,
     aggregates: list[SettingAggregate],
     figures: list[Path] | None = None,
+    preface: Sequence[str] = (),
 ) -> str:
-    """The Markdown report: settings, the side-by-side comparison, one table per
+    """The Markdown report: ``preface`` (lines: a report card,
+    :mod:`posectl.bench.grading`), settings, the side-by-side comparison, one table per
     setting with the cases not reached, and the figures (paths relative to the
     report)."""
     names = setting_file_names(bench.settings)
@@ -212,6 +204,8 @@ def markdown_report(
         f"{', '.join(_backends(bench))}: {runs} runs in {bench.wall_time_s:.1f} s with "
         f"{bench.jobs} job{'s' if bench.jobs > 1 else ''} (posectl {__version__}).",
         "",
+        *preface,
+        *([""] if preface else []),
         "## Settings",
         "",
     ]
@@ -225,16 +219,7 @@ def markdown_report(
     for note in external_notes(bench):
         lines += ["", note]
     lines += ["", "## Comparison", "", "Median, and the 90th percentile in parentheses.", ""]
-    comparison = [
-        ["reached"] + [f"{a.reached}/{a.cases} ({a.success_rate:.0%})" for a in aggregates]
-    ]
-    for metric in METRICS:
-        row = [metric.title + _unit(metric)]
-        for aggregate in aggregates:
-            stat = aggregate.stats[metric.name]
-            row.append(f"{metric.show(stat.median)} ({metric.show(stat.p90)})")
-        comparison.append(row)
-    lines += _table(["metric", *(a.label for a in aggregates)], comparison)
+    lines += _table(["metric", *(a.label for a in aggregates)], comparison_rows(aggregates))
     for aggregate in aggregates:
         lines += ["", f"## {_md(aggregate.label)}", ""]
         lines += _table(
@@ -261,12 +246,14 @@ def write_bench(
     aggregates: list[SettingAggregate],
     *,
     figures: list[Path] | None = None,
+    preface: Sequence[str] = (),
 ) -> list[Path]:
     """Write the bench's files into ``out`` (a folder, or the :class:`ResultFiles` of
     one); returns the files written. Each file is written atomically; one that cannot
     be written is recorded in ``out.missing`` and the others are still written.
 
-    ``figures`` are image files already in the folder for the report to show.
+    ``figures`` are image files already in the folder for the report to show;
+    ``preface``, lines that open ``report.md`` (:func:`markdown_report`).
     """
     files = result_files(out)
     names = setting_file_names(bench.settings)
@@ -320,5 +307,5 @@ def write_bench(
         "settings": described,
     }
     files.attempt(AGGREGATES_JSON, lambda p: _write_json(p, aggregates_content))
-    files.text(REPORT_MD, markdown_report(bench, aggregates, figures))
+    files.text(REPORT_MD, markdown_report(bench, aggregates, figures, preface))
     return list(files.written)

@@ -41,18 +41,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..bench.suites import Suite
 from ..config import Config
-from ..crash import describe, raise_internal
-from ..distributed import SCHEDULER_TIMEOUT_S, WORKER_WAIT_S
+from ..crash import describe
 from ..errors import ConfigError
-from ..record.outdir import OutputFolder, ResultFiles
+from ..evaluate.suites import Suite
+from ..record.outdir import ResultFiles
 from ..version import versions
 from .axes import Axis, axis_points, parse_axes, point_config, point_count
-from .execute import SweepRun, execute_sweep
+from .execute import SweepRun
 from .plan import PlanSize, SweepPlan, format_bytes
 from .predicted import measured_against_predicted, predicted_regime
-from .sink import AGGREGATED, PointAggregate, ResultSink, parquet_available
+from .sink import AGGREGATED, PointAggregate, ResultSink
 
 __all__ = [
     "BEST_CSV",
@@ -66,7 +65,6 @@ __all__ = [
     "gain_check",
     "plan_sweep",
     "predicted_regimes",
-    "run_sweep",
     "versions",
     "write_outputs",
 ]
@@ -203,7 +201,7 @@ def plan_sweep(
         does not fit the backend.
     """
     from ..backends import control_period
-    from ..bench.execute import capped_jobs, case_config
+    from ..evaluate.runs import capped_jobs, case_config
     from ..guards import check_step_budget
 
     backend = base.run.backend
@@ -317,6 +315,11 @@ class SweepResult:
         What was written.
     regimes : list of str
         Per point, what the gain check predicts (:mod:`posectl.sweep.predicted`).
+    one_by_one : int
+        Runs an engine sent through ``posectl run``'s path (it cannot take them).
+    broken : str
+        The line that says how many runs ended with ``controller-error`` and where their
+        tracebacks are (:func:`posectl.crash.broken_runs`); "" when none did.
 
     In a notebook the result shows itself (``_repr_html_``): runs, reached, success
     rate, the best settings, the prediction against the measurement, and the maps or
@@ -329,6 +332,8 @@ class SweepResult:
     done: int
     files: list[Path]
     regimes: list[str] = field(default_factory=list)
+    one_by_one: int = 0
+    broken: str = ""
 
     def _repr_html_(self) -> str:
         """How a notebook shows the sweep (:func:`posectl.sweep.report.sweep_html`)."""
@@ -338,46 +343,6 @@ class SweepResult:
         return sweep_html(
             self.plan, self.aggregates, best, self.regimes, self.ran, self.done, self.files
         )
-
-
-def run_sweep(
-    plan: SweepPlan,
-    out: Path | str,
-    *,
-    jobs: int | None = None,
-    scheduler: str | None = None,
-    scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S,
-    worker_wait_s: float = WORKER_WAIT_S,
-    plots: bool = True,
-    trace_points: Sequence[int] = (),
-    command_line: str = "",
-    overwrite: bool = False,
-) -> SweepResult:
-    """Run ``plan`` and write every file into ``out`` (see the module's description).
-
-    ``out`` is claimed first (a new or empty folder, or an earlier posectl result
-    with ``overwrite``); :class:`~posectl.record.outdir.WriteError` when a file could
-    not be written (the others are). An internal error (:mod:`posectl.crash`) ends the
-    sweep as Ctrl-C does: what finished is written, then it is raised. With
-    ``scheduler``, :func:`~posectl.sweep.execute.execute_sweep` tells the two times."""
-    check_disk(Path(out), plan.size)
-    with OutputFolder.claim(out, kind="sweep", overwrite=overwrite) as folder:
-        names = [case.name for case in plan.suite.cases]
-        sink = ResultSink(folder, plan.axes, plan.points, names, parquet=parquet_available())
-        try:
-            ran = execute_sweep(plan, sink, jobs=jobs, scheduler=scheduler,
-                                scheduler_timeout_s=scheduler_timeout_s,
-                                worker_wait_s=worker_wait_s)  # fmt: skip
-        finally:
-            aggregates = sink.finish()  # what finished is kept, whatever ended the sweep
-        checks = gain_check(plan)
-        files = write_outputs(
-            folder, plan, aggregates, ran, sink, command_line=command_line, plots=plots,
-            trace_points=trace_points if ran.complete else (), checks=checks,
-        )  # fmt: skip
-        folder.check()
-        raise_internal(ran.error)
-    return SweepResult(plan, aggregates, ran, sink.done, files, predicted_regimes(plan, checks))
 
 
 def write_outputs(
@@ -452,8 +417,7 @@ def write_traces(files: ResultFiles, plan: SweepPlan, points: Sequence[int]) -> 
     """``summary.json`` and ``trace.csv`` of every case at each of ``points``, each
     from a ``posectl run`` of it, under ``traces/point-P/CASE/`` of ``files``'s
     folder (each file atomically, counted in ``files``)."""
-    from ..bench.execute import CaseTask, case_config, run_case
-    from ..bench.report import unique_safe_names
+    from ..evaluate.runs import CaseTask, case_config, run_case, unique_safe_names
 
     folder = files.folder / "traces"
     files.prepare()

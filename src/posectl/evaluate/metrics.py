@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..cases import Case
 from ..compiled import trace_metrics
+from ..control.guard import ControllerError
 from ..geometry import Pose, end_errors
 from ..loop import RunResult
 from ..record.metric_row import REVERSAL_SPEED_M_S, mode_codes
@@ -152,7 +153,7 @@ class CaseMetrics:
         Mean wall-clock time per control step spent between reading the simulator
         and commanding it, microseconds (machine-dependent).
     tlb_time_s, bound_time_s, rtr_time_s : float
-        The case's physical reference (:mod:`posectl.bench.bounds`), s.
+        The case's physical reference (:mod:`posectl.evaluate.bounds`), s.
     wall_time_s : float
         Wall-clock duration of the run, s (machine-dependent).
     """
@@ -429,6 +430,9 @@ class CaseResult:
         The run's files written (with ``trace_dir``).
     missing : tuple of (Path, str)
         The run's files that could not be written, with the cause.
+    error : ControllerError or None
+        What the controller broke (reason ``controller-error``; its traceback for the
+        report), else None.
     """
 
     setting: str
@@ -439,3 +443,4 @@ class CaseResult:
     goal: Pose
     files: tuple[Path, ...] = ()
     missing: tuple[tuple[Path, str], ...] = ()
+    error: ControllerError | None = None
