@@ -33,8 +33,8 @@ POSECTL = [sys.executable, "-m", "posectl.cli"]
 SWEEP = ["sweep", "--backend", "kinematic", "--engine", "runs", "--grid", "k1=0.3:1.1:3",
          "--suite", "random:2:2", "--time-limit", "2", "--chunk-runs", "1",
          "--no-plots"]  # fmt: skip
-BENCH = ["bench", "--backend", "kinematic", "--suite", "random:4:2", "--time-limit", "2",
-         "--no-plots"]  # fmt: skip
+# with the figures: without them the bench runs kinematic cases in the compiled executor here
+BENCH = ["bench", "--backend", "kinematic", "--suite", "random:4:2", "--time-limit", "2"]
 COMMANDS = {"sweep": SWEEP, "bench": BENCH}
 PATIENCE_S = 240.0
 """A bound on what must end (a hang fails the test instead of stalling the suite)."""
@@ -226,7 +226,7 @@ def _end(started: subprocess.Popen[str]) -> tuple[int, str]:
 def test_a_sweep_that_loses_a_worker_finishes_every_run(tmp_path: Path) -> None:
     from posectl import load_config
     from posectl.bench import resolve_suite
-    from posectl.bench.metrics import MACHINE_DEPENDENT
+    from posectl.evaluate.metrics import MACHINE_DEPENDENT
     from posectl.sweep import plan_sweep, run_sweep
 
     with _cluster() as (_, client):
