@@ -273,8 +273,10 @@ def run_on_cluster(
     (by the scheduler, see the module's description); with no worker for
     ``worker_wait_s`` seconds, or a task whose workers all died, :class:`ClusterLost`.
     """
+    # Dask's FutureCancelledError derives from it; older Dask raises it itself
+    from concurrent.futures import CancelledError
+
     from distributed import KilledWorker, wait
-    from distributed.client import FutureCancelledError, FuturesCancelledError
 
     worker_wait_s = WORKER_WAIT.check(worker_wait_s, "--worker-wait")
     task = InWorker(function, f"Dask task {getattr(function, '__name__', 'posectl')}")
@@ -300,7 +302,7 @@ def run_on_cluster(
                 ).done
             except TimeoutError:
                 finished = set()
-            except (FutureCancelledError, FuturesCancelledError) as cancelled:
+            except CancelledError as cancelled:
                 raise _cancelled(cancelled, address) from None
             if finished or _has_workers(client, address):
                 alone_since = None
@@ -316,7 +318,7 @@ def run_on_cluster(
                 item = submitted.pop(future)
                 try:
                     result = future.result()
-                except (FutureCancelledError, FuturesCancelledError) as cancelled:
+                except CancelledError as cancelled:
                     raise _cancelled(cancelled, address) from None
                 except KilledWorker as killed:
                     deaths = killed.allowed_failures + 1
@@ -349,7 +351,8 @@ def _cancelled(cancelled: Exception, address: str) -> ClusterLost:
     reasons |= {getattr(cancelled, "reason", "")} - {""}
     if "scheduler-connection-lost" in reasons:
         return ClusterLost(f"lost the Dask scheduler at {address}")
-    return ClusterLost(f"Dask cancelled the tasks at {address} ({', '.join(sorted(reasons))})")
+    said = f" ({', '.join(sorted(reasons))})" if reasons else ""  # older Dask gives none
+    return ClusterLost(f"Dask cancelled the tasks at {address}{said}")
 
 
 @contextmanager
