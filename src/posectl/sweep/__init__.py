@@ -13,9 +13,10 @@ The library works without the command line::
         print(point.values, point.success_rate, point.stats["time_over_bound"][1])
 """
 
-from .axes import Axis, axis_points, parse_axes, parse_axis
+from .axes import Axis, parse_axes, parse_axis
 from .job import check_sweep, sweep_to_folder
 from .plan import ENGINES, Chunk, SweepPlan
+from .points import axis_points
 from .run import SweepResult, plan_sweep, write_outputs
 
 run_sweep = sweep_to_folder

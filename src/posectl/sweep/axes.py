@@ -34,7 +34,7 @@ from ..config import Config, setting_of
 from ..errors import ConfigError
 from ..evaluate.options import resolve_key
 
-__all__ = ["Axis", "axis_points", "parse_axes", "parse_axis", "point_count"]
+__all__ = ["Axis", "parse_axes", "parse_axis", "point_count"]
 
 _NUMERIC = ("float", "int")
 
@@ -248,23 +248,11 @@ def parse_axes(
 
 
 def point_count(axes: Sequence[Axis], samples: int = 0) -> int:
-    """How many points :func:`axis_points` makes, computed without making them: the
-    grid axes' counts multiplied, times ``samples`` where there are random axes."""
+    """How many points :func:`posectl.sweep.points.axis_points` makes, computed without
+    making them: the grid axes' counts multiplied, times ``samples`` where there are random
+    axes."""
     count = math.prod(axis.count for axis in axes if not axis.random)
     return count * samples if any(axis.random for axis in axes) else count
-
-
-def axis_points(axes: Sequence[Axis], samples: int = 0, seed: int = 0) -> NDArray[np.float64]:
-    """The points of a sweep, shape (P, len(axes)), one column per axis in order.
-
-    Grid axes are crossed (the first varies slowest); each grid point is crossed with
-    ``samples`` draws of the random axes (seeded by ``seed``, the same draws for
-    every grid point). All of them at once: :class:`posectl.sweep.points.Points`
-    makes any range of them on demand.
-    """
-    from .points import Points
-
-    return np.asarray(Points(axes, samples, seed))
 
 
 def point_overrides(axes: Sequence[Axis], values: Sequence[float]) -> dict[str, dict[str, Any]]:

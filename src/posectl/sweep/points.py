@@ -6,7 +6,7 @@ Point ``p`` is grid point ``p // S`` crossed with random sample ``p % S`` (S sam
 ``s`` of ``default_rng(seed).random((S, R))`` (R random axes), reached without
 drawing the rows before it (PCG64 advanced by ``s * R`` draws: one 64-bit draw per
 double). So a plan of 10⁷ points holds none of them; a chunk makes the rows it
-touches, and :func:`posectl.sweep.axes.axis_points` is this made whole.
+touches, and :func:`axis_points` is this made whole.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from .axes import Axis, point_count
 
-__all__ = ["POINT_BLOCK", "Points"]
+__all__ = ["POINT_BLOCK", "Points", "axis_points"]
 
 POINT_BLOCK = 65_536
 """Points made at a time when all of them are walked (:meth:`Points.blocks`): 512 kB
@@ -120,3 +120,14 @@ class Points:
         bits = np.random.PCG64(self.seed)  # default_rng(seed)'s, advanced to row `first`
         bits.advance(first * len(self._random))
         return np.random.Generator(bits).random((max(0, stop - first), len(self._random)))
+
+
+def axis_points(axes: Sequence[Axis], samples: int = 0, seed: int = 0) -> NDArray[np.float64]:
+    """The points of a sweep, shape (P, len(axes)), one column per axis in order.
+
+    Grid axes are crossed (the first varies slowest); each grid point is crossed with
+    ``samples`` draws of the random axes (seeded by ``seed``, the same draws for
+    every grid point). All of them at once: :class:`Points` makes any range of them on
+    demand.
+    """
+    return np.asarray(Points(axes, samples, seed))
