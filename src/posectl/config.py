@@ -18,7 +18,6 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .control.common import gains_of
 from .control.fastest import FastestGains
 from .control.graceful import GracefulGains
 from .control.laws import LAWS, Law
@@ -30,6 +29,7 @@ from .errors import ConfigError
 from .geometry import Pose
 from .limits import LIMIT, MAX_STEPS, pose_out_of_range
 from .robot import P3DX, DiffDriveRobot
+from .schema import Setting, setting_field, settings_of
 
 __all__ = [
     "BACKEND_MODULES",
@@ -61,125 +61,6 @@ LAW_NAMES = tuple(LAWS)
 """The controllers ``--law`` accepts; the first (the lecture's law) is the default."""
 
 
-@dataclass(frozen=True, slots=True)
-class Setting:
-    """What one setting accepts, and what it means.
-
-    Attributes
-    ----------
-    kind : str
-        ``float``, ``int``, ``bool``, ``str``, ``choice``, ``pose``
-        (three numbers: x m, y m, yaw degrees) or ``law`` (a built-in law's name, one
-        of ``choices``, or a plug-in's spec: :func:`posectl.control.plugins.resolve_law`).
-    unit : str
-        Unit shown in help and in ``posectl config`` ("" for none).
-    help : str
-        One sentence.
-    minimum : float or None
-        Smallest allowed number.
-    exclusive : bool
-        True when ``minimum`` itself is not allowed (> instead of >=).
-    maximum : float or None
-        Largest allowed number (inclusive).
-    choices : tuple of str
-        Allowed names, for ``choice``.
-    """
-
-    kind: str
-    unit: str
-    help: str
-    minimum: float | None = None
-    exclusive: bool = False
-    maximum: float | None = None
-    choices: tuple[str, ...] = ()
-
-    def allowed(self) -> str:
-        """What is allowed, as words for an error message."""
-        if self.kind == "choice":
-            return "one of " + ", ".join(self.choices)
-        if self.kind == "law":
-            return "one of " + ", ".join(self.choices) + ", FILE.py:Class or package.module:Class"
-        if self.kind == "pose":
-            return f"x,y,yaw_deg: three numbers (metres, metres, degrees), each within +-{LIMIT:g}"
-        if self.kind in ("bool", "str"):
-            return {"bool": "true or false", "str": "a string"}[self.kind]
-        noun = "an integer" if self.kind == "int" else "a finite number"
-        bounds = []
-        if self.minimum is not None:
-            bounds.append(f"{'>' if self.exclusive else '>='} {self.minimum:g}")
-        if self.maximum is not None:
-            bounds.append(f"<= {self.maximum:g}")
-        return noun + (" " + " and ".join(bounds) if bounds else "")
-
-    def check(self, value: Any, label: str, typed: str | None = None) -> Any:
-        """``value`` converted to this setting's type, or a ConfigError naming ``label``.
-
-        ``typed`` is the text the user typed (on the command line), shown in errors
-        instead of the parsed value.
-        """
-        shown = repr(typed) if typed is not None else _show(value)
-        if self.kind == "choice":
-            if isinstance(value, str) and value in self.choices:
-                return value
-            raise ConfigError(f"{label} {shown}: unknown; expected {self.allowed()}")
-        if self.kind == "law":  # kept canonical: a worker resolves the same spec
-            return resolve_law(value, label).spec
-        if self.kind == "str":
-            if isinstance(value, str):
-                return value
-            raise ConfigError(f"{label} {shown}: expected a string")
-        if self.kind == "bool":
-            if isinstance(value, bool):
-                return value
-            raise ConfigError(f"{label} {shown}: expected true or false")
-        if self.kind == "pose":
-            return _check_pose(value, label, self)
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{label} {shown}: not a number; expected {self.allowed()}")
-        if self.kind == "int":
-            if isinstance(value, float) and not value.is_integer():
-                raise ConfigError(f"{label} {shown}: expected {self.allowed()}")
-            number: float = int(value)
-        else:
-            number = float(value)
-        if not math.isfinite(number):
-            raise ConfigError(f"{label} {shown}: expected {self.allowed()}")
-        too_low = self.minimum is not None and (
-            number < self.minimum or (self.exclusive and number == self.minimum)
-        )
-        too_high = self.maximum is not None and number > self.maximum
-        if too_low or too_high:
-            raise ConfigError(f"{label} {shown}: out of range; expected {self.allowed()}")
-        return number
-
-
-def _show(value: Any) -> str:
-    if isinstance(value, float | int) and not isinstance(value, bool):
-        return f"= {value!r}"
-    if isinstance(value, list | tuple):
-        return "= [" + ", ".join(repr(v) for v in value) + "]"
-    return f"= {value!r}"
-
-
-def _check_pose(value: Any, label: str, setting: Setting) -> tuple[float, float, float]:
-    shown = _show(value)
-    if not isinstance(value, list | tuple):
-        raise ConfigError(f"{label} {shown}: expected {setting.allowed()}")
-    if len(value) != 3:
-        raise ConfigError(f"{label} {shown}: {len(value)} values; expected {setting.allowed()}")
-    numbers = []
-    for item in value:
-        if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
-            raise ConfigError(
-                f"{label} {shown}: {item!r} is not a finite number; expected {setting.allowed()}"
-            )
-        numbers.append(float(item))
-    problem = pose_out_of_range(numbers)
-    if problem:
-        raise ConfigError(f"{label} {shown}: {problem}; expected {setting.allowed()}")
-    return numbers[0], numbers[1], numbers[2]
-
-
 def parse_pose_text(text: str, label: str) -> tuple[float, float, float]:
     """Parse the command line's ``x,y,yaw_deg`` into three finite numbers."""
     parts = [part.strip() for part in text.split(",")]
@@ -206,35 +87,38 @@ def parse_pose_text(text: str, label: str) -> tuple[float, float, float]:
 _POSE = Setting("pose", "m, m, deg", "")
 
 
-def _setting(default: Any, kind: str, unit: str, help: str, **limits: Any) -> Any:
-    return field(default=default, metadata={"setting": Setting(kind, unit, help, **limits)})
+def _law_spec(value: Any, label: str) -> str:
+    """The canonical spec of law ``value`` (a worker resolves the same), or a ConfigError."""
+    return resolve_law(value, label).spec
 
 
 def _positive(default: float, unit: str, help: str) -> Any:
-    return _setting(default, "float", unit, help, minimum=0.0, exclusive=True, maximum=LIMIT)
+    return setting_field(default, "float", unit, help, minimum=0.0, exclusive=True, maximum=LIMIT)
 
 
 def _nonnegative(default: float, unit: str, help: str) -> Any:
-    return _setting(default, "float", unit, help, minimum=0.0, maximum=LIMIT)
+    return setting_field(default, "float", unit, help, minimum=0.0, maximum=LIMIT)
 
 
 @dataclass(frozen=True)
 class RunSettings:
     """What to run: backend, start and goal, limits."""
 
-    backend: str = _setting("mujoco", "choice", "", "simulator to drive", choices=BACKEND_NAMES)
-    start: tuple[float, float, float] = _setting(
+    backend: str = setting_field(
+        "mujoco", "choice", "", "simulator to drive", choices=BACKEND_NAMES
+    )
+    start: tuple[float, float, float] = setting_field(
         (0.0, 0.0, 0.0),
         "pose",
         "m, m, deg",
         "start pose x, y, yaw (CoppeliaSim: only with [coppeliasim] place_robot, which "
         "--start sets)",
     )
-    goal: tuple[float, float, float] = _setting(
+    goal: tuple[float, float, float] = setting_field(
         (2.0, 1.0, 90.0), "pose", "m, m, deg", "goal pose x, y, yaw"
     )
     time_limit: float = _positive(120.0, "s", "simulated time after which the run ends (timeout)")
-    diverge_factor: float = _setting(
+    diverge_factor: float = setting_field(
         3.0,
         "float",
         "",
@@ -248,11 +132,11 @@ class RunSettings:
         "s",
         "the run has diverged after this long translating without getting closer; 0 disables",
     )
-    realtime: bool = _setting(
+    realtime: bool = setting_field(
         False, "bool", "", "pace an embedded simulator to the wall clock, for watching"
     )
-    seed: int = _setting(0, "int", "", "seed of every random draw (noise)", minimum=0)
-    max_steps: int = _setting(
+    seed: int = setting_field(0, "int", "", "seed of every random draw (noise)", minimum=0)
+    max_steps: int = setting_field(
         MAX_STEPS, "int", "", "most control steps a run may take: a time_limit / dt above it "
         "is refused (raise it to run longer)", minimum=1, maximum=1e9,
     )  # fmt: skip
@@ -268,7 +152,7 @@ class ControlSettings:
     k2: float = _positive(0.5, "1/s", "position gain on e_y (K2)")
     k3: float = _positive(1.5, "1/s", "final heading gain on e_yaw (K3)")
     e_tol: float = _positive(0.02, "m", "position tolerance: half-width of the square (e_tol)")
-    yaw_tol: float = _setting(
+    yaw_tol: float = setting_field(
         1.0,
         "float",
         "deg",
@@ -278,7 +162,7 @@ class ControlSettings:
         maximum=180.0,
     )
     phi_norm: float = _positive(10.0, "rad/s", "wheel speed limit of the normalization (phi_norm)")
-    formulation: str = _setting(
+    formulation: str = setting_field(
         "pinv",
         "choice",
         "",
@@ -286,7 +170,7 @@ class ControlSettings:
         "to wheel speeds), ik = formulation 2 ((v, omega) then inverse kinematics)",
         choices=tuple(FORMULATIONS),
     )
-    projection: str = _setting(
+    projection: str = setting_field(
         "bearing",
         "choice",
         "",
@@ -294,7 +178,7 @@ class ControlSettings:
         "goal (literal), heading = the robot's own heading",
         choices=PROJECTIONS,
     )
-    tolerance: str = _setting(
+    tolerance: str = setting_field(
         "latched",
         "choice",
         "",
@@ -306,7 +190,7 @@ class ControlSettings:
     hysteresis: float = _nonnegative(
         0.01, "m", "band past e_tol that ends the latched rotate regime"
     )
-    law: str = _setting(
+    law: str = setting_field(
         "lecture",
         "law",
         "",
@@ -314,6 +198,7 @@ class ControlSettings:
         "(docs/controllers.md), gains in [control.NAME]; or one's own, FILE.py:Class, "
         "package.module:Class or an installed plug-in's name (docs/your-controller.md)",
         choices=LAW_NAMES,
+        resolve=_law_spec,
     )
 
 
@@ -352,7 +237,7 @@ class MujocoSettings:
     """The MuJoCo physics model of the P3DX."""
 
     dt: float = _positive(0.05, "s", "control period (CoppeliaSim's default simulation step)")
-    physics_dt: float = _setting(
+    physics_dt: float = setting_field(
         0.005,
         "float",
         "s",
@@ -362,7 +247,7 @@ class MujocoSettings:
         exclusive=True,
         maximum=0.005,
     )
-    localization: str = _setting(
+    localization: str = setting_field(
         "truth",
         "choice",
         "",
@@ -375,19 +260,19 @@ class MujocoSettings:
 class CoppeliaSimSettings:
     """CoppeliaSim over the ZMQ remote API."""
 
-    host: str = _setting("localhost", "str", "", "host running CoppeliaSim")
-    port: int = _setting(23000, "int", "", "ZMQ remote API port", minimum=1, maximum=65535)
-    robot: str = _setting("/PioneerP3DX", "str", "", "object path of the robot base")
-    left_motor: str = _setting("/PioneerP3DX/leftMotor", "str", "", "left motor joint path")
-    right_motor: str = _setting("/PioneerP3DX/rightMotor", "str", "", "right motor joint path")
-    goal_object: str = _setting(
+    host: str = setting_field("localhost", "str", "", "host running CoppeliaSim")
+    port: int = setting_field(23000, "int", "", "ZMQ remote API port", minimum=1, maximum=65535)
+    robot: str = setting_field("/PioneerP3DX", "str", "", "object path of the robot base")
+    left_motor: str = setting_field("/PioneerP3DX/leftMotor", "str", "", "left motor joint path")
+    right_motor: str = setting_field("/PioneerP3DX/rightMotor", "str", "", "right motor joint path")
+    goal_object: str = setting_field(
         "", "str", "", "object path whose pose is the goal (empty: use goal)"
     )
     connect_timeout: float = _positive(5.0, "s", "how long to wait for CoppeliaSim to answer")
     call_timeout: float = _positive(
         10.0, "s", "how long one call may take during a run before the connection counts as lost"
     )
-    geometry: str = _setting(
+    geometry: str = setting_field(
         "scene",
         "choice",
         "",
@@ -395,7 +280,7 @@ class CoppeliaSimSettings:
         "([robot] where that fails), robot = the [robot] section as given",
         choices=("scene", "robot"),
     )
-    place_robot: bool = _setting(
+    place_robot: bool = setting_field(
         False,
         "bool",
         "",
@@ -472,20 +357,7 @@ def _attribute(section: str) -> str:
 
 def section_settings(section: str) -> Iterator[tuple[str, Setting, Any]]:
     """(name, Setting, default) of every setting in ``section``."""
-    if section.startswith("control."):
-        for name, (gain, default) in gains_of(_section_type(section)).items():
-            setting = Setting(
-                gain.kind,
-                gain.unit,
-                gain.help,
-                minimum=gain.minimum,
-                exclusive=gain.exclusive,
-                maximum=gain.maximum,
-            )
-            yield name, setting, default
-        return
-    for f in fields(_section_type(section)):
-        yield f.name, f.metadata["setting"], f.default
+    return settings_of(_section_type(section))
 
 
 def setting_of(section: str, key: str) -> Setting:

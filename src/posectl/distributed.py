@@ -34,9 +34,9 @@ from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
-from .config import Setting
 from .crash import InWorker
 from .errors import ConfigError
+from .schema import Setting
 
 __all__ = [
     "SCHEDULER_TIMEOUT",

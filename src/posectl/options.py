@@ -12,8 +12,9 @@ from typing import Any
 
 import click
 
-from .config import Config, Setting, load_config, parse_pose_text, setting_of
+from .config import Config, load_config, parse_pose_text, setting_of
 from .errors import ConfigError
+from .schema import Setting
 
 __all__ = [
     "CONFIG_OPTIONS",

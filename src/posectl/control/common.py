@@ -1,6 +1,7 @@
-"""What the controllers share: their setup, their gains' schema, and the elementwise
-kernels of a differential drive (twist and wheels, one common normalization factor,
-stopping within a distance, acceleration limits).
+"""What the controllers share: their setup, their gains (fields of the one settings
+schema, :mod:`posectl.schema`), and the elementwise kernels of a differential drive
+(twist and wheels, one common normalization factor, stopping within a distance,
+acceleration limits).
 
 Every kernel here follows :mod:`posectl.kernels`: NumPy ufuncs and :func:`select`, no
 Python ``if`` on values, so that it runs on arrays of N robots and, compiled by numba,
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -19,19 +20,18 @@ import numpy as np
 from ..geometry import wrap_angles
 from ..kernels import jitable, maximum, minimum, select
 from ..robot import DiffDriveRobot, rate_limit, twist_to_wheels, wheels_to_twist
+from ..schema import Setting, setting_field
 from .contract import Command, FloatArray
 
 __all__ = [
     "LATCH_BAND_M",
     "ControlSetup",
-    "Gain",
     "brake_speed",
     "clamp",
     "command",
     "common_scale",
     "drifted",
     "gain",
-    "gains_of",
     "rate_limit",
     "twist_to_wheels",
     "validate_gains",
@@ -104,66 +104,31 @@ class ControlSetup:
         return self.robot.wheel_radius * self.wheel_speed_max_rad_s
 
 
-# --- gains: one schema (unit, help, bounds) per field, read by the configuration ---------
+# --- gains: each field a Setting (unit, help, bounds), read by the configuration -------------
 
 
-@dataclass(frozen=True, slots=True)
-class Gain:
-    """What one gain accepts: its unit, a sentence, its bounds (``kind`` float or bool)."""
-
-    unit: str
-    help: str
-    minimum: float | None = None
-    exclusive: bool = False
-    maximum: float | None = None
-    kind: str = "float"
-
-    def problem(self, value: Any) -> str | None:
-        """Why ``value`` is not allowed, or None."""
-        if self.kind == "bool":
-            return None if isinstance(value, bool) else "expected true or false"
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            return "not a number"
-        if not math.isfinite(value):
-            return "not a finite number"
-        low = self.minimum is not None and (
-            value < self.minimum or (self.exclusive and value == self.minimum)
-        )
-        if low or (self.maximum is not None and value > self.maximum):
-            return "out of range"
-        return None
-
-    def allowed(self) -> str:
-        """What is allowed, in words."""
-        if self.kind == "bool":
-            return "true or false"
-        bounds = []
-        if self.minimum is not None:
-            bounds.append(f"{'>' if self.exclusive else '>='} {self.minimum:g}")
-        if self.maximum is not None:
-            bounds.append(f"<= {self.maximum:g}")
-        return "a finite number" + (" " + " and ".join(bounds) if bounds else "")
-
-
-def gain(default: Any, unit: str, help: str, **bounds: Any) -> Any:
-    """A dataclass field for a gain: its default and its :class:`Gain` schema."""
-    return field(default=default, metadata={"gain": Gain(unit, help, **bounds)})
-
-
-def gains_of(settings_type: type) -> dict[str, tuple[Gain, Any]]:
-    """``{name: (Gain, default)}`` of a gains dataclass, in field order."""
-    out = {}
-    for f in fields(settings_type):
-        default = f.default if f.default is not MISSING else None
-        out[f.name] = (f.metadata["gain"], default)
-    return out
+def gain(
+    default: Any,
+    unit: str,
+    help: str,
+    *,
+    minimum: float | None = None,
+    exclusive: bool = False,
+    maximum: float | None = None,
+    kind: str = "float",
+) -> Any:
+    """A dataclass field for a gain: its default and its :class:`~posectl.schema.Setting`
+    (``kind`` float or bool), the schema of every setting."""
+    return setting_field(
+        default, kind, unit, help, minimum=minimum, exclusive=exclusive, maximum=maximum
+    )
 
 
 def validate_gains(settings: Any) -> None:
     """Raise ValueError (one line) for the first gain of ``settings`` out of its schema
     (a gain of N robots, an array of shape (N,), value by value)."""
     for f in fields(settings):
-        schema: Gain = f.metadata["gain"]
+        schema: Setting = f.metadata["setting"]
         given = getattr(settings, f.name)
         for value in given.tolist() if isinstance(given, np.ndarray) else [given]:
             why = schema.problem(value)

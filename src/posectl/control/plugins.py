@@ -329,7 +329,7 @@ def _checked_gains(gains: Any, cls: type, shown: str, where: str) -> type:
             "@dataclass(frozen=True) and declare each gain with gain()"
         )
     for f in fields(gains):
-        if "gain" not in f.metadata:
+        if "setting" not in f.metadata:
             raise ConfigError(
                 f"{where} {shown!r}: {cls.__name__}.Gains.{f.name} is not declared with "
                 "gain(default, unit, help, minimum=..., maximum=...)"
