@@ -25,7 +25,8 @@ import numpy as np
 from ..checklist import FAIL, PASS, SKIP, Check
 from ..robot import P3DX, arc_step, wheels_to_twist
 from .common import ControlSetup
-from .contract import Command, Controller, FloatArray
+from .contract import COMMAND_ARRAYS, Command, Controller, FloatArray
+from .guard import command_problem
 from .laws import Law
 from .plugins import failure_line, resolve_law
 
@@ -196,27 +197,27 @@ def _shapes(controller: Controller, setup: ControlSetup, n: int) -> str:
     starts, goals = _cases(n)
     _call_reset(controller, goals)
     command = _call_step(controller, starts, goals)
-    wanted = {"wheels": ((n, 2), np.float64), "v": ((n,), np.float64),
-              "omega": ((n,), np.float64), "mode": ((n,), np.int8),
-              "done": ((n,), np.bool_), "time_scale": ((n,), np.float64)}  # fmt: skip
-    for field, (shape, dtype) in wanted.items():
-        value = getattr(command, field)
-        if not isinstance(value, np.ndarray) or value.shape != shape or value.dtype != dtype:
+    found = command_problem(command, n, controller)  # what the loop's guard refuses
+    part = found[0] if found else ""
+    for field, (tail, dtype) in COMMAND_ARRAYS.items():  # and, stricter, each dtype exactly
+        value, shape = getattr(command, field), (n, *tail)
+        if field == part or (isinstance(value, np.ndarray) and value.dtype != dtype):
             got = (
                 f"{value.dtype} {value.shape}"
                 if isinstance(value, np.ndarray)
                 else type(value).__name__
             )
             raise _Broken(f"Command.{field}: {got}; expected {np.dtype(dtype)} of shape {shape}")
-    if set(command.columns) != set(controller.columns):
+    if set(command.columns) != set(controller.columns):  # stricter: no column more
         raise _Broken(
             f"Command.columns has {sorted(command.columns)}, the controller's columns are "
             f"{list(controller.columns)}; give one (N,) array for each name in columns"
         )
-    for name, column in command.columns.items():
-        if not isinstance(column, np.ndarray) or column.shape != (n,) or column.dtype != np.float64:
+    for name, column in command.columns.items():  # stricter: float64
+        shaped = isinstance(column, np.ndarray) and column.shape == (n,)  # else part "columns"
+        if (part == "columns" and not shaped) or column.dtype != np.float64:
             raise _Broken(f"Command.columns[{name!r}]: expected float64 of shape ({n},)")
-    if np.any((command.mode < 0) | (command.mode >= len(controller.modes))):
+    if part == "modes":
         raise _Broken(
             f"Command.mode {command.mode.tolist()}: not an index into modes {controller.modes}"
         )

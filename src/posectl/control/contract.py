@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "COMMAND_ARRAYS",
     "Command",
     "Controller",
     "ControllerBase",
@@ -82,6 +83,19 @@ class Command:
     def n(self) -> int:
         """Number of robots commanded."""
         return int(self.wheels.shape[0])
+
+
+COMMAND_ARRAYS: dict[str, tuple[tuple[int, ...], type[np.generic]]] = {
+    "wheels": ((2,), np.float64),
+    "v": ((), np.float64),
+    "omega": ((), np.float64),
+    "mode": ((), np.int8),
+    "done": ((), np.bool_),
+    "time_scale": ((), np.float64),
+}
+"""The arrays of a :class:`Command` for N robots, in field order: each one's shape after
+N and its dtype (the loop's guard of a controller of one's own and check-controller
+both read it: :func:`posectl.control.guard.command_problem`)."""
 
 
 @runtime_checkable

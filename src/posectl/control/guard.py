@@ -33,12 +33,13 @@ from numpy.typing import NDArray
 
 from ..errors import PosectlError
 from .checks import CONTROLLER_ERROR
-from .contract import Command, Controller, end_rows
+from .contract import COMMAND_ARRAYS, Command, Controller, end_rows
 
 __all__ = [
     "CONTROLLER_ERROR",
     "ControllerError",
     "StepGuard",
+    "command_problem",
     "construction_error",
     "contract_problem",
     "is_builtin",
@@ -220,32 +221,49 @@ class StepGuard:
         return end_rows(command, bad, bad, self.controller.columns, stop), bad, error
 
 
+_ACCEPTED = {
+    np.float64: (np.floating, "float64"),
+    np.int8: (np.integer, "an integer (int8)"),
+    np.bool_: (np.bool_, "bool"),
+}
+"""What the guard accepts for each dtype of :data:`COMMAND_ARRAYS` (any float, any
+integer, bool), and its words for the dtype it expects."""
+
+
 def contract_problem(command: Any, n: int, controller: Controller) -> str:
     """What in ``command`` breaks the contract for ``n`` robots of ``controller``, or ""."""
+    found = command_problem(command, n, controller)
+    return found[1] if found else ""
+
+
+def command_problem(command: Any, n: int, controller: Controller) -> tuple[str, str] | None:
+    """The first part of ``command`` that breaks the contract for ``n`` robots of
+    ``controller`` and what is wrong, in words; None when it keeps it.
+
+    The part is ``Command`` (not one), an array's name (:data:`COMMAND_ARRAYS`: not an
+    ndarray, its shape, its dtype's kind), ``modes`` (a mode outside them) or
+    ``columns`` (a column missing or of the wrong shape). The loop's guard ends a
+    plug-in's runs on it; check-controller demands, beyond it, each dtype exactly.
+    """
     if not isinstance(command, Command):
-        return f"a {type(command).__qualname__}, not a posectl Command"
-    arrays = {"wheels": (n, 2), "v": (n,), "omega": (n,), "mode": (n,), "done": (n,),
-              "time_scale": (n,)}  # fmt: skip
-    for name, shape in arrays.items():
-        value = getattr(command, name)
+        return "Command", f"a {type(command).__qualname__}, not a posectl Command"
+    for name, (tail, _) in COMMAND_ARRAYS.items():
+        value, shape = getattr(command, name), (n, *tail)
         if not isinstance(value, np.ndarray):
-            return f"{name} as a {type(value).__qualname__}, not an ndarray of shape {shape}"
+            return name, f"{name} as a {type(value).__qualname__}, not an ndarray of shape {shape}"
         if value.shape != shape:
-            return f"{name} of shape {value.shape}, expected {shape}"
-    for name in ("wheels", "v", "omega", "time_scale"):
+            return name, f"{name} of shape {value.shape}, expected {shape}"
+    for name, (_, dtype) in COMMAND_ARRAYS.items():
         kind = getattr(command, name).dtype
-        if not np.issubdtype(kind, np.floating):
-            return f"{name} of dtype {kind}, expected float64"
-    if not np.issubdtype(command.mode.dtype, np.integer):
-        return f"mode of dtype {command.mode.dtype}, expected an integer (int8)"
-    if command.done.dtype != np.bool_:
-        return f"done of dtype {command.done.dtype}, expected bool"
+        accepted, said = _ACCEPTED[dtype]
+        if not np.issubdtype(kind, accepted):
+            return name, f"{name} of dtype {kind}, expected {said}"
     modes = len(controller.modes)
     if len(command.mode) and (command.mode.min() < 0 or command.mode.max() >= modes):
-        return f"mode {int(command.mode.max())}: outside its {modes} modes"
+        return "modes", f"mode {int(command.mode.max())}: outside its {modes} modes"
     for name in controller.columns:
         value = command.columns.get(name)
         if not isinstance(value, np.ndarray) or value.shape != (n,):
             got: Any = getattr(value, "shape", type(value).__qualname__)
-            return f"column {name!r} of shape {got}, expected ({n},)"
-    return ""
+            return "columns", f"column {name!r} of shape {got}, expected ({n},)"
+    return None
