@@ -34,10 +34,12 @@ __all__ = [
     "MODE_TRANSLATE",
     "REVERSAL_SPEED_M_S",
     "STATE_SIZE",
+    "largest_wheel_speed_rad_s",
     "metrics_result",
     "metrics_row",
     "metrics_start",
     "mode_codes",
+    "path_length_m",
 ]
 
 REVERSAL_SPEED_M_S = 1e-3
@@ -153,3 +155,18 @@ def metrics_result(state: tuple[Any, ...]) -> tuple[Any, ...]:
         select(some, np.sqrt(state[16] / inner), 0.0),
         select(some, np.sqrt(state[17] / inner), 0.0),
     )
+
+
+def path_length_m(x: Any, y: Any) -> float:
+    """The path length of :func:`metrics_row` over whole columns of ground-truth x and y
+    (m) at once: the sum of the steps' :func:`~posectl.geometry.distance_m`, metres (the
+    run summary's, of a trace in memory or streamed)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    return float(np.sum(distance_m(np.diff(x), np.diff(y)))) if len(x) > 1 else 0.0
+
+
+def largest_wheel_speed_rad_s(phi_r_n: Any, phi_l_n: Any) -> float:
+    """The largest wheel speed sent of :func:`metrics_row` over whole columns of the
+    normalized wheel speeds (rad/s) at once (0 for none)."""
+    speeds = (np.abs(np.asarray(phi_r_n, dtype=float)), np.abs(np.asarray(phi_l_n, dtype=float)))
+    return float(max(np.max(s, initial=0.0) for s in speeds))

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import outdir
+from .metric_row import largest_wheel_speed_rad_s, path_length_m
 from .outdir import os_cause, temp_path
 
 __all__ = ["CHUNK", "KEEP", "TraceSpool"]
@@ -107,12 +108,10 @@ class TraceSpool:
         x, y = (np.asarray(chunk[name], dtype=float) for name in self.truth)
         if self._last_xy is not None:
             x, y = np.concatenate([[self._last_xy[0]], x]), np.concatenate([[self._last_xy[1]], y])
-        if len(x) > 1:
-            self.path_length_m += float(np.sum(np.hypot(np.diff(x), np.diff(y))))
+        self.path_length_m += path_length_m(x, y)
         self._last_xy = (float(x[-1]), float(y[-1]))
-        for name in self.speeds:
-            largest = float(np.max(np.abs(np.asarray(chunk[name], dtype=float))))
-            self.max_wheel_speed_rad_s = max(self.max_wheel_speed_rad_s, largest)
+        largest = largest_wheel_speed_rad_s(*(chunk[name] for name in self.speeds))
+        self.max_wheel_speed_rad_s = max(self.max_wheel_speed_rad_s, largest)
 
     def _write(self, chunk: Mapping[str, Column], count: int) -> None:
         if self._writer is None:

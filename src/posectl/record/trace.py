@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from ..geometry import wrap_angles
 from ..robot import DiffDriveRobot
+from .metric_row import largest_wheel_speed_rad_s, path_length_m
 from .spool import CHUNK as SPOOL_CHUNK
 from .spool import TraceSpool
 
@@ -231,10 +232,8 @@ class Trace:
         between rows (of every row, for a streamed trace)."""
         if self._totals is not None:
             return self._totals[0]
-        if len(self) < 2:
-            return 0.0
         x, y, _ = self.true_pose()
-        return float(np.sum(np.hypot(np.diff(x), np.diff(y))))
+        return path_length_m(x, y)
 
     def sent_velocity(self, robot: DiffDriveRobot) -> tuple[Array, Array]:
         """Forward speed v (m/s) and yaw rate omega (rad/s) as sent to the motors: the
@@ -248,7 +247,7 @@ class Trace:
             return self._totals[1]
         if not len(self):
             return 0.0
-        return float(max(np.max(np.abs(self["phi_r_n"])), np.max(np.abs(self["phi_l_n"]))))
+        return largest_wheel_speed_rad_s(self["phi_r_n"], self["phi_l_n"])
 
 
 class _CsvColumns:
