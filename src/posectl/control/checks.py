@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..kernels import jitable, maximum, select
+from .contract import PAUSED_MODES
 
 __all__ = [
     "CONTROLLER_ERROR",
@@ -196,7 +197,7 @@ class ProgressChecker:
     diverge_factor: float
     stall_time: float
     diverge_margin: float = DIVERGE_MARGIN_M
-    paused_modes: tuple[str, ...] = ("rotate",)
+    paused_modes: tuple[str, ...] = PAUSED_MODES
 
     def reset(self, start_distance: NDArray[np.float64]) -> ProgressState:
         """The state for runs whose starts are ``start_distance`` (N,) metres from

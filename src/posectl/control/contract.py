@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 __all__ = [
     "COMMAND_ARRAYS",
+    "PAUSED_MODES",
     "Command",
     "Controller",
     "ControllerBase",
@@ -141,12 +142,18 @@ class Controller(Protocol):
         ...
 
 
+PAUSED_MODES = ("rotate",)
+"""The modes in which the stall clock pauses unless a controller names its own (the
+default of :attr:`Controller.paused_modes`, of :attr:`KernelForm.paused_modes` and of
+the progress check's)."""
+
+
 class ControllerBase:
     """The defaults of a :class:`Controller`'s attributes, for a controller of one's own
     to inherit: the stall clock pauses in a mode named ``rotate``, a last row keeps
     none of the controller's columns, the trace file holds the trace's columns."""
 
-    paused_modes: tuple[str, ...] = ("rotate",)
+    paused_modes: tuple[str, ...] = PAUSED_MODES
     kept_when_stopped: tuple[str, ...] = ()
     csv_layout: CsvLayout | None = None
 
@@ -188,7 +195,7 @@ class KernelForm:
     params: tuple[str, ...]
     extra: int
     modes: tuple[str, ...]
-    paused_modes: tuple[str, ...] = ("rotate",)
+    paused_modes: tuple[str, ...] = PAUSED_MODES
     stopped: str = "stop"
     compiled: tuple[str, ...] = ()
 

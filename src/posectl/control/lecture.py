@@ -44,7 +44,9 @@ __all__ = [
     "LECTURE_FORM",
     "LECTURE_MODES",
     "LECTURE_PARAMS",
+    "ORBIT_K",
     "PROJECTIONS",
+    "SPIRAL_K",
     "TOLERANCES",
     "LectureController",
     "LectureGains",
@@ -300,6 +302,14 @@ class LectureController(ControllerBase):
         )
 
 
+SPIRAL_K = 1.0
+"""K = max(K1, K2) from which the literal law's straight approach is unstable (it spirals
+in): :func:`stability_warnings`, and the sweep's predicted regimes."""
+
+ORBIT_K = math.pi / 2
+"""K = max(K1, K2) from which the literal law orbits the goal or runs away."""
+
+
 def lecture_warnings(gains: LectureGains, setup: ControlSetup) -> list[str]:
     """:func:`stability_warnings` of ``gains`` at the control period ``setup.dt_s``."""
     return stability_warnings(gains.k1, gains.k2, gains.k3, setup.dt_s, gains.projection)
@@ -318,13 +328,13 @@ def stability_warnings(k1: float, k2: float, k3: float, dt: float, projection: s
     """
     warnings = []
     k_max = max(k1, k2)
-    if projection == "bearing" and k_max >= math.pi / 2:
+    if projection == "bearing" and k_max >= ORBIT_K:
         warnings.append(
             f"max(k1, k2) = {k_max:g} >= pi/2 ~ 1.571: with the literal bearing projection the "
             "robot orbits the goal or runs away (alpha' = -alpha + K sin alpha has no stable "
             "approach); use gains below 1 or --projection heading"
         )
-    elif projection == "bearing" and k_max >= 1.0:
+    elif projection == "bearing" and k_max >= SPIRAL_K:
         warnings.append(
             f"max(k1, k2) = {k_max:g} >= 1: with the literal bearing projection the straight "
             "approach is unstable (alpha' = -alpha + K sin alpha), the robot spirals in; use "

@@ -20,7 +20,7 @@ import math
 from collections.abc import Sequence
 
 from ..config import Config
-from ..control.lecture import LectureGains
+from ..control.lecture import ORBIT_K, SPIRAL_K, LectureGains
 from .sink import PointAggregate
 
 __all__ = [
@@ -54,13 +54,13 @@ def lecture_k(config: Config) -> float | None:
 def predicted_regime(config: Config, warnings: Sequence[str]) -> str:
     """The regime the gain check predicts for ``config``, given its ``warnings``
     (:func:`posectl.jobs.config_warnings`): :data:`ORBIT` for K >= pi/2, :data:`SPIRAL`
-    for K >= 1 (the thresholds of :func:`~posectl.control.lecture.stability_warnings`;
-    a test holds them to it), :data:`OTHER` for any other warning, else
-    :data:`NO_WARNING`."""
+    for K >= 1 (the gain check's thresholds, :data:`~posectl.control.lecture.ORBIT_K`
+    and :data:`~posectl.control.lecture.SPIRAL_K`), :data:`OTHER` for any other
+    warning, else :data:`NO_WARNING`."""
     k = lecture_k(config)
-    if k is not None and k >= math.pi / 2:
+    if k is not None and k >= ORBIT_K:
         return ORBIT
-    if k is not None and k >= 1.0:
+    if k is not None and k >= SPIRAL_K:
         return SPIRAL
     return OTHER if warnings else NO_WARNING
 
