@@ -29,7 +29,9 @@ __all__ = [
     "DiffDriveRobot",
     "arc_step",
     "rate_limit",
+    "twist_of",
     "twist_to_wheels",
+    "wheels_of",
     "wheels_to_twist",
 ]
 
@@ -63,20 +65,35 @@ def rate_limit(target: Any, previous: Any, max_change: Any) -> Any:
 
 
 @jitable
+def twist_of(phi_r: Any, phi_l: Any, half_r: Any, spin: Any) -> tuple[Any, Any]:
+    """Forward kinematics on its constants ``half_r`` = R/2 (m) and ``spin`` = R/(2L)
+    (the form a law's kernel takes, the constants computed once a run): wheel speeds
+    (phi_r, phi_l) rad/s to (v m/s, omega rad/s)."""
+    return half_r * (phi_r + phi_l), spin * (phi_r - phi_l)
+
+
+@jitable
+def wheels_of(v: Any, omega: Any, half_track: Any, per_radius: Any) -> tuple[Any, Any]:
+    """Inverse kinematics on its constants ``half_track`` = L (m) and ``per_radius`` =
+    1/R (1/m): (v m/s, omega rad/s) to wheel speeds (phi_r, phi_l) rad/s."""
+    turn = half_track * omega
+    return (v + turn) * per_radius, (v - turn) * per_radius
+
+
+@jitable
 def wheels_to_twist(phi_r: Any, phi_l: Any, wheel_radius: Any, half_track: Any) -> tuple[Any, Any]:
     """Forward kinematics: wheel speeds (phi_r, phi_l) rad/s to (v m/s, omega rad/s),
-    v = R/2 (phi_r + phi_l), omega = R/(2L) (phi_r - phi_l)."""
-    return (
-        0.5 * wheel_radius * (phi_r + phi_l),
-        0.5 * wheel_radius * (phi_r - phi_l) / half_track,
-    )
+    v = R/2 (phi_r + phi_l), omega = R/(2L) (phi_r - phi_l) (:func:`twist_of`)."""
+    half_r = 0.5 * wheel_radius
+    return twist_of(phi_r, phi_l, half_r, half_r / half_track)
 
 
 @jitable
 def twist_to_wheels(v: Any, omega: Any, wheel_radius: Any, half_track: Any) -> tuple[Any, Any]:
     """Inverse kinematics, the closed form of the handout's 2x2 inverse: (v m/s, omega
-    rad/s) to (phi_r, phi_l) rad/s, phi_r = (v + L omega)/R, phi_l = (v - L omega)/R."""
-    return (v + half_track * omega) / wheel_radius, (v - half_track * omega) / wheel_radius
+    rad/s) to (phi_r, phi_l) rad/s, phi_r = (v + L omega)/R, phi_l = (v - L omega)/R
+    (:func:`wheels_of`)."""
+    return wheels_of(v, omega, half_track, 1.0 / wheel_radius)
 
 
 @dataclass(frozen=True, slots=True)

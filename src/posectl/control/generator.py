@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..kernels import jitable
-from ..robot import DiffDriveRobot
+from ..robot import DiffDriveRobot, twist_of, wheels_of
 
 __all__ = [
     "InverseKinematicsGenerator",
@@ -86,7 +86,8 @@ def pinv_apply(
     forward = along * cos_a * xc_dot + along * sin_a * yc_dot
     phi_r = forward + p02 * yawc_dot
     phi_l = forward + p12 * yawc_dot
-    return phi_r, phi_l, half_r * (phi_r + phi_l), spin * (phi_r - phi_l)
+    v, omega = twist_of(phi_r, phi_l, half_r, spin)
+    return phi_r, phi_l, v, omega
 
 
 @jitable
@@ -109,9 +110,8 @@ def ik_wheels(
     phi_r = (v + L omega)/R, phi_l = (v - L omega)/R. Returns (phi_r, phi_l, v, omega)."""
     v = cos_a * xc_dot + sin_a * yc_dot
     omega = yawc_dot
-    turn = half_track * omega
-    per_radius = 1.0 / wheel_radius  # one division for both wheels
-    return (v + turn) * per_radius, (v - turn) * per_radius, v, omega
+    phi_r, phi_l = wheels_of(v, omega, half_track, 1.0 / wheel_radius)  # one division
+    return phi_r, phi_l, v, omega
 
 
 def wheel_jacobian(robot: DiffDriveRobot, angle: Any) -> NDArray[np.float64]:

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..kernels import jitable, select
 from ..record.trace import CLASSIC_CSV, CLASSIC_MODES
-from ..robot import DiffDriveRobot
+from ..robot import DiffDriveRobot, twist_of
 from .checks import goal_reached
 from .common import ControlSetup
 from .contract import Command, ControllerBase, CsvLayout, FloatArray, KernelForm
@@ -290,11 +290,11 @@ class LectureController(ControllerBase):
         phi_rn, phi_ln, mode, reached, factor, self._inside = out[:6]
         wheels = np.empty((len(poses), 2))
         wheels[:, 0], wheels[:, 1] = phi_rn, phi_ln
-        phi_rn, phi_ln = wheels[:, 0], wheels[:, 1]
+        v, omega = twist_of(wheels[:, 0], wheels[:, 1], self._half_r, self._spin)
         return Command(
             wheels=wheels,
-            v=self._half_r * (phi_rn + phi_ln),
-            omega=self._spin * (phi_rn - phi_ln),
+            v=v,
+            omega=omega,
             mode=np.asarray(mode, dtype=np.int8),
             done=reached,
             time_scale=factor,
