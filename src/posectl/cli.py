@@ -15,10 +15,9 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import click
-from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 
 from . import console
 from .cli_controller import check_controller_command, new_controller_command
@@ -57,7 +56,35 @@ def _print_versions(context: click.Context, _: click.Parameter, asked: bool) -> 
         context.exit()
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+class _LazyGroup(click.Group):
+    """A group whose heavier commands are imported only when named (or listed by
+    ``--help``): ``posectl sweep`` does not import the bench's modules, nor ``posectl
+    run`` the sweep's."""
+
+    LAZY: ClassVar[dict[str, tuple[str, str]]] = {
+        "animate": ("posectl.cli_viz", "animate_command"),
+        "bench": ("posectl.bench.command", "bench_command"),
+        "sweep": ("posectl.sweep.command", "sweep_command"),
+    }
+    """``name: (module, attribute)``: a command, or a function that makes it."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted({*super().list_commands(ctx), *self.LAZY})
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name in self.LAZY and cmd_name not in self.commands:
+            import importlib
+
+            module, attribute = self.LAZY[cmd_name]
+            made = getattr(importlib.import_module(module), attribute)
+            self.add_command(made if isinstance(made, click.Command) else made(), cmd_name)
+        return super().get_command(ctx, cmd_name)
+
+
+@click.group(
+    cls=_LazyGroup,
+    context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
+)
 @click.option("--version", is_flag=True, expose_value=False, is_eager=True,
               callback=_print_versions, help="Print the versions of posectl, Python, its "
               "libraries and the system, one per line (for a bug report), and exit.")  # fmt: skip
@@ -205,6 +232,8 @@ class _Progress(ProgressLine):
     def __init__(self, config: Config, quiet: bool) -> None:
         self.limit = config.run.time_limit
         self.backend = config.run.backend
+        from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
+
         super().__init__(
             quiet,
             TextColumn("[bold]posectl[/] {task.fields[backend]}"),
@@ -346,19 +375,9 @@ def export_command(run_dir: Path, fmt: str, output: Path | None) -> int:
     return EXIT_OK
 
 
-from .cli_viz import animate_command  # noqa: E402  (it needs nothing from here)
-
-cli.add_command(animate_command)
-
-from .bench.command import bench_command  # noqa: E402 - it builds on the options above
-
-cli.add_command(bench_command())
 cli.add_command(doctor_command)
 cli.add_command(check_controller_command)
 cli.add_command(new_controller_command)
-from .sweep.command import sweep_command  # noqa: E402 - as bench_command
-
-cli.add_command(sweep_command())
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -391,7 +410,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _command_of(argv: Sequence[str] | None) -> str:
     """``posectl COMMAND`` of the command line ``argv`` (None: this process's)."""
     args = list(argv) if argv is not None else sys.argv[1:]
-    name = next((arg for arg in args if arg in cli.commands), None)
+    name = next((arg for arg in args if arg in {*cli.commands, *_LazyGroup.LAZY}), None)
     return f"posectl {name}" if name else "posectl"
 
 

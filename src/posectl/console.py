@@ -8,10 +8,12 @@ import logging
 import os
 import time
 from collections.abc import Iterator
-from typing import Any, Self
+from typing import TYPE_CHECKING, Any, Self
 
 from rich.console import Console
-from rich.progress import Progress, ProgressColumn
+
+if TYPE_CHECKING:  # rich.progress is imported when a progress line is made
+    from rich.progress import Progress, ProgressColumn
 
 __all__ = ["ProgressLine", "err", "library_warnings", "note", "out", "result", "warn"]
 
@@ -69,7 +71,11 @@ class ProgressLine:
     def __init__(
         self, quiet: bool, *columns: ProgressColumn | str, total: float, **fields: Any
     ) -> None:
-        self.progress = None if quiet else Progress(*columns, console=err, transient=True)
+        from rich.progress import Progress
+
+        self.progress: Progress | None = (
+            None if quiet else Progress(*columns, console=err, transient=True)
+        )
         self._task = self.progress.add_task("", total=total, **fields) if self.progress else None
         self._plain = not quiet and not err.is_terminal
         self._printed_at: float | None = None

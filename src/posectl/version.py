@@ -4,7 +4,6 @@ module may import it."""
 from __future__ import annotations
 
 import platform
-from importlib import metadata
 
 __all__ = ["LIBRARIES", "__version__", "versions"]
 
@@ -29,6 +28,8 @@ def versions() -> dict[str, str]:
 
     Read from the packages' metadata: nothing is imported, so it takes milliseconds.
     """
+    from importlib import metadata  # here: its import costs more than the look-ups
+
     found = {"posectl": __version__, "python": platform.python_version()}
     for name in LIBRARIES:
         try:

@@ -34,7 +34,6 @@ import sys
 import traceback
 from collections.abc import Callable
 from dataclasses import MISSING, dataclass, fields, is_dataclass
-from importlib.metadata import entry_points
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -148,6 +147,8 @@ def resolve_law(spec: str, where: str = "--law") -> Law:
 def installed_laws() -> dict[str, str]:
     """``{NAME: "package.module:Class"}`` of the controllers installed packages register
     under :data:`ENTRY_POINT_GROUP`, built-in names left out."""
+    from importlib.metadata import entry_points  # here: importing it costs 0.05-0.1 s
+
     return {
         ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name not in LAWS
     }

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
-from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
 from .. import console
 from ..console import ProgressLine
@@ -160,8 +159,8 @@ def _sweep(
     from ..evaluate.suites import resolve_suite
     from ..record.outdir import OutputFolder
     from . import plan_sweep
-    from .figures import figures_skipped
     from .job import check_sweep, sweep_to_folder
+    from .plan import figures_skipped
 
     if samples is not None and samples < 1:
         raise ConfigError(f"--samples {samples}: expected an integer >= 1")
@@ -256,6 +255,8 @@ class _Progress(ProgressLine):
     """A progress bar over the runs on stderr, with runs/s and the time left."""
 
     def __init__(self, total: int, quiet: bool) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+
         super().__init__(
             quiet,
             TextColumn("[bold]posectl sweep[/]"),

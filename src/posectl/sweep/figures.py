@@ -40,14 +40,18 @@ from numpy.typing import NDArray
 
 from ..record.outdir import ResultFiles, result_files
 from .axes import Axis
-from .plan import SweepPlan
+from .plan import MAX_CELLS, MAX_LINE, MAX_SCATTERED, SweepPlan, figures_skipped
 from .predicted import ORBIT, OTHER, REGIMES, SPIRAL
 from .sink import PointAggregate
 
 __all__ = [
     "HEATMAPS",
     "LINE_METRICS",
+    "MAX_CELLS",
+    "MAX_LINE",
+    "MAX_SCATTERED",
     "draw_map",
+    "figures_skipped",
     "plain_log_ticks",
     "point_values",
     "regime_handles",
@@ -299,32 +303,6 @@ def _lines(
         figure.savefig(path, dpi=100)
     finally:
         plt.close(figure)
-
-
-MAX_CELLS = 200
-"""Most values per axis a heatmap draws (a cell of 2 to 3 pixels at its size)."""
-
-MAX_SCATTERED, MAX_LINE = 40_000, 10_000
-"""Most points a map of random axes, and a line plot, draws."""
-
-
-def figures_skipped(plan: SweepPlan) -> str:
-    """Why the sweep's figures are not drawn ("" when they are): more points than a
-    figure can show (:data:`MAX_CELLS` per heatmap axis, :data:`MAX_SCATTERED` points
-    of random axes, :data:`MAX_LINE` on a line), which would take minutes to draw."""
-    points = len(plan.points)
-    if len(plan.axes) == 2 and not any(a.random for a in plan.axes):
-        large = [f"{a.name} has {a.count:,}" for a in plan.axes if a.count > MAX_CELLS]
-        if large:
-            return (
-                f"no heatmap: {' and '.join(large)} values, more than the {MAX_CELLS} a "
-                "heatmap shows per axis"
-            )
-    elif len(plan.axes) == 2 and points > MAX_SCATTERED:
-        return f"no map: {points:,} points, more than the {MAX_SCATTERED:,} a map shows"
-    elif len(plan.axes) == 1 and points > MAX_LINE:
-        return f"no line plot: {points:,} points, more than the {MAX_LINE:,} a line shows"
-    return ""
 
 
 def _to(draw: Callable[..., None], path: Path) -> None:

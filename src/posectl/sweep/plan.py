@@ -23,7 +23,18 @@ from ..evaluate.suites import Suite
 from .axes import Axis
 from .points import Points
 
-__all__ = ["ENGINES", "RUN_FILE_BYTES", "Chunk", "PlanSize", "SweepPlan", "format_bytes"]
+__all__ = [
+    "ENGINES",
+    "MAX_CELLS",
+    "MAX_LINE",
+    "MAX_SCATTERED",
+    "RUN_FILE_BYTES",
+    "Chunk",
+    "PlanSize",
+    "SweepPlan",
+    "figures_skipped",
+    "format_bytes",
+]
 
 ENGINES = ("runs", "vector", "mujoco-batch")
 """How a chunk is run: ``runs`` one ``posectl run`` after the other (any backend),
@@ -186,3 +197,29 @@ class SweepPlan:
                 self.suite.cases,
                 self.engine,
             )
+
+
+MAX_CELLS = 200
+"""Most values per axis a heatmap draws (a cell of 2 to 3 pixels at its size)."""
+
+MAX_SCATTERED, MAX_LINE = 40_000, 10_000
+"""Most points a map of random axes, and a line plot, draws."""
+
+
+def figures_skipped(plan: SweepPlan) -> str:
+    """Why the sweep's figures are not drawn ("" when they are): more points than a
+    figure can show (:data:`MAX_CELLS` per heatmap axis, :data:`MAX_SCATTERED` points
+    of random axes, :data:`MAX_LINE` on a line), which would take minutes to draw."""
+    points = len(plan.points)
+    if len(plan.axes) == 2 and not any(a.random for a in plan.axes):
+        large = [f"{a.name} has {a.count:,}" for a in plan.axes if a.count > MAX_CELLS]
+        if large:
+            return (
+                f"no heatmap: {' and '.join(large)} values, more than the {MAX_CELLS} a "
+                "heatmap shows per axis"
+            )
+    elif len(plan.axes) == 2 and points > MAX_SCATTERED:
+        return f"no map: {points:,} points, more than the {MAX_SCATTERED:,} a map shows"
+    elif len(plan.axes) == 1 and points > MAX_LINE:
+        return f"no line plot: {points:,} points, more than the {MAX_LINE:,} a line shows"
+    return ""

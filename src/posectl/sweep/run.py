@@ -426,7 +426,7 @@ def write_outputs(
     is told what is being written, step by step. Only the points whose runs are all
     in are aggregated; ``sweep.json`` names the others (``incomplete_points``), whose
     runs stay in the runs files. Figures of more points than they can show are
-    skipped, with the reason in ``sweep.json`` (:func:`~posectl.sweep.figures.figures_skipped`)."""
+    skipped, with the reason in ``sweep.json`` (:func:`~posectl.sweep.plan.figures_skipped`)."""
     done = [a.point for a in aggregates]  # the gain check of the points measured only
     say = (lambda _: None) if progress is None else progress
     say(f"gain check of {len(done):,} points")
@@ -441,7 +441,7 @@ def write_outputs(
     best_rows = [point_row(a, unstable[a.point], regimes[a.point]) for a in best]
     files.attempt(BEST_CSV, lambda temp: _write_csv(temp, header, best_rows))
     incomplete = sorted(sink.incomplete)
-    from .figures import figures_skipped
+    from .plan import figures_skipped
 
     skipped = figures_skipped(plan) if plots and aggregates else ""
     info = {
