@@ -92,10 +92,21 @@ class Axis:
 
     def grid(self) -> NDArray[np.float64]:
         """The values of a grid axis, in order."""
+        return self.grid_at(np.arange(self.count))
+
+    def grid_at(self, index: NDArray[np.integer[Any]]) -> NDArray[np.float64]:
+        """Values ``index`` of a grid axis, each worked out alone: those of
+        ``np.linspace(first, last, count)`` (``np.geomspace`` with ``log``), bit for
+        bit, without making the other ``count`` values (an axis of 10⁹ values holds
+        none)."""
         if self.log:
-            values = np.geomspace(self.first, self.last, self.count)
+            low, high = np.log10([self.first, self.last])  # geomspace's logspace
+            values = np.power(10.0, _linspace_at(float(low), float(high), self.count, index))
+            values[index == 0] = self.first  # as geomspace: exp(log(x)) is not always x
+            if self.count > 1:
+                values[index == self.count - 1] = self.last
         else:
-            values = np.linspace(self.first, self.last, self.count)
+            values = _linspace_at(self.first, self.last, self.count, index)
         return self._finish(values)
 
     def draw(self, uniform: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -110,6 +121,24 @@ class Axis:
     def _finish(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
         values = np.clip(values, self.first, self.last)  # no rounding past the ends
         return np.round(values) if self.integer else values
+
+
+def _linspace_at(
+    first: float, last: float, count: int, index: NDArray[np.integer[Any]]
+) -> NDArray[np.float64]:
+    """Values ``index`` of ``np.linspace(first, last, count)``, computed as it computes
+    them (``index * step + first``, the last value ``last`` exactly)."""
+    at = np.asarray(index, dtype=np.float64)
+    div, delta = count - 1, last - first
+    if div > 0:
+        step = delta / div
+        values = at / div * delta if step == 0 else at * step
+    else:
+        values = at * delta
+    values = values + first
+    if count > 1:
+        values[index == count - 1] = last
+    return values
 
 
 def parse_axis(spec: str, option: str, *, random: bool) -> Axis:

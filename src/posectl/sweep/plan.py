@@ -29,11 +29,13 @@ __all__ = [
     "MAX_LINE",
     "MAX_SCATTERED",
     "RUN_FILE_BYTES",
+    "TYPICAL_RUN_S",
     "Chunk",
     "PlanSize",
     "SweepPlan",
     "figures_skipped",
     "format_bytes",
+    "format_duration",
 ]
 
 ENGINES = ("runs", "vector", "mujoco-batch")
@@ -96,6 +98,20 @@ runs.csv and 200 to 380 B of runs.parquet measured on kinematic and MuJoCo sweep
 parquet's share shrinks as its columns compress over many rows)."""
 
 
+TYPICAL_RUN_S = {
+    ("vector", "kinematic"): 1e-4,
+    ("mujoco-batch", "mujoco"): 0.026,
+    ("runs", "kinematic"): 0.05,
+    ("runs", "mujoco"): 0.3,
+}
+"""A run's typical wall time on one process of this 2-core machine, s, per ``(engine,
+backend)``, for a time estimated without running anything (a refused sweep): the
+vector engine made 14 500 to 31 000 kinematic runs/s on two processes (65 to 140 us
+a run each), a MuJoCo batch of 128 runs took 3.3 s, a kinematic ``posectl run`` 50 ms
+and a MuJoCo one 0.3 s (docs/sweep.md). A run's cost grows with its steps: slow gains
+and long cases cost several times these. ``--dry-run`` times the plan's own runs."""
+
+
 @dataclass(frozen=True)
 class PlanSize:
     """A sweep's size, known before its points are made.
@@ -104,10 +120,17 @@ class PlanSize:
     ----------
     points, cases : int
         Points of the axes, and cases of the suite each point runs.
+    run_s : float
+        A run's typical wall time on one process, s (:data:`TYPICAL_RUN_S`); 0 for
+        no time estimate.
+    workers : int
+        Processes the runs share.
     """
 
     points: int
     cases: int
+    run_s: float = 0.0
+    workers: int = 1
 
     @property
     def runs(self) -> int:
@@ -119,13 +142,34 @@ class PlanSize:
         """The runs files' estimated size (:data:`RUN_FILE_BYTES` a run), bytes."""
         return self.runs * RUN_FILE_BYTES
 
+    @property
+    def time_s(self) -> float:
+        """The runs' estimated wall time, s (0 without :attr:`run_s`)."""
+        return self.runs * self.run_s / max(1, self.workers)
+
     def describe(self) -> str:
         """``1,000,000,000 runs (1,000,000 points x 1000 cases), about 600 GB of runs
-        files``."""
-        return (
+        files, about 14 h on 2 processes (0.1 ms a run, typical)``."""
+        said = (
             f"{self.runs:,} runs ({self.points:,} points x {self.cases:,} cases), about "
             f"{format_bytes(self.disk_bytes)} of runs.csv and runs.parquet"
         )
+        if self.run_s > 0:
+            processes = f"{self.workers} process" + ("es" if self.workers != 1 else "")
+            said += (
+                f", about {format_duration(self.time_s)} on {processes} "
+                f"({format_duration(self.run_s)} a run, typical)"
+            )
+        return said
+
+
+def format_duration(seconds: float) -> str:
+    """``seconds`` in ms, s, min, h or days, three figures (``13.9 h``, ``2.5 min``)."""
+    for unit, size in (("days", 86_400.0), ("h", 3_600.0), ("min", 60.0), ("s", 1.0)):
+        if seconds >= size:
+            value = seconds / size
+            return f"{value:,.0f} {unit}" if value >= 100 else f"{value:.3g} {unit}"
+    return f"{seconds * 1000:.3g} ms"
 
 
 def format_bytes(count: float) -> str:

@@ -45,7 +45,7 @@ class Points:
     def __init__(self, axes: Sequence[Axis], samples: int = 0, seed: int = 0) -> None:
         self.axes = tuple(axes)
         self.seed = seed
-        self._grid = [axis.grid() for axis in self.axes if not axis.random]
+        self._grid = [axis for axis in self.axes if not axis.random]
         self._random = [axis for axis in self.axes if axis.random]
         self.samples = samples if self._random else 1
         self._count = point_count(self.axes, samples)
@@ -94,11 +94,11 @@ class Points:
         """Points ``start`` to ``stop - 1``, shape ``(stop - start, len(axes))``."""
         index = np.arange(start, stop, dtype=np.int64)
         out = np.empty((len(index), len(self.axes)))
-        if self._grid:
-            shape = tuple(len(values) for values in self._grid)
+        if self._grid:  # each value worked out from its index: no axis is made whole
+            shape = tuple(axis.count for axis in self._grid)
             crossed = np.unravel_index(index // self.samples, shape)
-            for column, values, at in zip(self._grid_columns, self._grid, crossed, strict=True):
-                out[:, column] = values[at]
+            for column, axis, at in zip(self._grid_columns, self._grid, crossed, strict=True):
+                out[:, column] = axis.grid_at(at)
         if self._random:
             uniform = self._uniform(index % self.samples)
             for k, (column, axis) in enumerate(

@@ -17,7 +17,8 @@ points of each regime against the points without a warning.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from typing import overload
 
 from ..config import Config
 from ..control.lecture import LectureGains
@@ -29,12 +30,59 @@ __all__ = [
     "OTHER",
     "REGIMES",
     "SPIRAL",
+    "Regimes",
     "lecture_k",
     "measured_against_predicted",
     "predicted_regime",
 ]
 
 NO_WARNING, SPIRAL, ORBIT, OTHER = "", "spiral", "orbit", "other"
+
+
+class Regimes(Sequence[str]):
+    """The regime of every point of a plan, held only where known (the points measured):
+    :data:`NO_WARNING` elsewhere, so that a plan of 10⁷ points holds the few thousand it
+    measured, not a list of 10⁷.
+
+    Parameters
+    ----------
+    points : int
+        The plan's points.
+    known : mapping of int to str
+        ``{point: regime}`` where the gain check ran.
+    """
+
+    def __init__(self, points: int, known: Mapping[int, str] | None = None) -> None:
+        self.points = points
+        self.known = dict(known or {})
+
+    def __len__(self) -> int:
+        return self.points
+
+    @overload
+    def __getitem__(self, index: int) -> str: ...
+    @overload
+    def __getitem__(self, index: slice) -> Sequence[str]: ...
+    def __getitem__(self, index: int | slice) -> str | Sequence[str]:
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(self.points))]
+        point = index + self.points if index < 0 else index
+        if not 0 <= point < self.points:
+            raise IndexError(f"point {index} of {self.points}")
+        return self.known.get(point, NO_WARNING)
+
+    def __iter__(self) -> Iterator[str]:
+        return (self.known.get(point, NO_WARNING) for point in range(self.points))
+
+    def __contains__(self, regime: object) -> bool:
+        return regime in self.known.values() or (
+            regime == NO_WARNING and len(self.known) < self.points
+        )
+
+    def flagged(self) -> int:
+        """Points where the gain check warns."""
+        return sum(regime != NO_WARNING for regime in self.known.values())
+
 
 REGIMES: dict[str, str] = {
     SPIRAL: "K ≥ 1: straight approach unstable: spirals in",

@@ -17,7 +17,7 @@ from typing import Any
 from ..record.outdir import ResultFiles, result_files
 from .execute import SweepRun
 from .plan import SweepPlan
-from .predicted import NO_WARNING, REGIMES, measured_against_predicted
+from .predicted import NO_WARNING, REGIMES, Regimes, measured_against_predicted
 from .sink import PointAggregate
 
 __all__ = ["REPORT_HTML", "TABLE_LIMIT", "sweep_html", "write_report"]
@@ -170,7 +170,9 @@ def write_report(
         "<h2>What the gain check predicts, and what was measured</h2>",
     ]
     warnings = info.get("gain_check") or []
-    flagged = sum(r != NO_WARNING for r in regimes)
+    flagged = (
+        regimes.flagged() if isinstance(regimes, Regimes) else sum(r != NO_WARNING for r in regimes)
+    )
     if warnings:
         parts.append("<ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in warnings) + "</ul>")
         parts.append(f"<p>{flagged} of {len(regimes)} points are flagged.</p>")
@@ -225,7 +227,7 @@ def sweep_html(
         ("success rate", _number(100.0 * rate, 1) + " %"),
         ("where", ran.where),
     ]
-    regimes = list(regimes) or [NO_WARNING] * len(plan.points)
+    regimes = regimes or Regimes(len(plan.points))
     header = ["point", *(a.name for a in plan.axes), "success rate"]
     header += ["median time / bound", "p90 path / straight line", "gain check"]
     rows = [

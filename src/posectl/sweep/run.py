@@ -51,9 +51,9 @@ from ..record.outdir import ResultFiles
 from ..version import versions
 from .axes import Axis, parse_axes, point_config, point_count
 from .execute import SweepRun
-from .plan import PlanSize, SweepPlan, format_bytes
+from .plan import TYPICAL_RUN_S, PlanSize, SweepPlan, format_bytes
 from .points import Points
-from .predicted import NO_WARNING, measured_against_predicted, predicted_regime
+from .predicted import Regimes, measured_against_predicted, predicted_regime
 from .sink import AGGREGATED, PointAggregate, ResultSink
 
 __all__ = [
@@ -92,6 +92,13 @@ SWEEP_BACKENDS = ("kinematic", "mujoco")
 _CHUNK_RUNS = {"runs": 32, "vector": 20_000, "mujoco-batch": 128}
 """Largest chunk per engine: a chunk of the runs engine takes about a second on
 MuJoCo, one of the vectorized engine a few (docs/sweep.md)."""
+
+
+COMPILED_CHUNK_S = 0.25
+"""A chunk's typical time on the vector engine in this process (``--jobs 1``), s: a
+signal is acted on only between two compiled loops, so chunks are cut this short
+(:data:`~posectl.sweep.plan.TYPICAL_RUN_S` a run). Worker processes are killed at
+once, whatever their chunks."""
 
 
 AVAILABLE_ENGINES = ("runs", "vector", "mujoco-batch")
@@ -213,7 +220,10 @@ def plan_sweep(
             "simulators: thousands of runs; use posectl bench for CoppeliaSim)"
         )
     axes = parse_axes(grid, random, samples=samples)
-    size = PlanSize(point_count(axes, samples or 0), len(suite.cases))
+    chosen = _engine_for(backend, engine)
+    workers = capped_jobs(jobs)[0]
+    run_s = TYPICAL_RUN_S.get((chosen, backend), 0.0)
+    size = PlanSize(point_count(axes, samples or 0), len(suite.cases), run_s, workers)
     if size.runs > max_runs:
         raise ConfigError(
             f"the sweep is {size.describe()}: more than --max-runs {max_runs:,}; narrow the "
@@ -223,9 +233,10 @@ def plan_sweep(
     for case in suite.cases:  # each case's poses checked as run and bench check them
         case_config(base, case)
     check_points(base, points)
-    chosen = _engine_for(backend, engine)
-    workers = capped_jobs(jobs)[0]
-    per_chunk = chunk_runs or max(1, min(_CHUNK_RUNS[chosen], math.ceil(size.runs / (4 * workers))))
+    largest = _CHUNK_RUNS[chosen]
+    if chosen == "vector" and workers == 1:  # Ctrl-C waits for the compiled loop: short chunks
+        largest = min(largest, max(1, round(COMPILED_CHUNK_S / run_s)))
+    per_chunk = chunk_runs or max(1, min(largest, math.ceil(size.runs / (4 * workers))))
     return SweepPlan(axes, points, suite, base, chosen, per_chunk)
 
 
@@ -236,29 +247,29 @@ _BUDGET_FREE = ("control",)
 
 def check_points(base: Config, points: Points) -> None:
     """Check every point's whole configuration as run checks it, walking the points a
-    block at a time.
+    block at a time (memory flat in their number).
 
     Each setting's bounds hold at every point: an axis checks its FIRST and LAST,
     and its values stay between them (:func:`~posectl.sweep.axes.parse_axis`). Left is
     the step budget, across settings; it reads no ``[control]`` setting, so it is
-    checked once per distinct combination of the other axes' values (once for a map
-    of gains; per point where a random axis sets the time limit or the period).
+    checked once for every combination of the other axes' values: once for a map of
+    gains, per combination of their grid values where only grid axes set the time
+    limit or the period, else per distinct one in each block of points.
     """
     from ..backends import control_period
     from ..guards import check_step_budget
 
     axes = points.axes
     budget = [i for i, a in enumerate(axes) if not {s for s, _ in a.places} <= {*_BUDGET_FREE}]
-    seen: set[tuple[float, ...]] = set()
-    for block in points.blocks():
-        for values in np.unique(block[:, budget], axis=0) if budget else block[:1, budget]:
-            key = tuple(values.tolist())
-            if key in seen:
-                continue
-            seen.add(key)
-            chosen = [axes[i] for i in budget]
-            config = point_config(base, chosen, key)
-            label = ", ".join(f"{a.name} = {v:g}" for a, v in zip(chosen, key, strict=True))
+    chosen = [axes[i] for i in budget]
+    if not any(a.random for a in chosen):  # the grid of those axes alone, each row once
+        blocks = Points(chosen).blocks()
+    else:
+        blocks = (np.unique(block[:, budget], axis=0) for block in points.blocks())
+    for block in blocks:
+        for values in block.tolist():
+            config = point_config(base, chosen, values)
+            label = ", ".join(f"{a.name} = {v:g}" for a, v in zip(chosen, values, strict=True))
             check_step_budget(config, control_period(config), f"the sweep's point {label}: ")
 
 
@@ -285,7 +296,7 @@ class Predicted:
     of the plan (:data:`NO_WARNING` at those not measured)."""
 
     checks: dict[int, list[str]]
-    regimes: list[str]
+    regimes: Regimes
 
 
 def measured_regimes(plan: SweepPlan, points: Sequence[int]) -> Predicted:
@@ -294,11 +305,11 @@ def measured_regimes(plan: SweepPlan, points: Sequence[int]) -> Predicted:
     from ..jobs import config_warnings
 
     checks: dict[int, list[str]] = {}
-    regimes = [NO_WARNING] * len(plan.points)
+    regimes = Regimes(len(plan.points))
     for point in points:
         config = point_config(plan.base, plan.axes, plan.points[point])
         checks[point] = config_warnings(config, control_period(config))
-        regimes[point] = predicted_regime(config, checks[point])
+        regimes.known[point] = predicted_regime(config, checks[point])
     return Predicted(checks, regimes)
 
 
@@ -366,8 +377,9 @@ class SweepResult:
         Runs finished.
     files : list of Path
         What was written.
-    regimes : list of str
-        Per point, what the gain check predicts (:mod:`posectl.sweep.predicted`).
+    regimes : sequence of str
+        Per point, what the gain check predicts (:mod:`posectl.sweep.predicted`;
+        :class:`~posectl.sweep.predicted.Regimes`: held at the points measured only).
     one_by_one : int
         Runs an engine sent through ``posectl run``'s path (it cannot take them).
     broken : str
@@ -389,7 +401,7 @@ class SweepResult:
     ran: SweepRun
     done: int
     files: list[Path]
-    regimes: list[str] = field(default_factory=list)
+    regimes: Sequence[str] = field(default_factory=list)
     one_by_one: int = 0
     broken: str = ""
     written: int = 0
