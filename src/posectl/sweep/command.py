@@ -288,6 +288,7 @@ class _Progress(ProgressLine):
 def _print_plan(plan: SweepPlan, jobs: int | None, scheduler: str | None) -> None:
     """``--dry-run``: the plan, and its time estimated from a few runs timed here."""
     from ..evaluate.runs import capped_jobs
+    from .plan import format_duration
     from .run import calibrate
 
     workers = 1 if scheduler else min(capped_jobs(jobs)[0], max(1, plan.chunk_count))
@@ -301,7 +302,7 @@ def _print_plan(plan: SweepPlan, jobs: int | None, scheduler: str | None) -> Non
     console.out.print(
         f"posectl sweep plan: {plan.size.describe()}; {plan.engine} engine, "
         f"{plan.chunk_count:,} chunks of up to {plan.chunk_runs:,} runs; about "
-        f"{estimate:,.1f} s on {where}"
+        f"{format_duration(estimate)} on {where}"
         + (
             f" (and {timed.start_up_s:.1f} s per worker to compile the loop, once)"
             if timed.start_up_s > 0.5
