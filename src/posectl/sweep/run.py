@@ -89,9 +89,10 @@ def _json_ready(value: Any) -> Any:
 
 SWEEP_BACKENDS = ("kinematic", "mujoco")
 
-_CHUNK_RUNS = {"runs": 32, "vector": 20_000, "mujoco-batch": 128}
+_CHUNK_RUNS = {"runs": 32, "vector": 10_000, "mujoco-batch": 128}
 """Largest chunk per engine: a chunk of the runs engine takes about a second on
-MuJoCo, one of the vectorized engine a few (docs/sweep.md)."""
+MuJoCo, one of the vectorized engine about one (docs/sweep.md); this process writes
+a chunk's rows with signals held, a second or less."""
 
 
 COMPILED_CHUNK_S = 0.25

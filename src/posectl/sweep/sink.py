@@ -142,23 +142,23 @@ def aggregate_points(
         name: row_percentiles(np.asarray(columns[name], dtype=float).reshape(points, runs))
         for name in AGGREGATED
     }
-    out = []
-    for i in range(points):
-        named, counts = np.unique(reasons[i], return_counts=True)
-        out.append(
-            PointAggregate(
-                point=first + i,
-                values=tuple(float(v) for v in values[i]),
-                runs=runs,
-                reached=int(reached[i]),
-                reasons={str(r): int(c) for r, c in zip(named, counts, strict=True)},
-                stats={
-                    name: (float(s[i, 0]), float(s[i, 1]), float(s[i, 2]))
-                    for name, s in stats.items()
-                },
-            )
+    named, inverse = np.unique(reasons, return_inverse=True)  # every point's at once
+    codes = inverse.reshape(points, runs)
+    tallies = np.stack([np.count_nonzero(codes == k, axis=1) for k in range(len(named))], 1)
+    names = [str(name) for name in named]
+    counted, listed = tallies.tolist(), {name: s.tolist() for name, s in stats.items()}
+    rows, reached_of = values.tolist(), reached.tolist()
+    return [
+        PointAggregate(
+            point=first + i,
+            values=tuple(rows[i]),
+            runs=runs,
+            reached=reached_of[i],
+            reasons={name: count for name, count in zip(names, counted[i], strict=True) if count},
+            stats={name: (s[i][0], s[i][1], s[i][2]) for name, s in listed.items()},
         )
-    return out
+        for i in range(points)
+    ]
 
 
 def aggregate_point(
