@@ -21,9 +21,10 @@ from posectl.bench import resolve_suite
 from posectl.cli import main
 from posectl.errors import ConfigError
 from posectl.evaluate.metrics import MACHINE_DEPENDENT
-from posectl.evaluate.runs import CaseTask, case_config, run_case
+from posectl.evaluate.runs import CaseTask, capped_jobs, case_config, run_case
 from posectl.sweep import axis_points, parse_axes, plan_sweep, run_sweep
-from posectl.sweep.axes import point_config
+from posectl.sweep.axes import parse_axis, point_config
+from posectl.sweep.plan import TYPICAL_RUN_S, format_duration
 
 POSECTL = [sys.executable, "-m", "posectl.cli"]
 KINEMATIC = load_config(overrides={"run": {"backend": "kinematic"}})
@@ -328,6 +329,11 @@ def test_a_huge_sweep_is_refused_with_its_size_before_anything_is_planned(
     assert status == 2 and len(err.splitlines()) == 1 and not out.exists(), err
     assert "the sweep is 1,000,000,000 runs (1,000,000 points x 1,000 cases), about 600 GB" in err
     assert "more than --max-runs 10,000,000" in err
+    # and the time at a typical run's cost: 10⁹ runs x 0.1 ms over the processes
+    workers = capped_jobs(None)[0]
+    hours = f"{1e9 * TYPICAL_RUN_S['vector', 'kinematic'] / workers / 3600:.3g} h"
+    process = "process" if workers == 1 else "processes"
+    assert f"about {hours} on {workers} {process} (0.1 ms a run, typical)" in err
     # the same under a lower cap, and a random axis of a billion draws
     assert main(["sweep", "--backend", "kinematic", "--random", "k1=0.1:1", "--samples",
                  "1000000000", "--out", str(out)]) == 2  # fmt: skip
@@ -357,3 +363,51 @@ def test_a_sweep_larger_than_the_free_disk_is_refused(tmp_path: Path) -> None:
     check_disk(tmp_path / "new" / "folder", PlanSize(10, 10))  # fits
     with pytest.raises(ConfigError, match=r"about 6 PB of runs.csv .* free on"):
         check_disk(tmp_path / "new" / "folder", PlanSize(10**9, 10**4))
+
+
+@pytest.mark.parametrize("log", [False, True])
+def test_a_grid_value_is_worked_out_from_its_index_as_linspace_makes_it(log: bool) -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        first, last = sorted(float(x) for x in rng.uniform(0.001, 50.0, 2))
+        count = int(rng.integers(1, 3000))
+        axis = parse_axis(f"k1={first!r}:{last!r}:{count}" + (":log" if log else ""),
+                          "--grid", random=False)  # fmt: skip
+        made = np.geomspace(first, last, count) if log else np.linspace(first, last, count)
+        assert np.array_equal(axis.grid(), np.clip(made, first, last))  # bit for bit
+        some = rng.integers(0, count, 7)
+        assert np.array_equal(axis.grid_at(some), axis.grid()[some])
+
+
+def test_planning_holds_no_axis_and_no_point_whole() -> None:
+    import tracemalloc
+
+    from posectl.sweep.run import measured_regimes
+
+    tracemalloc.start()
+    plan = plan_sweep(KINEMATIC, resolve_suite("random:2:0"), grid=["k1=0.1:1:1000000000"],
+                      max_runs=3 * 10**9)  # fmt: skip
+    rows = plan.points.rows(10**9 - 3, 10**9)
+    regimes = measured_regimes(plan, [0, 1]).regimes
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 20 * 2**20, peak  # an axis of 10⁹ floats would be 8 GB
+    assert rows[-1, 0] == 1.0 and rows[0, 0] == np.linspace(0.1, 1.0, 10**9)[-3]
+    assert len(regimes) == 10**9 and regimes[5] == "" and regimes.flagged() == 0
+
+
+def test_the_regimes_are_held_where_measured() -> None:
+    from posectl.sweep.predicted import Regimes
+
+    regimes = Regimes(5, {1: "spiral", 3: "other"})
+    assert list(regimes) == ["", "spiral", "", "other", ""] and regimes[-2] == "other"
+    assert regimes[1:4] == ["spiral", "", "other"] and regimes.flagged() == 2
+    assert "spiral" in regimes and "" in regimes and "orbit" not in regimes
+    assert "" not in Regimes(1, {0: "spiral"})
+    with pytest.raises(IndexError):
+        regimes[5]
+
+
+def test_durations_are_said_in_three_figures() -> None:
+    said = [format_duration(s) for s in (1e-4, 0.3, 5.5, 150, 50_000, 1e5, 1e7)]
+    assert said == ["0.1 ms", "300 ms", "5.5 s", "2.5 min", "13.9 h", "1.16 days", "116 days"]
