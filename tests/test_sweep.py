@@ -286,7 +286,13 @@ def test_a_log_on_stderr_ends_with_the_summary_not_a_stale_progress_line(
     assert done.returncode == 0
     summary = done.stdout.strip().splitlines()[-1]
     assert summary.startswith("posectl sweep: 4 of 4 runs")
-    assert log.read_text().strip().splitlines()[-1] == summary
+    lines = log.read_text().strip().splitlines()
+    assert lines[-1] == summary
+    # what is being written is said, step by step, before the summary
+    said = [line for line in lines if line.endswith(" …")]
+    assert said[:3] == ["posectl sweep: writing runs.csv and runs.parquet …",
+                        "posectl sweep: gain check of 2 points …",
+                        "posectl sweep: writing points.csv …"], said  # fmt: skip
     # stdout and stderr into one file: the summary once
     both = tmp_path / "both.log"
     with both.open("w") as stream:
@@ -411,3 +417,40 @@ def test_the_regimes_are_held_where_measured() -> None:
 def test_durations_are_said_in_three_figures() -> None:
     said = [format_duration(s) for s in (1e-4, 0.3, 5.5, 150, 50_000, 1e5, 1e7)]
     assert said == ["0.1 ms", "300 ms", "5.5 s", "2.5 min", "13.9 h", "1.16 days", "116 days"]
+
+
+@pytest.mark.parametrize(
+    ("grid", "random", "samples", "skipped"),
+    [
+        (["k1=0.1:1.5:201", "k3=0.5:5:2"], [], None, "no heatmap: k1 has 201 values, more"),
+        (["k1=0.1:1.5:200", "k3=0.5:5:200"], [], None, ""),
+        ([], ["k1=0.1:1.5", "k3=0.5:5"], 40_001, "no map: 40,001 points, more than the 40,000"),
+        ([], ["k1=0.1:1.5", "k3=0.5:5"], 40_000, ""),
+        (["k1=0.1:1.5:10001"], [], None, "no line plot: 10,001 points, more than the 10,000"),
+        (["k1=0.1:1.5:10000"], [], None, ""),
+    ],
+)
+def test_figures_of_more_points_than_they_show_are_skipped_before_planning_draws_them(
+    grid: list[str], random: list[str], samples: int | None, skipped: str
+) -> None:
+    from posectl.sweep.plan import figures_skipped
+
+    plan = plan_sweep(KINEMATIC, resolve_suite("random:1:0"), grid=grid, random=random,
+                      samples=samples)  # fmt: skip
+    said = figures_skipped(plan)
+    assert said.startswith(skipped) if skipped else said == ""
+
+
+def test_a_skipped_figure_is_a_note_and_named_in_sweep_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "wide"
+    status = main(["sweep", "--backend", "kinematic", "--grid", "k1=0.1:1.5:201", "--grid",
+                   "k3=0.5:0.5:1", "--suite", "random:1:0", "--jobs", "1",
+                   "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert status in (0, 1)
+    assert "no heatmap: k1 has 201 values, more than the 200 a heatmap shows per axis" in err
+    info = json.loads((out / "sweep.json").read_text())
+    assert info["figures_skipped"].startswith("no heatmap: k1 has 201 values")
+    assert not list(out.glob("heatmap-*.png")) and (out / "report.html").is_file()
