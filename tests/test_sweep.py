@@ -454,3 +454,16 @@ def test_a_skipped_figure_is_a_note_and_named_in_sweep_json(
     info = json.loads((out / "sweep.json").read_text())
     assert info["figures_skipped"].startswith("no heatmap: k1 has 201 values")
     assert not list(out.glob("heatmap-*.png")) and (out / "report.html").is_file()
+
+
+def test_a_refused_sweep_imports_neither_matplotlib_nor_numba_nor_the_bench() -> None:
+    code = (
+        "import sys\nfrom posectl.cli import main\n"
+        "status = main(['sweep', '--backend', 'kinematic', '--grid', 'k1=0.1:1:1000000000'])\n"
+        "heavy = ('matplotlib', 'numba', 'posectl.bench.command', 'rich.progress', 'pyarrow')\n"
+        "print(status, [name for name in heavy if name in sys.modules])\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300, check=True)  # fmt: skip
+    assert done.stdout.split("\n")[0] == "2 []", done.stdout + done.stderr
+    assert "more than --max-runs" in done.stderr and len(done.stderr.splitlines()) == 1
