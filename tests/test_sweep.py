@@ -21,9 +21,10 @@ from posectl.bench import resolve_suite
 from posectl.cli import main
 from posectl.errors import ConfigError
 from posectl.evaluate.metrics import MACHINE_DEPENDENT
-from posectl.evaluate.runs import CaseTask, case_config, run_case
+from posectl.evaluate.runs import CaseTask, capped_jobs, case_config, run_case
 from posectl.sweep import axis_points, parse_axes, plan_sweep, run_sweep
-from posectl.sweep.axes import point_config
+from posectl.sweep.axes import parse_axis, point_config
+from posectl.sweep.plan import TYPICAL_RUN_S, format_duration
 
 POSECTL = [sys.executable, "-m", "posectl.cli"]
 KINEMATIC = load_config(overrides={"run": {"backend": "kinematic"}})
@@ -285,7 +286,13 @@ def test_a_log_on_stderr_ends_with_the_summary_not_a_stale_progress_line(
     assert done.returncode == 0
     summary = done.stdout.strip().splitlines()[-1]
     assert summary.startswith("posectl sweep: 4 of 4 runs")
-    assert log.read_text().strip().splitlines()[-1] == summary
+    lines = log.read_text().strip().splitlines()
+    assert lines[-1] == summary
+    # what is being written is said, step by step, before the summary
+    said = [line for line in lines if line.endswith(" …")]
+    assert said[:3] == ["posectl sweep: writing runs.csv and runs.parquet …",
+                        "posectl sweep: gain check of 2 points …",
+                        "posectl sweep: writing points.csv …"], said  # fmt: skip
     # stdout and stderr into one file: the summary once
     both = tmp_path / "both.log"
     with both.open("w") as stream:
@@ -328,6 +335,11 @@ def test_a_huge_sweep_is_refused_with_its_size_before_anything_is_planned(
     assert status == 2 and len(err.splitlines()) == 1 and not out.exists(), err
     assert "the sweep is 1,000,000,000 runs (1,000,000 points x 1,000 cases), about 600 GB" in err
     assert "more than --max-runs 10,000,000" in err
+    # and the time at a typical run's cost: 10⁹ runs x 0.1 ms over the processes
+    workers = capped_jobs(None)[0]
+    hours = f"{1e9 * TYPICAL_RUN_S['vector', 'kinematic'] / workers / 3600:.3g} h"
+    process = "process" if workers == 1 else "processes"
+    assert f"about {hours} on {workers} {process} (0.1 ms a run, typical)" in err
     # the same under a lower cap, and a random axis of a billion draws
     assert main(["sweep", "--backend", "kinematic", "--random", "k1=0.1:1", "--samples",
                  "1000000000", "--out", str(out)]) == 2  # fmt: skip
@@ -357,3 +369,101 @@ def test_a_sweep_larger_than_the_free_disk_is_refused(tmp_path: Path) -> None:
     check_disk(tmp_path / "new" / "folder", PlanSize(10, 10))  # fits
     with pytest.raises(ConfigError, match=r"about 6 PB of runs.csv .* free on"):
         check_disk(tmp_path / "new" / "folder", PlanSize(10**9, 10**4))
+
+
+@pytest.mark.parametrize("log", [False, True])
+def test_a_grid_value_is_worked_out_from_its_index_as_linspace_makes_it(log: bool) -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        first, last = sorted(float(x) for x in rng.uniform(0.001, 50.0, 2))
+        count = int(rng.integers(1, 3000))
+        axis = parse_axis(f"k1={first!r}:{last!r}:{count}" + (":log" if log else ""),
+                          "--grid", random=False)  # fmt: skip
+        made = np.geomspace(first, last, count) if log else np.linspace(first, last, count)
+        assert np.array_equal(axis.grid(), np.clip(made, first, last))  # bit for bit
+        some = rng.integers(0, count, 7)
+        assert np.array_equal(axis.grid_at(some), axis.grid()[some])
+
+
+def test_planning_holds_no_axis_and_no_point_whole() -> None:
+    import tracemalloc
+
+    from posectl.sweep.run import measured_regimes
+
+    tracemalloc.start()
+    plan = plan_sweep(KINEMATIC, resolve_suite("random:2:0"), grid=["k1=0.1:1:1000000000"],
+                      max_runs=3 * 10**9)  # fmt: skip
+    rows = plan.points.rows(10**9 - 3, 10**9)
+    regimes = measured_regimes(plan, [0, 1]).regimes
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 20 * 2**20, peak  # an axis of 10⁹ floats would be 8 GB
+    assert rows[-1, 0] == 1.0 and rows[0, 0] == np.linspace(0.1, 1.0, 10**9)[-3]
+    assert len(regimes) == 10**9 and regimes[5] == "" and regimes.flagged() == 0
+
+
+def test_the_regimes_are_held_where_measured() -> None:
+    from posectl.sweep.predicted import Regimes
+
+    regimes = Regimes(5, {1: "spiral", 3: "other"})
+    assert list(regimes) == ["", "spiral", "", "other", ""] and regimes[-2] == "other"
+    assert regimes[1:4] == ["spiral", "", "other"] and regimes.flagged() == 2
+    assert "spiral" in regimes and "" in regimes and "orbit" not in regimes
+    assert "" not in Regimes(1, {0: "spiral"})
+    with pytest.raises(IndexError):
+        regimes[5]
+
+
+def test_durations_are_said_in_three_figures() -> None:
+    said = [format_duration(s) for s in (1e-4, 0.3, 5.5, 150, 50_000, 1e5, 1e7)]
+    assert said == ["0.1 ms", "300 ms", "5.5 s", "2.5 min", "13.9 h", "1.16 days", "116 days"]
+
+
+@pytest.mark.parametrize(
+    ("grid", "random", "samples", "skipped"),
+    [
+        (["k1=0.1:1.5:201", "k3=0.5:5:2"], [], None, "no heatmap: k1 has 201 values, more"),
+        (["k1=0.1:1.5:200", "k3=0.5:5:200"], [], None, ""),
+        ([], ["k1=0.1:1.5", "k3=0.5:5"], 40_001, "no map: 40,001 points, more than the 40,000"),
+        ([], ["k1=0.1:1.5", "k3=0.5:5"], 40_000, ""),
+        (["k1=0.1:1.5:10001"], [], None, "no line plot: 10,001 points, more than the 10,000"),
+        (["k1=0.1:1.5:10000"], [], None, ""),
+    ],
+)
+def test_figures_of_more_points_than_they_show_are_skipped_before_planning_draws_them(
+    grid: list[str], random: list[str], samples: int | None, skipped: str
+) -> None:
+    from posectl.sweep.plan import figures_skipped
+
+    plan = plan_sweep(KINEMATIC, resolve_suite("random:1:0"), grid=grid, random=random,
+                      samples=samples)  # fmt: skip
+    said = figures_skipped(plan)
+    assert said.startswith(skipped) if skipped else said == ""
+
+
+def test_a_skipped_figure_is_a_note_and_named_in_sweep_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "wide"
+    status = main(["sweep", "--backend", "kinematic", "--grid", "k1=0.1:1.5:201", "--grid",
+                   "k3=0.5:0.5:1", "--suite", "random:1:0", "--jobs", "1",
+                   "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert status in (0, 1)
+    assert "no heatmap: k1 has 201 values, more than the 200 a heatmap shows per axis" in err
+    info = json.loads((out / "sweep.json").read_text())
+    assert info["figures_skipped"].startswith("no heatmap: k1 has 201 values")
+    assert not list(out.glob("heatmap-*.png")) and (out / "report.html").is_file()
+
+
+def test_a_refused_sweep_imports_neither_matplotlib_nor_numba_nor_the_bench() -> None:
+    code = (
+        "import sys\nfrom posectl.cli import main\n"
+        "status = main(['sweep', '--backend', 'kinematic', '--grid', 'k1=0.1:1:1000000000'])\n"
+        "heavy = ('matplotlib', 'numba', 'posectl.bench.command', 'rich.progress', 'pyarrow')\n"
+        "print(status, [name for name in heavy if name in sys.modules])\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300, check=True)  # fmt: skip
+    assert done.stdout.split("\n")[0] == "2 []", done.stdout + done.stderr
+    assert "more than --max-runs" in done.stderr and len(done.stderr.splitlines()) == 1

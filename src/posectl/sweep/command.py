@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
-from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
 from .. import console
 from ..console import ProgressLine
@@ -160,8 +159,8 @@ def _sweep(
     from ..evaluate.suites import resolve_suite
     from ..record.outdir import OutputFolder
     from . import plan_sweep
-    from .figures import figures_skipped
     from .job import check_sweep, sweep_to_folder
+    from .plan import figures_skipped
 
     if samples is not None and samples < 1:
         raise ConfigError(f"--samples {samples}: expected an integer >= 1")
@@ -256,6 +255,8 @@ class _Progress(ProgressLine):
     """A progress bar over the runs on stderr, with runs/s and the time left."""
 
     def __init__(self, total: int, quiet: bool) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+
         super().__init__(
             quiet,
             TextColumn("[bold]posectl sweep[/]"),
@@ -287,6 +288,7 @@ class _Progress(ProgressLine):
 def _print_plan(plan: SweepPlan, jobs: int | None, scheduler: str | None) -> None:
     """``--dry-run``: the plan, and its time estimated from a few runs timed here."""
     from ..evaluate.runs import capped_jobs
+    from .plan import format_duration
     from .run import calibrate
 
     workers = 1 if scheduler else min(capped_jobs(jobs)[0], max(1, plan.chunk_count))
@@ -300,7 +302,7 @@ def _print_plan(plan: SweepPlan, jobs: int | None, scheduler: str | None) -> Non
     console.out.print(
         f"posectl sweep plan: {plan.size.describe()}; {plan.engine} engine, "
         f"{plan.chunk_count:,} chunks of up to {plan.chunk_runs:,} runs; about "
-        f"{estimate:,.1f} s on {where}"
+        f"{format_duration(estimate)} on {where}"
         + (
             f" (and {timed.start_up_s:.1f} s per worker to compile the loop, once)"
             if timed.start_up_s > 0.5
