@@ -28,7 +28,7 @@ from ..geometry import Pose, end_errors
 from .bounds import rtr_time, tlb_time, wheel_bound_time
 from .metrics import CaseMetrics, CaseResult, path_ratio
 
-__all__ = ["compiled_columns", "compiled_results", "compiled_runs_ready"]
+__all__ = ["compiled_columns", "compiled_results", "compiled_runs_ready", "distinct"]
 
 
 def compiled_runs_ready(config: Config) -> bool:
@@ -37,25 +37,44 @@ def compiled_runs_ready(config: Config) -> bool:
     return executor_ready(config) and not config.run.realtime
 
 
+def distinct(items: Sequence[Any]) -> tuple[list[Any], NDArray[np.intp]]:
+    """The distinct objects of ``items`` (by identity, in order of first appearance) and
+    each item's index among them: a sweep's batch repeats its points' configurations
+    and its cases, so what follows from one is computed once."""
+    ids = np.fromiter(map(id, items), dtype=np.uintp, count=len(items))
+    _, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty(len(first), dtype=np.intp)
+    rank[order] = np.arange(len(first))
+    return [items[i] for i in first[order].tolist()], rank[inverse.reshape(-1)]
+
+
 def _bounds(
-    cases: Sequence[Case], configs: Sequence[Config]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Each run's physical references (s): T_LB, the wheel bound and
-    rotate-translate-rotate (:mod:`.bounds`), once per distinct case, robot and wheel
-    limit."""
-    known: dict[tuple[Any, ...], tuple[float, float, float]] = {}
-    tlb, bound, rtr = np.empty(len(cases)), np.empty(len(cases)), np.empty(len(cases))
-    for i, (case, config) in enumerate(zip(cases, configs, strict=True)):
-        limit = min(config.control.phi_norm, config.robot.max_wheel_speed)
-        key = (case.start, case.goal, config.robot, limit)
-        if key not in known:
-            robot = config.robot.description()
-            start, goal = case.start_pose, case.goal_pose
-            known[key] = (tlb_time(start, goal, robot, limit),
-                          wheel_bound_time(start, goal, robot, limit),
-                          rtr_time(start, goal, robot, limit))  # fmt: skip
-        tlb[i], bound[i], rtr[i] = known[key]
-    return tlb, bound, rtr
+    cases: Sequence[Case], configs: Sequence[Config], case_of: NDArray[np.intp],
+    config_of: NDArray[np.intp],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """Each run's physical references (s), run ``i`` of ``cases[case_of[i]]`` under
+    ``configs[config_of[i]]``: T_LB, the wheel bound and rotate-translate-rotate
+    (:mod:`.bounds`), once per distinct case, robot and wheel limit."""
+    robots: dict[tuple[Any, float], int] = {}  # the configurations' (robot, wheel limit)
+    robot_of = np.array([
+        robots.setdefault(
+            (c.robot, min(c.control.phi_norm, c.robot.max_wheel_speed)), len(robots)
+        )
+        for c in configs
+    ], dtype=np.intp)[config_of]  # fmt: skip
+    each = list(robots)
+    pairs, which = np.unique(np.column_stack([case_of, robot_of]), axis=0, return_inverse=True)
+    table = np.empty((len(pairs), 3))
+    for row, (c, r) in enumerate(pairs.tolist()):
+        (robot_settings, limit), case = each[r], cases[c]
+        robot = robot_settings.description()
+        start, goal = case.start_pose, case.goal_pose
+        table[row] = (tlb_time(start, goal, robot, limit),
+                      wheel_bound_time(start, goal, robot, limit),
+                      rtr_time(start, goal, robot, limit))  # fmt: skip
+    per_run = table[which.reshape(-1)]
+    return per_run[:, 0], per_run[:, 1], per_run[:, 2]
 
 
 def _ratio(time_s: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -80,10 +99,13 @@ def compiled_columns(
     """
     from ..jobs import kernel_params
 
-    form, params, constants = kernel_params(configs)
+    each, config_of = distinct(configs)
+    kinds, case_of = distinct(cases)
+    form, params, constants = kernel_params(each)
+    params = params[config_of]
     n = len(cases)
-    settings = loop_settings(configs)
-    starts, goals = case_poses(cases)
+    settings = loop_settings(each)[config_of]
+    starts, goals = (poses[case_of] for poses in case_poses(kinds))
     began = time.perf_counter()
     table = run_robots(form, starts, goals, params, settings, constants)
     elapsed = time.perf_counter() - began
@@ -94,7 +116,7 @@ def compiled_columns(
     reached = reasons == "reached"
     end_time = out["end_time_s"]
     to_goal = np.where(reached, end_time, np.nan)
-    tlb, bound, rtr = _bounds(cases, configs)
+    tlb, bound, rtr = _bounds(kinds, each, case_of, config_of)
     final = np.column_stack([out["x"], out["y"], out["yaw"]])
     position_error, heading_error = end_errors(final, goals)
     columns: dict[str, Any] = {

@@ -14,8 +14,9 @@ from dataclasses import fields
 import numpy as np
 from numpy.typing import NDArray
 
-from ..cases import Case
+from ..cases import Case, case_poses
 from ..config import Config
+from ..evaluate.batch import distinct
 from ..evaluate.metrics import CaseMetrics, path_ratio
 from ..evaluate.runs import CaseTask, case_config, run_case
 
@@ -73,8 +74,8 @@ def empty_columns(runs: int) -> dict[str, NDArray[np.generic]]:
 def add_derived(columns: dict[str, NDArray[np.generic]], cases: Sequence[Case]) -> None:
     """Fill the :data:`DERIVED_COLUMNS` of ``columns`` (one row per run, run ``i`` of
     case ``cases[i]``) from its other columns."""
-    starts = np.array([case.start[:2] for case in cases], dtype=float).reshape(-1, 2)
-    goals = np.array([case.goal[:2] for case in cases], dtype=float).reshape(-1, 2)
+    kinds, which = distinct(cases)  # a chunk's runs repeat the suite's cases
+    starts, goals = (poses[which, :2] for poses in case_poses(kinds))
     length = np.asarray(columns["path_length_m"], dtype=float)
     columns["path_ratio"] = path_ratio(length, starts, goals)
 

@@ -80,21 +80,28 @@ def _shared(config: Config, per_robot: Sequence[tuple[str, str]]) -> str:
 def batches(chunk: Chunk, per_robot: Sequence[tuple[str, str]], size: int = 0) -> Iterator[Batch]:
     """The chunk's runs grouped by everything but ``per_robot``, in batches of at most
     ``size`` runs (0: no limit), each in run order."""
-    points: dict[int, tuple[Config, str]] = {}
-    groups: dict[str, list[tuple[int, Config, Case]]] = {}
-    for offset, run in enumerate(range(chunk.start, chunk.stop)):
-        point = chunk.point_of(run)
-        if point not in points:  # once per point: building a configuration is slow
-            config = point_config(chunk.base, chunk.axes, chunk.values[point - chunk.first_point])
-            points[point] = (config, _shared(config, per_robot))
-        config, key = points[point]
-        groups.setdefault(key, []).append((offset, config, chunk.case_of(run)))
-    for members in groups.values():
+    runs = np.arange(chunk.start, chunk.stop, dtype=np.int64)
+    count = len(chunk.cases)
+    first = chunk.first_point
+    points = range(first, chunk.point_of(chunk.stop - 1) + 1) if chunk.runs else range(0)
+    # once per point: building a configuration is slow
+    configs = [point_config(chunk.base, chunk.axes, chunk.values[p - first]) for p in points]
+    if all(place in per_robot for axis in chunk.axes for place in axis.places):
+        group = np.zeros(len(configs), dtype=np.int64)  # the points differ per robot only
+    else:
+        keys: dict[str, int] = {}
+        group = np.array(
+            [keys.setdefault(_shared(c, per_robot), len(keys)) for c in configs], dtype=np.int64
+        )
+    point = runs // count - first
+    of_run = group[point]
+    for g in range(int(group.max()) + 1 if len(group) else 0):
+        members = np.flatnonzero(of_run == g)
         step = size or len(members)
-        for first in range(0, len(members), step):
-            part = members[first : first + step]
+        for begin in range(0, len(members), step):
+            part = members[begin : begin + step]
             yield Batch(
-                np.array([m[0] for m in part], dtype=np.int64),
-                [m[1] for m in part],
-                [m[2] for m in part],
+                part.astype(np.int64),
+                [configs[p] for p in point[part].tolist()],
+                [chunk.cases[c] for c in (runs[part] % count).tolist()],
             )
