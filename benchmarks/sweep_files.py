@@ -10,7 +10,7 @@ seconds of this process; prints the robot-steps per CPU second of both, their ra
 files, the aggregates and the other files). Also the peak memory (RSS) of a 10⁷-run
 ``--dry-run``, measured in a fresh process.
 
-    .venv/bin/python benchmarks/sweep_files.py [--runs-per-axis N]
+    .venv/bin/python benchmarks/sweep_files.py [--runs-per-axis N] [--no-dry-run]
 """
 
 from __future__ import annotations
@@ -67,7 +67,9 @@ def dry_run_peak_mb(grid: list[str], suite: str) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs-per-axis", type=int, default=40)
-    count = parser.parse_args().runs_per_axis
+    parser.add_argument("--no-dry-run", action="store_true", help="skip the --dry-run's memory")
+    args = parser.parse_args()
+    count = args.runs_per_axis
     base = load_config(overrides={"run": {"backend": "kinematic"}})
     suite = resolve_suite("random:100:0")
     grid = [f"k1=0.1:1.5:{count}", f"k3=0.5:5:{count}"]
@@ -91,6 +93,8 @@ def main() -> None:
     print(f"ratio sweep / loop alone: {loop_cpu / sweep_cpu:.2f} (target >= 0.7)")
     print("files: " + ", ".join(f"{n} {s / 1e6:.1f} MB" for n, s in sorted(sizes.items())
                                 if s > 100_000))  # fmt: skip
+    if args.no_dry_run:
+        return
     peak = dry_run_peak_mb(["--grid", "k1=0.1:1.5:1000", "--grid", "k3=0.5:5:1000"], "random:10:0")
     print(f"--dry-run of 10,000,000 runs (1,000,000 points x 10 cases): peak RSS {peak:.0f} MB")
 

@@ -64,10 +64,10 @@ def _bounds(
         for c in configs
     ], dtype=np.intp)[config_of]  # fmt: skip
     each = list(robots)
-    pairs, which = np.unique(np.column_stack([case_of, robot_of]), axis=0, return_inverse=True)
+    pairs, which = np.unique(case_of * len(each) + robot_of, return_inverse=True)
     table = np.empty((len(pairs), 3))
-    for row, (c, r) in enumerate(pairs.tolist()):
-        (robot_settings, limit), case = each[r], cases[c]
+    for row, pair in enumerate(pairs.tolist()):
+        (robot_settings, limit), case = each[pair % len(each)], cases[pair // len(each)]
         robot = robot_settings.description()
         start, goal = case.start_pose, case.goal_pose
         table[row] = (tlb_time(start, goal, robot, limit),
