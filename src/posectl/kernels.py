@@ -51,7 +51,21 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def select(condition: Any, if_true: Any, if_false: Any) -> Any:
     """``if_true`` where ``condition`` holds, else ``if_false``, elementwise
-    (``np.where``; on floats inside numba-compiled code, a plain branch)."""
+    (``np.where``; on floats inside numba-compiled code, a plain branch).
+
+    A flag (``condition`` a Python bool, as a law's part chosen by a setting) between
+    two arrays of one shape and type gives the chosen array itself: ``np.where``'s
+    values without its cost (about a microsecond a call, most of a single run's
+    controller step)."""
+    if condition is True or condition is False:
+        chosen, other = (if_true, if_false) if condition else (if_false, if_true)
+        if (
+            type(chosen) is np.ndarray
+            and type(other) is np.ndarray
+            and chosen.shape == other.shape
+            and chosen.dtype == other.dtype
+        ):
+            return chosen
     return np.where(condition, if_true, if_false)
 
 
