@@ -210,7 +210,8 @@ def test_interrupt_stops_and_writes_results(tmp_path: Path, sig: signal.Signals)
         line = process.stderr.readline()
         assert line.startswith("posectl: kinematic t "), line
     process.send_signal(sig)
-    _, stderr = process.communicate(timeout=30)
+    # a bound, not a wait: the figure it then draws took 35 s on a 2-core machine at load 12
+    _, stderr = process.communicate(timeout=180)
     assert process.returncode == 130, stderr
     said = "terminated (SIGTERM)" if sig == signal.SIGTERM else "interrupted"
     assert f"posectl: {said}; wheels stopped" in stderr and "Traceback" not in stderr

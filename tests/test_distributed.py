@@ -188,13 +188,18 @@ def _rows(path: Path) -> list[dict[str, str]]:
 @contextlib.contextmanager
 def _cluster() -> Iterator[tuple[Any, Any]]:
     """A 2-worker LocalCluster of processes (each a nanny's child) and a client of it."""
-    with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        ) as cluster,
-        distributed.Client(cluster) as client,
-    ):
-        yield cluster, client
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    try:
+        with distributed.Client(cluster) as client:
+            yield cluster, client
+    finally:
+        # dask 2024.1 (the lower bound) gives a nanny 5 s to join a restarted worker at
+        # close and raises TimeoutError when a loaded machine takes longer; the test's
+        # assertions have run by then, and the processes end with the test process
+        with contextlib.suppress(TimeoutError):
+            cluster.close()
 
 
 def _busy_worker(client: Any, started: subprocess.Popen[str]) -> str:

@@ -138,10 +138,8 @@ def run_end(
     new_best, new_since, grew, stalled = progress_update(
         distance, paused, law_dt, limit, best, since, stall_time
     )
-    timed_out = t >= time_limit - TIME_SLACK_S
-    code = select(
-        done, REACHED, select(grew | stalled, DIVERGED, select(timed_out, TIMEOUT, RUNNING))
-    )
+    later = TIMEOUT if t >= time_limit - TIME_SLACK_S else RUNNING  # one time for all
+    code = select(done, REACHED, select(grew | stalled, DIVERGED, later))
     return code, new_best, new_since, grew
 
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..kernels import jitable, select
+from ..kernels import jitable
 from ..record.trace import CLASSIC_CSV, CLASSIC_MODES
 from ..robot import DiffDriveRobot, twist_of
 from .checks import goal_reached
@@ -109,39 +109,40 @@ def lecture_step(
     """One step of the lecture's chain for robots at (x, y, yaw) driving to (gx, gy, gyaw).
 
     ``inside_before`` (1.0 or 0.0) is the tolerance's state; the flags ``pinv``,
-    ``heading`` and ``latched`` choose the parts (compiled in, the compiler drops the
-    parts not chosen; NumPy computes both and selects, exactly). Returns
-    (phi_rn, phi_ln rad/s (zero once reached), mode, reached, factor, inside (the new
-    state), and the columns theta, xc_dot, yc_dot, yawc_dot, v_gen, omega_gen, phi_r,
-    phi_l of :data:`LECTURE_COLUMNS`).
+    ``heading`` and ``latched`` choose the parts, the same for every robot of a call
+    (:attr:`KernelForm.compiled`): only the chosen part is computed, in NumPy as in the
+    compiled executor. Returns (phi_rn, phi_ln rad/s (zero once reached), mode, reached,
+    factor, inside (the new state), and the columns theta, xc_dot, yc_dot, yawc_dot,
+    v_gen, omega_gen, phi_r, phi_l of :data:`LECTURE_COLUMNS`).
     """
     e_x, e_y, e_yaw, theta = pose_error(x, y, yaw, gx, gy, gyaw)
-    inside = select(
-        latched > 0.5,
-        latched_inside(e_x, e_y, inside_before > 0.5, e_tol, hysteresis),
-        square_inside(e_x, e_y, e_tol),
-    )
+    if latched > 0.5:
+        inside = latched_inside(e_x, e_y, inside_before > 0.5, e_tol, hysteresis)
+    else:
+        inside = square_inside(e_x, e_y, e_tol)
     reached = goal_reached(e_yaw, inside, yaw_tol)
     xc_dot, yc_dot, yawc_dot = pose_control(e_x, e_y, e_yaw, theta, yaw, inside, k1, k2, k3)
-    cos_b, sin_b = bearing_direction(e_x, e_y)
-    on_heading = heading > 0.5
-    cos_a = select(on_heading, np.cos(yaw), cos_b)
-    sin_a = select(on_heading, np.sin(yaw), sin_b)
-    one = pinv_wheels(xc_dot, yc_dot, yawc_dot, cos_a, sin_a, wheel_radius, half_track)
-    two = ik_wheels(xc_dot, yc_dot, yawc_dot, cos_a, sin_a, wheel_radius, half_track)
-    formulation_1 = pinv > 0.5
-    phi_r = select(formulation_1, one[0], two[0])
-    phi_l = select(formulation_1, one[1], two[1])
-    v_gen = select(formulation_1, one[2], two[2])
-    omega_gen = select(formulation_1, one[3], two[3])
+    if heading > 0.5:
+        cos_a, sin_a = np.cos(yaw), np.sin(yaw)
+    else:
+        cos_a, sin_a = bearing_direction(e_x, e_y)
+    if pinv > 0.5:
+        phi_r, phi_l, v_gen, omega_gen = pinv_wheels(
+            xc_dot, yc_dot, yawc_dot, cos_a, sin_a, wheel_radius, half_track
+        )
+    else:
+        phi_r, phi_l, v_gen, omega_gen = ik_wheels(
+            xc_dot, yc_dot, yawc_dot, cos_a, sin_a, wheel_radius, half_track
+        )
     phi_rn, phi_ln, factor = normalize(phi_r, phi_l, phi_norm)
-    mode = select(reached, 2, select(inside, 1, 0))  # translate 0, rotate 1, reached 2
+    # translate 0, rotate 1, reached 2 (reached implies inside: goal_reached)
+    mode = 1 * inside + 1 * reached
     # A robot that reached its goal is commanded nothing (x * 1 + 0 is x, x * 0 + 0 is
     # +0.0: exact).
     moving = ~reached
     return (
         phi_rn * moving + 0.0, phi_ln * moving + 0.0, mode, reached, factor,
-        select(inside, 1.0, 0.0),
+        inside * 1.0,
         theta, xc_dot, yc_dot, yawc_dot, v_gen, omega_gen, phi_r, phi_l,
     )  # fmt: skip
 
