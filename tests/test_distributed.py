@@ -328,3 +328,14 @@ def test_a_lost_scheduler_ends_the_job_as_interrupted(tmp_path: Path) -> None:
         for process in (scheduler, worker):
             process.kill()
             process.wait()
+
+
+def test_a_cluster_of_one_thread_is_said_in_the_singular(tmp_path: Path) -> None:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        status = main([*SWEEP, "-q", "--scheduler", cluster.scheduler_address,
+                       "--out", str(tmp_path / "o")])  # fmt: skip
+    assert status in (0, 1)
+    where = json.loads((tmp_path / "o" / "sweep.json").read_text())["where"]
+    assert where == f"Dask cluster {cluster.scheduler_address} (1 thread)", where
