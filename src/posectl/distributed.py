@@ -345,11 +345,28 @@ def _has_workers(client: Any, address: str) -> bool:
         raise ClusterLost(f"lost the Dask scheduler at {address}") from None
 
 
+def _scheduler_lost(address: str, timeout_s: float = 1.0) -> bool:
+    """Whether the scheduler at ``address`` is gone (what older Dask, which gives no
+    reason for a cancel, leaves to be asked): a ``tcp://`` one that refuses a connection
+    or gives none in ``timeout_s`` s. Other schemes: not known, False."""
+    try:
+        host_port = check_address(address)
+    except ConfigError:
+        return False
+    if host_port is None:
+        return False
+    try:
+        socket.create_connection(host_port, timeout=timeout_s).close()
+    except OSError:  # refused, timed out, unreachable
+        return True
+    return False
+
+
 def _cancelled(cancelled: Exception, address: str) -> ClusterLost:
     """The line of tasks Dask cancelled (not posectl): the scheduler lost, mostly."""
     reasons = {group.reason for group in getattr(cancelled, "error_groups", ())}
     reasons |= {getattr(cancelled, "reason", "")} - {""}
-    if "scheduler-connection-lost" in reasons:
+    if "scheduler-connection-lost" in reasons or (not reasons and _scheduler_lost(address)):
         return ClusterLost(f"lost the Dask scheduler at {address}")
     said = f" ({', '.join(sorted(reasons))})" if reasons else ""  # older Dask gives none
     return ClusterLost(f"Dask cancelled the tasks at {address}{said}")
