@@ -24,6 +24,7 @@ from posectl.control.common import (
     common_scale,
     rate_limit,
 )
+from posectl.control.contract import floats_of, step_kernel
 from posectl.control.fastest import FastestGains, fastest_warnings
 from posectl.control.graceful import GracefulGains, graceful_warnings
 from posectl.control.laws import LAWS, build_law, gains_from
@@ -392,3 +393,40 @@ def test_the_record_imports_nothing_above_it() -> None:
                     node.module,
                 )
             assert not (isinstance(node, ast.ImportFrom) and node.level == 2 and not node.module)
+
+
+_VARIANTS = [("lecture", {"formulation": f, "projection": p, "tolerance": t})
+             for f in ("pinv", "ik") for p in ("bearing", "heading")
+             for t in ("latched", "square")]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("name", "values"),
+    [*_VARIANTS, *((name, {}) for name, law in LAWS.items() if name != "lecture" and law.form)],
+)
+def test_a_single_robot_on_floats_steps_as_on_arrays_bit_for_bit(
+    name: str, values: dict[str, Any]
+) -> None:
+    """A single run's controller step calls its kernel on Python floats (step_kernel):
+    every output, state included, has the bits of the same kernel on arrays of one
+    robot, step after step, the stops at the goal included."""
+    law = LAWS[name]
+    assert law.form is not None and law.params is not None
+    gains = gains_from(name, {"k1": 0.9, **values} if name == "lecture" else values)
+    params = law.params(SETUP, gains)
+    floats = floats_of(params)
+    assert floats is not None
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        goal = np.array([rng.uniform(-3, 3, 3)])
+        pose = goal + rng.choice([1e-3, 0.05, 2.0]) * rng.standard_normal((1, 3))
+        state: tuple[Any, ...] = tuple(np.array([s]) for s in law.form.state)
+        for _ in range(30):  # the robot moves at random: every regime shows up
+            on_floats = step_kernel(law.form.kernel, pose, goal, state, params, floats)
+            on_arrays = step_kernel(law.form.kernel, pose, goal, state, params, None)
+            assert len(on_floats) == len(on_arrays)
+            for got, want in zip(on_floats, on_arrays, strict=True):
+                want = np.asarray(want, dtype=float)
+                assert got.shape == (1,) and got.view(np.int64) == want.view(np.int64)
+            state = tuple(np.asarray(s, dtype=float) for s in on_arrays[5 : 5 + len(state)])
+            pose = pose + 0.02 * rng.standard_normal((1, 3))

@@ -7,7 +7,10 @@ function: it is written with NumPy's ufuncs (``np.arctan2``, ``np.hypot``, ``np.
 * called with NumPy arrays of shape (N,), it runs the batch (N robots at once; a
   single run is N = 1), and
 * called with floats from code compiled by numba, it runs inside one fused loop per
-  robot (the vectorized engine of ``posectl sweep``), from the same source.
+  robot (the vectorized engine of ``posectl sweep``), from the same source, and
+* called with Python floats, it runs one robot with NumPy's scalar arithmetic: a single
+  run's controller step (:func:`posectl.control.contract.step_kernel`), at half the
+  instructions of arrays of one element, with the same results.
 
 :func:`jitable` marks such a function and returns it unchanged. Nothing here imports
 numba or compiles anything, so importing posectl stays cheap (numba's own import costs
@@ -55,16 +58,20 @@ def select(condition: Any, if_true: Any, if_false: Any) -> Any:
 
     A flag (``condition`` a Python bool, as a law's part chosen by a setting) between
     two arrays of one shape and type gives the chosen array itself: ``np.where``'s
-    values without its cost (about a microsecond a call, most of a single run's
-    controller step)."""
-    if condition is True or condition is False:
+    values without its cost (about a microsecond a call). A scalar condition between
+    two scalars (one robot's numbers as Python floats,
+    :func:`posectl.control.contract.step_kernel`) is a plain branch too."""
+    kind = type(condition)
+    if kind is bool or kind is np.bool_:
         chosen, other = (if_true, if_false) if condition else (if_false, if_true)
-        if (
-            type(chosen) is np.ndarray
-            and type(other) is np.ndarray
-            and chosen.shape == other.shape
-            and chosen.dtype == other.dtype
-        ):
+        if type(chosen) is np.ndarray:
+            if (
+                type(other) is np.ndarray
+                and chosen.shape == other.shape
+                and chosen.dtype == other.dtype
+            ):
+                return chosen
+        elif type(other) is not np.ndarray:  # one robot's numbers: a plain branch
             return chosen
     return np.where(condition, if_true, if_false)
 

@@ -363,24 +363,27 @@ def drive_batch(
                 command, broken, broke = guard.step(poses, goal_poses, iteration)
             live = ends.live
             code = checks.end(poses, command, t, time_limit)
-            going = live
-            if broken is not None and np.count_nonzero(broken & live):
-                broken = broken & live
-                going = live & ~broken
-                ends.say(broken, CONTROLLER_ERROR, str(broke))
-                exception = exception or broke
-            reached = (code == REACHED) & going
-            diverged = (code == DIVERGED) & going
-            timed_out = (code == TIMEOUT) & going
-            ending = reached | diverged | timed_out
-            if going is not live:
-                ending = ending | ~going & live
-            if np.count_nonzero(diverged):
-                checks.say_why(diverged, ends)
-            if np.count_nonzero(timed_out):
-                ends.say(timed_out, "timeout", f"time limit {time_limit:g} s reached")
             # count_nonzero: cheaper than any() on small arrays
-            if not np.count_nonzero(ending):  # the usual step: everyone goes on
+            if broken is None and not np.count_nonzero(code):  # every code RUNNING
+                ending = None
+            else:
+                going = live
+                if broken is not None and np.count_nonzero(broken & live):
+                    broken = broken & live
+                    going = live & ~broken
+                    ends.say(broken, CONTROLLER_ERROR, str(broke))
+                    exception = exception or broke
+                reached = (code == REACHED) & going
+                diverged = (code == DIVERGED) & going
+                timed_out = (code == TIMEOUT) & going
+                ending = reached | diverged | timed_out
+                if going is not live:
+                    ending = ending | ~going & live
+                if np.count_nonzero(diverged):
+                    checks.say_why(diverged, ends)
+                if np.count_nonzero(timed_out):
+                    ends.say(timed_out, "timeout", f"time limit {time_limit:g} s reached")
+            if ending is None or not np.count_nonzero(ending):  # the usual step
                 backend.command(command.wheels)
                 if trace is not None:
                     trace.record(t, poses, command, extras, live)
@@ -514,11 +517,31 @@ class _Checks:
         self.state = self.progress.reset(end_errors(starts, goals)[0])
         self.grew = np.zeros(len(starts), dtype=bool)
         self.distance = np.zeros(len(starts))
+        # One robot: its goal and fixed thresholds as floats (run_end on floats).
+        self.single = (
+            (*goals[0, :2].tolist(), float(self.period), float(self.state.limit[0]),
+             float(self.state.stall_time))
+            if len(starts) == 1 else None
+        )  # fmt: skip
 
     def end(self, poses: FloatArray, command: Command, t: float, time_limit: float) -> Any:
         """The end code of each robot after one more step at ``t`` s (the progress
-        check's state accounted)."""
+        check's state accounted). One robot's is decided on floats (the same operations,
+        as :func:`~posectl.control.contract.step_kernel` does for a controller's step)."""
         state = self.state
+        if self.single is not None:
+            gx, gy, period, limit, stall_time = self.single
+            (x, y, _), = poses.tolist()  # fmt: skip
+            distance = distance_m(gx - x, gy - y)
+            code, best, since, grew = run_end(
+                command.done.item(), distance, bool(self.paused_in[command.mode.item()]),
+                period * command.time_scale.item(), t, time_limit, limit,
+                state.best.item(), state.since.item(), stall_time,
+            )  # fmt: skip
+            values = np.array((distance, best, since))
+            self.distance, state.best, state.since = values[0:1], values[1:2], values[2:3]
+            self.grew = np.array([grew])
+            return np.array([code])
         gx, gy = self.goals
         self.distance = distance_m(gx - poses[:, 0], gy - poses[:, 1])
         if len(self.paused_codes) == 1:

@@ -31,6 +31,8 @@ __all__ = [
     "FloatArray",
     "KernelForm",
     "end_rows",
+    "floats_of",
+    "step_kernel",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -198,6 +200,44 @@ class KernelForm:
     paused_modes: tuple[str, ...] = PAUSED_MODES
     stopped: str = "stop"
     compiled: tuple[str, ...] = ()
+
+
+def floats_of(params: tuple[Any, ...]) -> tuple[float, ...] | None:
+    """``params`` (floats, or arrays of one value or of one per robot) as Python floats,
+    for :func:`step_kernel` at N = 1; None where some parameter holds more than one
+    value (robots of their own)."""
+    values = [np.asarray(value, dtype=float) for value in params]
+    if any(value.size != 1 for value in values):
+        return None
+    return tuple(value.item() for value in values)
+
+
+def step_kernel(
+    kernel: Callable[..., tuple[Any, ...]],
+    poses: FloatArray,
+    goals: FloatArray,
+    state: tuple[Any, ...],
+    params: tuple[Any, ...],
+    floats: tuple[float, ...] | None,
+) -> tuple[Any, ...]:
+    """One step of ``kernel`` (the :class:`KernelForm` signature) for N robots at
+    ``poses`` (N, 3) to ``goals`` (N, 3), with ``state`` (arrays (N,)) and ``params``;
+    each output an array of shape (N,).
+
+    At N = 1 with ``floats`` (``params`` as :func:`floats_of` gives them) the kernel is
+    called on Python floats: plain Python and NumPy's scalar arithmetic, the same
+    operations with the same results as on arrays of one element (the compiled
+    executor calls it on floats too), at half the instructions (most of a single run's
+    controller step). Its outputs are then views of one float array: a mode or a flag
+    comes as a float, which the caller casts."""
+    if floats is not None and len(poses) == 1:
+        out = kernel(*poses[0].tolist(), *goals[0].tolist(),
+                     *[value.item() for value in state], *floats)  # fmt: skip
+        return tuple(np.array(out, dtype=float).reshape(len(out), 1))
+    return kernel(
+        poses[:, 0], poses[:, 1], poses[:, 2], goals[:, 0], goals[:, 1], goals[:, 2],
+        *state, *params,
+    )  # fmt: skip
 
 
 def end_rows(

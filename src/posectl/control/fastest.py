@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .common import ControlSetup, gain, validate_gains
+from .contract import floats_of
 from .rtr import RtrController, plant_params
 
 __all__ = ["FastestController", "FastestGains", "fastest_params", "fastest_warnings"]
@@ -92,3 +93,4 @@ class FastestController(RtrController):
         super().__init__(setup)
         self.fastest_gains = gains or FastestGains()
         self._params = fastest_params(setup, self.fastest_gains)
+        self._floats = floats_of(self._params)

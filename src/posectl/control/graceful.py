@@ -50,7 +50,7 @@ from .common import (
     validate_gains,
     wrap,
 )
-from .contract import Command, ControllerBase, FloatArray, KernelForm
+from .contract import Command, ControllerBase, FloatArray, KernelForm, floats_of, step_kernel
 
 __all__ = [
     "GRACEFUL_FORM",
@@ -232,6 +232,7 @@ class GracefulController(ControllerBase):
         self.setup = setup
         self.gains = gains or GracefulGains()
         self._params = graceful_params(setup, self.gains)
+        self._floats = floats_of(self._params)  # a single run's (step_kernel)
         self._phase = np.zeros(0)
 
     def reset(self, goals: FloatArray) -> None:
@@ -240,10 +241,8 @@ class GracefulController(ControllerBase):
     def step(self, poses: FloatArray, goals: FloatArray) -> Command:
         if self._phase.shape[0] != poses.shape[0]:
             self.reset(goals)
-        out = graceful_step(
-            poses[:, 0], poses[:, 1], poses[:, 2], goals[:, 0], goals[:, 1], goals[:, 2],
-            self._phase, *self._params,
-        )  # fmt: skip
+        out = step_kernel(graceful_step, poses, goals, (self._phase,), self._params,
+                          self._floats)  # fmt: skip
         phi_r, phi_l, mode, done, scale, self._phase, r, kappa, want_r, want_l = out
         columns = {"phi_r": want_r, "phi_l": want_l, "r": r, "kappa": kappa}
         return command(phi_r, phi_l, self.setup.robot, mode, done, scale, columns)

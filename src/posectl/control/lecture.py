@@ -25,7 +25,15 @@ from ..record.trace import CLASSIC_CSV, CLASSIC_MODES
 from ..robot import DiffDriveRobot, twist_of
 from .checks import goal_reached
 from .common import ControlSetup
-from .contract import Command, ControllerBase, CsvLayout, FloatArray, KernelForm
+from .contract import (
+    Command,
+    ControllerBase,
+    CsvLayout,
+    FloatArray,
+    KernelForm,
+    floats_of,
+    step_kernel,
+)
 from .generator import (
     InverseKinematicsGenerator,
     PseudoInverseGenerator,
@@ -233,12 +241,11 @@ class LectureController(ControllerBase):
         params = lecture_params(setup, self.gains)
         self._params = tuple(np.asarray(value, dtype=float) for value in params[:-3])
         self._params += params[-3:]
+        self._floats = floats_of(params)  # a single run's (step_kernel)
         # Forward kinematics of the sent wheels, as 0-d arrays (cheap to combine).
         self._half_r = np.asarray(robot.wheel_radius / 2.0)
         self._spin = np.asarray(robot.wheel_radius / (2.0 * robot.half_track))
         self._inside: Any = np.zeros(1)
-        empty = np.zeros(0)
-        self._goals: tuple[FloatArray, ...] = (empty, empty, empty, empty)
 
     @classmethod
     def from_settings(
@@ -273,21 +280,13 @@ class LectureController(ControllerBase):
     def reset(self, goals: FloatArray) -> None:
         """Start N = len(goals) runs: no robot has entered its tolerance yet."""
         self._inside = np.zeros(len(goals))
-        self._goals = (goals, goals[:, 0], goals[:, 1], goals[:, 2])
-
-    def _goal_columns(self, goals: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        if goals is not self._goals[0]:  # not the reset's: take its columns afresh
-            self._goals = (goals, goals[:, 0], goals[:, 1], goals[:, 2])
-        return self._goals[1], self._goals[2], self._goals[3]
 
     def step(self, poses: FloatArray, goals: FloatArray) -> Command:
         """One control step of the chain for robots at ``poses`` (N, 3) to ``goals``."""
         if np.shape(self._inside) != (len(poses),):
             self.reset(goals)
-        out = lecture_step(
-            poses[:, 0], poses[:, 1], poses[:, 2], *self._goal_columns(goals),
-            self._inside, *self._params,
-        )  # fmt: skip
+        out = step_kernel(lecture_step, poses, goals, (self._inside,), self._params,
+                          self._floats)  # fmt: skip
         phi_rn, phi_ln, mode, reached, factor, self._inside = out[:6]
         wheels = np.empty((len(poses), 2))
         wheels[:, 0], wheels[:, 1] = phi_rn, phi_ln
@@ -297,7 +296,7 @@ class LectureController(ControllerBase):
             v=v,
             omega=omega,
             mode=np.asarray(mode, dtype=np.int8),
-            done=reached,
+            done=np.asarray(reached, dtype=bool),
             time_scale=factor,
             columns=dict(zip(LECTURE_COLUMNS, out[6:], strict=True)),
         )

@@ -52,7 +52,7 @@ from .common import (
     validate_gains,
     wrap,
 )
-from .contract import Command, ControllerBase, FloatArray, KernelForm
+from .contract import Command, ControllerBase, FloatArray, KernelForm, floats_of, step_kernel
 
 __all__ = [
     "POLAR_FORM",
@@ -204,6 +204,7 @@ class PolarController(ControllerBase):
         self.setup = setup
         self.gains = gains or PolarGains()
         self._params = polar_params(setup, self.gains)
+        self._floats = floats_of(self._params)  # a single run's (step_kernel)
         self._direction = np.zeros(0)
         self._turning = np.zeros(0)
 
@@ -215,10 +216,8 @@ class PolarController(ControllerBase):
     def step(self, poses: FloatArray, goals: FloatArray) -> Command:
         if self._direction.shape[0] != poses.shape[0]:
             self.reset(goals)
-        out = polar_step(
-            poses[:, 0], poses[:, 1], poses[:, 2], goals[:, 0], goals[:, 1], goals[:, 2],
-            self._direction, self._turning, *self._params,
-        )  # fmt: skip
+        out = step_kernel(polar_step, poses, goals, (self._direction, self._turning),
+                          self._params, self._floats)  # fmt: skip
         phi_r, phi_l, mode, done, scale, self._direction, self._turning, rho, alpha, beta = out[:10]
         columns = {"phi_r": out[10], "phi_l": out[11], "rho": rho, "alpha": alpha, "beta": beta}
         columns["direction"] = self._direction

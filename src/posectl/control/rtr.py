@@ -51,7 +51,7 @@ from .common import (
     validate_gains,
     wrap,
 )
-from .contract import Command, ControllerBase, FloatArray, KernelForm
+from .contract import Command, ControllerBase, FloatArray, KernelForm, floats_of, step_kernel
 
 __all__ = [
     "MODES",
@@ -299,6 +299,7 @@ class RtrController(ControllerBase):
         self.setup = setup
         self.gains = gains or RtrGains()
         self._params: tuple[float, ...] = rtr_params(setup, self.gains)
+        self._floats = floats_of(self._params)  # a single run's (step_kernel)
         self._state = np.zeros((4, 0))
 
     def reset(self, goals: FloatArray) -> None:
@@ -307,10 +308,8 @@ class RtrController(ControllerBase):
     def step(self, poses: FloatArray, goals: FloatArray) -> Command:
         if self._state.shape[1] != poses.shape[0]:
             self.reset(goals)
-        out = rtr_step(
-            poses[:, 0], poses[:, 1], poses[:, 2], goals[:, 0], goals[:, 1], goals[:, 2],
-            *self._state, *self._params,
-        )  # fmt: skip
+        out = step_kernel(rtr_step, poses, goals, tuple(self._state), self._params,
+                          self._floats)  # fmt: skip
         phi_r, phi_l, mode, done, scale = out[:5]
         self._state = np.stack(out[5:9])
         rho, turn_error, want_r, want_l = out[9:]

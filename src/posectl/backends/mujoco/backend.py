@@ -39,7 +39,7 @@ import math
 import os
 import threading
 from collections import OrderedDict
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from importlib import resources
@@ -254,17 +254,22 @@ _SETTLED_LOCK = threading.Lock()
 
 
 def _settled(
-    model: mujoco.MjModel, data: mujoco.MjData, key: tuple[object, ...], start: Pose
+    model: mujoco.MjModel,
+    scratch: Callable[[], mujoco.MjData],
+    key: tuple[object, ...],
+    start: Pose,
 ) -> tuple[FloatArray, ...]:
     """The integration state (_FIELDS) :func:`settle` leaves at ``start`` in the single
-    model ``model`` (``data`` its scratch state), kept for later resets of this process
-    under ``key`` (the model's MJCF, physics step and control ranges) and the start."""
+    model ``model`` (in the scratch state ``scratch()`` gives, asked for only when a
+    settle is needed), kept for later resets of this process under ``key`` (the model's
+    MJCF, physics step and control ranges) and the start."""
     key = (*key, start.x, start.y, start.yaw)
     with _SETTLED_LOCK:
         state = _SETTLED.get(key)
         if state is not None:
             _SETTLED.move_to_end(key)
             return state
+    data = scratch()
     settle(model, data, start)
     state = tuple(getattr(data, field).copy() for field in _FIELDS)
     with _SETTLED_LOCK:
@@ -445,7 +450,7 @@ class MujocoBackend(Backend):
         self._wheel_dof = tuple(
             int(self.model.joint(name).dofadr[0]) for name in ("right_wheel", "left_wheel")
         )
-        self._settling = mujoco.MjData(self.model)  # scratch state of the settles
+        self._settling: mujoco.MjData | None = None  # scratch state of the settles
         self._settled_key = (self.xml, physics_dt, tuple(self.model.actuator_ctrlrange.ravel()))
         self._group_most = group
         cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
@@ -461,12 +466,20 @@ class MujocoBackend(Backend):
         self._closed = False
         # Before the first reset: one robot where the model puts it, not settled.
         self._count = 1
-        state = mujoco.MjData(self.model)
-        self._pack(np.arange(1), [getattr(state, f)[None, :] for f in _FIELDS], 0.0)
+        # A new MjData's state, without making one (1.2 ms: MuJoCo clears its arena).
+        block = self._block
+        start = [self.model.qpos0, *(np.zeros(w) for w in (block.nv, block.na, block.nv, block.nu))]
+        self._pack(np.arange(1), [values[None, :] for values in start], 0.0)
         self._measured = np.zeros((1, 3 + len(EXTRAS)))
         self._odometry = np.zeros((1, 3))  # dead-reckoned poses (odometry)
         self._angles = np.zeros((1, 2))  # wheel angles at the last step, rad
         self._measure()
+
+    def _scratch(self) -> mujoco.MjData:
+        """The scratch state of the settles, made when first needed."""
+        if self._settling is None:
+            self._settling = mujoco.MjData(self.model)
+        return self._settling
 
     @property
     def n(self) -> int:
@@ -487,7 +500,7 @@ class MujocoBackend(Backend):
         n, block = len(poses), self._block
         states = [np.empty((n, w)) for w in (block.nq, block.nv, block.na, block.nv, block.nu)]
         for i, row in enumerate(poses):
-            settled = _settled(self.model, self._settling, self._settled_key, Pose.from_row(row))
+            settled = _settled(self.model, self._scratch, self._settled_key, Pose.from_row(row))
             for state, values in zip(states, settled, strict=True):
                 state[i] = values
         if n != self._count:
@@ -535,7 +548,7 @@ class MujocoBackend(Backend):
         slot[self._order] = np.arange(self._count)
         for robot in np.flatnonzero(chosen):
             start = Pose.from_row(poses[robot])
-            settled = _settled(self.model, self._settling, self._settled_key, start)
+            settled = _settled(self.model, self._scratch, self._settled_key, start)
             for state, values in zip(states, settled, strict=True):
                 state[slot[robot]] = values
         self._pack(self._order, states, self._groups[0].data.time)
