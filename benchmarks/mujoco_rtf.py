@@ -17,7 +17,12 @@ machine), with the median beside it:
 With ``--parent DIR`` (a checkout of another commit, e.g. ``git worktree add /tmp/parent
 883680f``) it also measures that commit's closed loop, in the same run: child processes
 alternate between this tree's ``src`` and ``DIR/src`` on ``PYTHONPATH``, and the ratio of
-the best figures is printed (the figure the issue holds to at least 85 %).
+the best figures is printed (the figure the issue holds to at least 95 %).
+
+With ``--instructions`` it counts instead the instructions of one closed-loop run under
+valgrind's callgrind (this tree's, and the parent's with ``--parent``): a figure the
+machine's load does not move, where the clocks of a shared 2-core VM spread by tens of
+percent between runs.
 
 The process is pinned to one CPU so that the figure is a one-core figure.
 """
@@ -122,14 +127,52 @@ def against_parent(parent: Path, sim_time: float, repeat: int) -> None:
         )
 
 
+def instructions(src: Path, sim_time: float, runs: int) -> int:
+    """Instructions (valgrind's callgrind) of a child process on ``src`` that imports
+    posectl and makes ``runs`` closed-loop runs."""
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    command = ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable,
+               __file__, "--runs-only", str(runs), "--sim-time", str(sim_time)]  # fmt: skip
+    out = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+    counted = [line for line in out.stderr.splitlines() if "Collected :" in line]
+    return int(counted[-1].split(":")[-1])
+
+
+def instructions_against_parent(parent: Path | None, sim_time: float) -> None:
+    """Instructions per closed-loop run (the difference of 3 runs and 1, so that imports
+    and the first model load drop out), of this tree and of ``parent``: a count that the
+    machine's load does not change, unlike the clocks (a few minutes under valgrind)."""
+    here = Path(__file__).resolve().parents[1] / "src"
+    trees = [("this tree", here)] + ([] if parent is None else [("parent", parent / "src")])
+    per_run = {}
+    for label, src in trees:
+        per_run[label] = (instructions(src, sim_time, 3) - instructions(src, sim_time, 1)) / 2
+        print(f"  instructions per {sim_time:g} s run, {label}: {per_run[label] / 1e6:.0f} M "
+              f"({per_run[label] / sim_time / 1e6:.1f} M per simulated second)")  # fmt: skip
+    if parent is not None:
+        ratio = per_run["parent"] / per_run["this tree"]
+        print(f"  the parent's instructions / this tree's: {ratio:.1%}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="runs per figure (best is kept)")
     parser.add_argument("--sim-time", type=float, default=30.0, help="simulated seconds per run")
     parser.add_argument("--parent", type=Path, default=None,
                         help="a checkout of the commit to compare with (its src/)")  # fmt: skip
+    parser.add_argument("--instructions", action="store_true",
+                        help="count instructions under valgrind instead of timing")  # fmt: skip
     parser.add_argument("--closed-loop-only", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--runs-only", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.runs_only:  # a child of --instructions: the runs, nothing printed
+        for _ in range(args.runs_only):
+            closed_loop("mujoco", args.sim_time)()
+        return
+    if args.instructions:
+        print(f"valgrind --tool=callgrind, {args.sim_time:g} s simulated per run")
+        instructions_against_parent(args.parent, args.sim_time)
+        return
     cpu = pin_to_one_core()
     if args.closed_loop_only:  # a child of --parent: one figure, as JSON
         closed_loop("mujoco", args.sim_time)()
