@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -134,7 +135,7 @@ def _goal_zoom(
     # The title gives the scale; tick labels in millimetres of 8 m would be noise.
     inset.set_xticks([])
     inset.set_yticks([])
-    inset.set_title(f"goal zoom ±{half * 1000:.0f} mm", fontsize=7, pad=2)
+    _set_title(inset, f"goal zoom ±{half * 1000:.0f} mm", fontsize=7, pad=2)
     square = tolerance_square(gx, gy, e_tol)
     inset.add_patch(Polygon(square, closed=True, facecolor="tab:red", alpha=0.15,
                             edgecolor="tab:red", linewidth=1.0,
@@ -223,6 +224,17 @@ def _path_panel(ax: Axes, trace: Trace, summary: RunSummary, robot: DiffDriveRob
     _goal_zoom(ax, trace, summary, goal, e_tol)
 
 
+def _set_title(ax: Axes, text: str, **style: Any) -> None:
+    """A title right above ``ax`` (``pad`` points), at a height given, not searched for.
+
+    Left to place itself, a title measures every tick label of its axes, of their twin
+    and of their inset at each draw, to clear what sits above the axes: 45 % of the
+    figure's drawing time, and nothing does here (ticks and x labels are below, no
+    axis has an offset text), so the height it would find is this one.
+    """
+    ax.set_title(text, y=1.0, **style)
+
+
 def _symlog(ax: Axes, band: float, values: Array) -> None:
     """Linear inside +-band, logarithmic outside; limits that hold ``values`` and the
     band with room to spare (a one-signed error does not get an empty mirror half)."""
@@ -250,8 +262,8 @@ def _symlog(ax: Axes, band: float, values: Array) -> None:
 
 def _symlog_note(ax: Axes, band: str) -> None:
     """Say on the panel how to read its axis."""
-    ax.set_title(f"symlog axis: linear inside {band}, logarithmic outside", fontsize=7.5,
-                 loc="right", color="0.35")  # fmt: skip
+    _set_title(ax, f"symlog axis: linear inside {band}, logarithmic outside", fontsize=7.5,
+               loc="right", color="0.35")  # fmt: skip
 
 
 def _position_panel(ax: Axes, trace: Trace, summary: RunSummary) -> None:
@@ -415,7 +427,7 @@ def make_figure(trace: Trace, summary: RunSummary) -> Figure:
         for index, ax in enumerate(time_axes):
             _time_axis(ax, t, label=index == 3)
     for ax, title in zip([path_ax, *time_axes], PANELS, strict=True):
-        ax.set_title(title, fontsize=10, loc="left")
+        _set_title(ax, title, fontsize=10, loc="left")
     figure.suptitle(_title(summary), fontsize=11, y=0.985)
     return figure
 
