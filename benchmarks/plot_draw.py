@@ -3,7 +3,7 @@ one recorded run, one core.
 
 Usage::
 
-    .venv/bin/python benchmarks/plot_draw.py [--run RUN_DIR] [--repeat 5] [--parent DIR]
+    .venv/bin/python benchmarks/plot_draw.py [--run RUN_DIR] [--repeat 2] [--parent DIR]
 
 The run is ``RUN_DIR`` (a ``posectl run`` folder), or without it a kinematic run of the
 default goal recorded into a temporary folder first. Two figures: the first draw in a
@@ -69,8 +69,8 @@ def child(src: Path, run_dir: Path, repeat: int) -> dict[str, float]:
 
 def record_run(folder: Path) -> Path:
     """A kinematic run of the default goal, recorded into ``folder``."""
-    command = [sys.executable, "-m", "posectl", "run", "--backend", "kinematic", "--out",
-               str(folder)]  # fmt: skip
+    command = [sys.executable, "-c", "from posectl._entry import main; main()", "run",
+               "--backend", "kinematic", "--out", str(folder)]  # fmt: skip
     subprocess.run(command, check=True, capture_output=True)
     return folder
 
@@ -86,7 +86,7 @@ def show(label: str, figures: dict[str, float]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, default=None, help="a posectl run folder")
-    parser.add_argument("--repeat", type=int, default=5, help="draws after the first")
+    parser.add_argument("--repeat", type=int, default=2, help="draws after the first")
     parser.add_argument("--rounds", type=int, default=2,
                         help="child processes per tree with --parent")  # fmt: skip
     parser.add_argument("--parent", type=Path, default=None,

@@ -227,10 +227,11 @@ def _path_panel(ax: Axes, trace: Trace, summary: RunSummary, robot: DiffDriveRob
 def _set_title(ax: Axes, text: str, **style: Any) -> None:
     """A title right above ``ax`` (``pad`` points), at a height given, not searched for.
 
-    Left to place itself, a title measures every tick label of its axes, of their twin
-    and of their inset at each draw, to clear what sits above the axes: 45 % of the
-    figure's drawing time, and nothing does here (ticks and x labels are below, no
-    axis has an offset text), so the height it would find is this one.
+    Left to place itself, a title lays out the ticks of its axes, of their twin and of
+    their inset once more at each draw and measures their labels, to clear what sits
+    above the axes (about a tenth of the figure's drawing time). Nothing does here:
+    ticks and x labels are below, no axis has an offset text, so the height it would
+    find is this one (the same pixels).
     """
     ax.set_title(text, y=1.0, **style)
 
