@@ -6,7 +6,8 @@ of one's own included: :func:`posectl.control.common.gain`) and the cluster's op
 its kind, unit, help, bounds and choices, and the one check of a value against them
 (:meth:`Setting.problem`). A settings dataclass declares each field with
 :func:`setting_field`, which keeps the Setting in the field's metadata; :func:`settings_of`
-reads them back in field order.
+reads them back in field order. :func:`finite_number` reads a number from a file's or
+an option's text (a cases file's fields, a sweep axis's bounds).
 
 Below the configuration and the controllers (it imports only errors and limits).
 """
@@ -21,7 +22,7 @@ from typing import Any
 from .errors import ConfigError
 from .limits import LIMIT, pose_out_of_range
 
-__all__ = ["Setting", "setting_field", "settings_of"]
+__all__ = ["Setting", "finite_number", "setting_field", "settings_of"]
 
 KINDS = ("float", "int", "bool", "str", "choice", "pose", "law")
 """Every kind of setting (:attr:`Setting.kind`)."""
@@ -133,6 +134,19 @@ class Setting:
         if self.kind == "int":
             return int(value)
         return float(value) if self.kind == "float" else value
+
+
+def finite_number(text: str, where: str, what: str) -> float:
+    """The finite number written ``text``, or a ConfigError of one line naming ``where``,
+    ``what`` and the text (``where: what = 'x' is not a number``; ``... is not a finite
+    number`` for nan and inf)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ConfigError(f"{where}: {what} = {text.strip()!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ConfigError(f"{where}: {what} = {text.strip()!r} is not a finite number")
+    return value
 
 
 def _show(value: Any) -> str:

@@ -15,12 +15,12 @@ reference page's list) and ``random:N:SEED`` (:func:`posectl.cases.random_cases`
 from __future__ import annotations
 
 import csv
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..cases import REFERENCE_CASES, Case, random_cases
 from ..errors import ConfigError
+from ..schema import finite_number
 
 __all__ = ["CASE_COLUMNS", "Suite", "parse_cases", "read_cases_file", "resolve_suite"]
 
@@ -98,7 +98,7 @@ def parse_cases(text: str, source: str) -> list[Case]:
         if name in first_line:
             raise ConfigError(f"{at}: duplicate name {name!r} (first on line {first_line[name]})")
         first_line[name] = line
-        numbers = [_number(fields[index[column]], column, at) for column in _NUMBER_COLUMNS]
+        numbers = [finite_number(fields[index[column]], at, column) for column in _NUMBER_COLUMNS]
         start = (numbers[0], numbers[1], numbers[2])
         cases.append(Case(name, start, (numbers[3], numbers[4], numbers[5])))
     if not cases:
@@ -122,16 +122,6 @@ def _check_header(header: list[str], at: str, expected: str) -> None:
     unknown = [name for name in header if name not in CASE_COLUMNS]
     if unknown:
         raise ConfigError(f"{at}: unknown column {unknown[0]!r}; {expected}")
-
-
-def _number(text: str, column: str, at: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise ConfigError(f"{at}: {column} = {text.strip()!r} is not a number") from None
-    if not math.isfinite(value):
-        raise ConfigError(f"{at}: {column} = {text.strip()!r} is not a finite number")
-    return value
 
 
 def read_cases_file(path: Path) -> list[Case]:

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from ..config import Config, setting_of
 from ..errors import ConfigError
 from ..evaluate.options import resolve_key
+from ..schema import finite_number
 
 __all__ = ["Axis", "parse_axes", "parse_axis", "point_count"]
 
@@ -171,7 +172,7 @@ def parse_axis(spec: str, option: str, *, random: bool) -> Axis:
         parts = parts[:-1]
     if len(parts) != (2 if random else 3):
         raise ConfigError(f"{where}: expected {shape}, e.g. {_example(random)}")
-    first, last = _number(parts[0], where, "FIRST"), _number(parts[1], where, "LAST")
+    first, last = finite_number(parts[0], where, "FIRST"), finite_number(parts[1], where, "LAST")
     count = 0 if random else _count(parts[2], where)
     if first > last:
         raise ConfigError(f"{where}: FIRST = {first:g} > LAST = {last:g}; expected FIRST <= LAST")
@@ -223,16 +224,6 @@ def _check_distinct(axis: Axis, where: str) -> None:
 
 def _example(random: bool) -> str:
     return "k3=0.5:5" if random else "k1=0.1:1.5:15"
-
-
-def _number(text: str, where: str, what: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise ConfigError(f"{where}: {what} = {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise ConfigError(f"{where}: {what} = {text!r} is not a finite number")
-    return value
 
 
 def _count(text: str, where: str) -> int:
