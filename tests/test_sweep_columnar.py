@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from posectl.evaluate.stats import finite_percentiles
 from posectl.sweep.columnar import RunsWriter
-from posectl.sweep.sink import row_percentiles
 
 
 def _table(rng: np.random.Generator, runs: int, first: int) -> dict[str, np.ndarray]:
@@ -86,7 +86,7 @@ def test_percentiles_of_all_points_at_once_equal_numpys(cases: int) -> None:
     values = rng.normal(size=(300, cases)) * rng.choice([1e-3, 1.0, 1e5], size=(300, cases))
     values[rng.random(values.shape) < 0.3] = np.nan
     values[rng.random(values.shape) < 0.05] = -np.inf
-    got = row_percentiles(values)
+    got = finite_percentiles(values, (10, 50, 90))
     for row, out in zip(values, got, strict=True):
         finite = row[np.isfinite(row)]
         expected = np.percentile(finite, [10, 50, 90]) if len(finite) else np.full(3, np.nan)

@@ -17,6 +17,7 @@ from typing import Protocol
 import numpy as np
 
 from ..evaluate.metrics import METRICS, CaseResult
+from ..evaluate.stats import finite_median, finite_percentiles, success_rate
 from ..evaluate.suites import Suite
 from .settings import BenchSetting
 
@@ -93,14 +94,15 @@ class SettingAggregate:
     @property
     def success_rate(self) -> float:
         """Share of the cases reached, 0 to 1 (NaN for no cases)."""
-        return self.reached / self.cases if self.cases else math.nan
+        return success_rate(self.reached, self.cases)
 
 
 def _stat(values: Sequence[float]) -> Stat:
-    finite = np.array([v for v in values if math.isfinite(v)], dtype=float)
-    if not len(finite):
+    row = np.array([values], dtype=float)
+    count = int(np.count_nonzero(np.isfinite(row)))
+    if not count:
         return Stat(math.nan, math.nan, 0)
-    return Stat(float(np.median(finite)), float(np.percentile(finite, 90.0)), len(finite))
+    return Stat(finite_median(values), float(finite_percentiles(row, (90.0,))[0, 0]), count)
 
 
 def aggregate(label: str, results: Sequence[CaseResult]) -> SettingAggregate:

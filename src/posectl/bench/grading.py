@@ -30,6 +30,7 @@ from ..config import Config
 from ..errors import ConfigError
 from ..evaluate.metrics import CaseResult
 from ..evaluate.runs import unique_safe_names
+from ..evaluate.stats import finite_median, success_rate
 from ..record.outdir import ResultFiles, result_files
 from .aggregate import BenchRecord, SettingAggregate
 from .report import comparison_rows, write_bench
@@ -102,7 +103,7 @@ class Grade:
     @property
     def success_rate(self) -> float:
         """Share of the cases reached, 0 to 1 (NaN for no cases)."""
-        return self.reached / self.cases if self.cases else math.nan
+        return success_rate(self.reached, self.cases)
 
     def cells(self) -> list[str]:
         """The card's cells (:data:`CARD_COLUMNS`), as shown."""
@@ -174,11 +175,6 @@ def _mean(values: Sequence[float]) -> float:
     return float(np.mean(finite)) if finite else math.nan
 
 
-def _median(values: Sequence[float]) -> float:
-    finite = [v for v in values if math.isfinite(v)]
-    return float(np.median(finite)) if finite else math.nan
-
-
 def grades(bench: BenchRecord, graded: Sequence[str]) -> list[Grade]:
     """Every setting's :class:`Grade`, best first (:data:`RANKING_RULE`); ``graded``:
     the labels of the controllers graded (the others are references)."""
@@ -192,8 +188,9 @@ def grades(bench: BenchRecord, graded: Sequence[str]) -> list[Grade]:
         rows.append(Grade(
             0, setting.label, setting.label in graded, len(results),
             sum(1 for r in results if r.metrics.reached), _mean(column("time_over_tlb")),
-            _median(column("time_over_tlb")), _median(column("path_ratio")),
-            _median(column("rms_jerk_v_m_s3")), _median(column("rms_jerk_omega_rad_s3")),
+            finite_median(column("time_over_tlb")), finite_median(column("path_ratio")),
+            finite_median(column("rms_jerk_v_m_s3")),
+            finite_median(column("rms_jerk_omega_rad_s3")),
         ))  # fmt: skip
 
     def key(grade: Grade) -> tuple[float, float, str]:

@@ -5,6 +5,8 @@ run cases and measure them, and nothing of either command's own.
     Cases and suites (``reference``, ``random:N:SEED``, a cases file).
 :mod:`.metrics`
     The metrics of one run (:class:`~.metrics.CaseMetrics`, :data:`~.metrics.METRICS`).
+:mod:`.stats`
+    The statistics of a group of runs: success rate, median, percentiles.
 :mod:`.bounds`
     The physical references of a case: T_LB, the wheel bound, rotate-translate-rotate.
 :mod:`.runs`

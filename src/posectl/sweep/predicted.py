@@ -22,6 +22,7 @@ from typing import overload
 
 from ..config import Config
 from ..control.lecture import ORBIT_K, SPIRAL_K, LectureGains
+from ..evaluate.stats import success_rate
 from .sink import PointAggregate
 
 __all__ = [
@@ -132,7 +133,7 @@ def _span(values: Sequence[float], digits: int, unit: str = "") -> str:
 
 def _group(aggregates: Sequence[PointAggregate]) -> tuple[float, str, str]:
     runs = sum(a.runs for a in aggregates)
-    rate = sum(a.reached for a in aggregates) / runs if runs else math.nan
+    rate = success_rate(sum(a.reached for a in aggregates), runs)
     ratio = _span([a.stats["path_ratio"][2] for a in aggregates], 2)
     rotation = _span([a.stats["total_rotation_deg"][2] for a in aggregates], 0, "°")
     return rate, ratio, rotation

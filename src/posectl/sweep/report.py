@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..evaluate.stats import success_rate
 from ..record.outdir import ResultFiles, result_files
 from .execute import SweepRun
 from .plan import SweepPlan
@@ -212,7 +213,7 @@ def sweep_html(
     from ..views.notebook import html_block, html_table
 
     reached = sum(a.reached for a in aggregates)
-    rate = reached / done if done else math.nan
+    rate = success_rate(reached, done)
     state = "interrupted: " if ran.interrupted else ""
     axes = ", ".join(f"{a.name} {a.spec}" for a in plan.axes)
     headline = (

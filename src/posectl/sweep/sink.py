@@ -33,7 +33,6 @@ points left incomplete stay in the runs files (they finished), are named in
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +42,7 @@ from numpy.typing import NDArray
 
 from ..control.guard import ControllerError
 from ..evaluate.metrics import MACHINE_DEPENDENT, METRICS
+from ..evaluate.stats import finite_percentiles, success_rate
 from ..record.outdir import ResultFiles, temp_path
 from .axes import Axis
 from .chunks import RUN_COLUMNS, ChunkResult
@@ -70,6 +70,7 @@ ERRORS_KEPT = 20
 """Distinct controller errors kept for the report (the count is of all of them)."""
 
 PERCENTILES = (10.0, 50.0, 90.0)
+"""The statistics of each metric per point (:attr:`PointAggregate.stats`)."""
 
 
 @dataclass(frozen=True)
@@ -103,27 +104,7 @@ class PointAggregate:
     @property
     def success_rate(self) -> float:
         """Share of the runs that reached, 0 to 1 (NaN without runs)."""
-        return self.reached / self.runs if self.runs else math.nan
-
-
-def row_percentiles(values: NDArray[np.float64]) -> NDArray[np.float64]:
-    """p10, median and p90 of each row of ``values`` over its finite entries, shape
-    ``(rows, 3)`` (NaN for a row with none): NumPy's ``percentile`` (its linear method,
-    step by step, so the numbers are the same) on every row at once."""
-    ordered = np.sort(np.where(np.isfinite(values), values, np.nan), axis=1)  # NaN last
-    count = np.count_nonzero(np.isfinite(ordered), axis=1)[:, None]
-    quantiles = np.true_divide(np.asarray(PERCENTILES), 100)[None, :]
-    virtual = (count - 1) * quantiles
-    below = np.floor(virtual)
-    gamma = virtual - below
-    low = np.clip(below, 0, None).astype(np.int64)
-    high = np.clip(below + 1, 0, np.maximum(count - 1, 0)).astype(np.int64)
-    a = np.take_along_axis(ordered, low, axis=1)
-    b = np.take_along_axis(ordered, high, axis=1)
-    diff = b - a  # numpy's _lerp: from the nearer end
-    out = np.where(gamma >= 0.5, b - diff * (1 - gamma), a + diff * gamma)
-    out[count[:, 0] == 0] = np.nan
-    return out  # type: ignore[no-any-return]
+        return success_rate(self.reached, self.runs)
 
 
 def aggregate_points(
@@ -139,7 +120,9 @@ def aggregate_points(
     reached = np.count_nonzero(np.asarray(columns["reached"]).reshape(points, runs), axis=1)
     reasons = np.asarray(columns["reason"]).astype(str).reshape(points, runs)
     stats = {
-        name: row_percentiles(np.asarray(columns[name], dtype=float).reshape(points, runs))
+        name: finite_percentiles(
+            np.asarray(columns[name], dtype=float).reshape(points, runs), PERCENTILES
+        )
         for name in AGGREGATED
     }
     named, inverse = np.unique(reasons, return_inverse=True)  # every point's at once
