@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .backends.kinematic import KinematicBackend
 from .config import Config
 from .control.checks import DIVERGE_MARGIN_M, END_CODES, ProgressChecker
 from .control.plugins import resolve_law
@@ -191,7 +192,7 @@ def executor_ready(config: Config) -> bool:
     k = config.kinematic
     return (
         numba_ready()
-        and config.run.backend == "kinematic"
+        and config.run.backend == KinematicBackend.name
         and k.noise_xy == 0.0
         and k.noise_yaw == 0.0
         and resolve_law(config.control.law, "[control] law").form is not None

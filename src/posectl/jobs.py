@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .backends import Backend, control_period, make_backend
 from .backends.base import as_poses
+from .backends.kinematic import KinematicBackend
 from .config import Config
 from .control.checks import ProgressChecker
 from .control.common import ControlSetup
@@ -81,7 +82,8 @@ def control_setup(
     if plant is not None:
         accel, lag = plant.wheel_accel_limit_rad_s2, plant.response_lag_s
     else:
-        limit = config.kinematic.wheel_accel_limit if config.run.backend == "kinematic" else 0.0
+        kinematic = config.run.backend == KinematicBackend.name
+        limit = config.kinematic.wheel_accel_limit if kinematic else 0.0
         accel, lag = (limit if limit > 0.0 else math.inf), 0.0
     return ControlSetup(
         robot,
@@ -285,7 +287,7 @@ def run_batch(
         raise ConfigError(
             f"starts and goals: {len(start_poses)} starts but {len(goal_poses)} goals"
         )
-    if backend is None and not traces and config.run.backend == "kinematic":
+    if backend is None and not traces and config.run.backend == KinematicBackend.name:
         compiled = _run_batch_compiled(config, start_poses, goal_poses)
         if compiled is not None:
             return compiled

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..backends import Backend, make_backend
+from ..backends.kinematic import KinematicBackend
 from ..config import Config
 from ..errors import ConfigError
 from .task import CaseStream, Task, goal_vectors, pose_option
@@ -48,7 +49,7 @@ class Robots:
     def __init__(self, config: Config, n: int, reward: str, action: str) -> None:
         if n < 1:
             raise ConfigError(f"num_envs = {n}: expected an integer >= 1")
-        if n > 1 and config.run.backend == "kinematic":
+        if n > 1 and config.run.backend == KinematicBackend.name:
             k = config.kinematic
             if k.wheel_accel_limit > 0.0 or k.noise_xy > 0.0 or k.noise_yaw > 0.0:
                 # A kinematic robot's whole state is then more than its pose, and the
