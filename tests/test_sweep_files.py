@@ -137,11 +137,15 @@ def test_a_write_limit_while_streaming_runs_csv_keeps_the_other_files(tmp_path: 
     # RLIMIT_FSIZE makes every write past 24 kB fail (EFBIG), as a full disk would: the
     # streamed runs.csv of 120 runs (~46 kB) stops, the small tables (report.html
     # ~18 kB) still fit.
+    # An empty numba cache: the compiled executor's cache (~100 kB) cannot be written
+    # either, and the sweep goes on from memory.
     out = tmp_path / "sweep"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
     result = subprocess.run(
         [*POSECTL, *SWEEP[:4], "random:6:0", *SWEEP[5:], "--grid", "k1=0.2:1.2:20",
          "--no-plots", "--out", str(out)],
-        capture_output=True, text=True, timeout=300, preexec_fn=lambda: _limited(24_000),
+        capture_output=True, text=True, timeout=600, env=env,
+        preexec_fn=lambda: _limited(24_000),
     )  # fmt: skip
     assert result.returncode == 2, result.stderr
     line = one_error(result.stderr)

@@ -97,7 +97,24 @@ def executor(
             out[i, 6 + len(values)] = grew
             out[i, 7 + len(values)], out[i, 8 + len(values)] = best, since
 
-    return execute
+    return _cache_optional(execute)
+
+
+def _cache_optional(compiled: Callable[..., Any]) -> Callable[..., Any]:
+    """``compiled`` (a numba dispatcher with ``cache=True``), called again where writing
+    its cache fails (a full disk, a file-size limit): numba adds the compiled code to the
+    dispatcher before it saves it to disk (and saves through a temporary file, so no
+    half-written cache is left), so the second call runs from memory. Compiled code does
+    no I/O: an OSError out of the call is the cache's."""
+
+    @functools.wraps(compiled)
+    def call(*args: Any) -> Any:
+        try:
+            return compiled(*args)
+        except OSError:
+            return compiled(*args)
+
+    return call
 
 
 @functools.cache
@@ -148,4 +165,4 @@ def folded(fold: Callable[..., tuple[Any, ...]]) -> Callable[..., tuple[Any, ...
             t = t[:0]
         return fold(t, x, y, yaw, phi_r_n, phi_l_n, modes, wheel_radius, half_track)
 
-    return run
+    return _cache_optional(run)
