@@ -213,12 +213,15 @@ def _limited(size_bytes: int) -> None:
 
 def test_a_write_limit_during_a_bench_leaves_whole_files_and_exit_2(tmp_path: Path) -> None:
     # RLIMIT_FSIZE makes every write past 20 kB fail (EFBIG), as a full disk would: the
-    # tables (< 6 kB) fit, the figures (~60 kB) do not.
+    # tables (< 6 kB) fit, the figures (~60 kB) do not; with an empty numba cache, the
+    # compiled executor's cannot be written either, and the bench goes on from memory.
     out = tmp_path / "bench"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
     result = subprocess.run(
         [*POSECTL, "bench", *KINEMATIC, "--suite", "random:4:0", "--jobs", "1", "--quiet",
          "--out", str(out)],
-        capture_output=True, text=True, timeout=300, preexec_fn=lambda: _limited(20_000),
+        capture_output=True, text=True, timeout=600, env=env,
+        preexec_fn=lambda: _limited(20_000),
     )  # fmt: skip
     assert result.returncode == 2, result.stderr
     line = one_error(result.stderr)
