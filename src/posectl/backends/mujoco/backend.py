@@ -248,6 +248,13 @@ def settle(model: mujoco.MjModel, data: mujoco.MjData, start: Pose) -> None:
 
 
 _FIELDS = ("qpos", "qvel", "act", "qacc_warmstart", "ctrl")  # a robot's integration state
+
+
+def _widths(block: RobotBlock) -> tuple[int, ...]:
+    """How many values each of _FIELDS holds for one robot of ``block``."""
+    return (block.nq, block.nv, block.na, block.nv, block.nu)
+
+
 _SETTLED: OrderedDict[tuple[object, ...], tuple[FloatArray, ...]] = OrderedDict()
 _SETTLED_MOST = 8192  # settled states kept (about 350 bytes each)
 _SETTLED_LOCK = threading.Lock()
@@ -314,9 +321,9 @@ class Group:
         self.model = model
         self.data = mujoco.MjData(model)
         size = model.nu // block.nu
-        widths = (block.nq, block.nv, block.na, block.nv, block.nu)
         self.blocks = tuple(
-            getattr(self.data, f).reshape(size, w) for f, w in zip(_FIELDS, widths, strict=True)
+            getattr(self.data, f).reshape(size, w)
+            for f, w in zip(_FIELDS, _widths(block), strict=True)
         )
         self.force = self.data.actuator_force.reshape(size, block.nu)
         self.unstable = self.data.warning.number[_UNSTABLE]  # counts, live
@@ -467,8 +474,7 @@ class MujocoBackend(Backend):
         # Before the first reset: one robot where the model puts it, not settled.
         self._count = 1
         # A new MjData's state, without making one (1.2 ms: MuJoCo clears its arena).
-        block = self._block
-        start = [self.model.qpos0, *(np.zeros(w) for w in (block.nv, block.na, block.nv, block.nu))]
+        start = [self.model.qpos0, *(np.zeros(w) for w in _widths(self._block)[1:])]
         self._pack(np.arange(1), [values[None, :] for values in start], 0.0)
         self._measured = np.zeros((1, 3 + len(EXTRAS)))
         self._odometry = np.zeros((1, 3))  # dead-reckoned poses (odometry)
@@ -498,7 +504,7 @@ class MujocoBackend(Backend):
             raise BackendError("the MuJoCo backend is closed")
         poses = self._measured[:, :3].copy() if starts is None else as_poses(starts)
         n, block = len(poses), self._block
-        states = [np.empty((n, w)) for w in (block.nq, block.nv, block.na, block.nv, block.nu)]
+        states = [np.empty((n, w)) for w in _widths(block)]
         for i, row in enumerate(poses):
             settled = _settled(self.model, self._scratch, self._settled_key, Pose.from_row(row))
             for state, values in zip(states, settled, strict=True):
